@@ -1,0 +1,567 @@
+//! Running a model: signal storage allocated once, then ticks that allocate nothing.
+//!
+//! One tick, top to bottom ([`Simulation::step`]):
+//! 1. **output phase**: for each [`Step`] of the plan, compute the block's outputs from its state and
+//!    its feedthrough inputs (a `fixed_point` loop iterates its blocks until no output moves by more
+//!    than its tolerance); blocks with a sample period of m ticks run only when k mod m = 0 and hold
+//!    their outputs in between;
+//! 2. **update phase**: every active block advances its state from this tick's inputs;
+//! 3. delayed wires latch this tick's values; events are counted; the recorder and metrics read the
+//!    signals; k ← k + 1.
+
+use crate::block::{Block, Events, Inputs, Outputs, Setup, Tick};
+use crate::graph::{Plan, Step};
+use crate::metrics::MetricsAcc;
+use crate::model::{Model, PortId};
+use crate::signal::{Shape, Signal};
+
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Direct(usize),
+    Delay(usize),
+    Unwired(usize),
+    Latch(usize),
+}
+
+struct DelayLine {
+    src: usize,
+    ring: Vec<Signal>,
+}
+
+struct Latch {
+    src: usize,
+    value: Signal,
+}
+
+/// Per-loop iteration statistics of a fixed-point loop.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoopStats {
+    /// Loop name.
+    pub name: String,
+    /// Sum of iterations over all ticks.
+    pub total_iterations: u64,
+    /// Largest iteration count in one tick.
+    pub max_iterations: u32,
+    /// Ticks in which it did not converge.
+    pub nonconverged_ticks: u64,
+    /// Iterations of the latest tick.
+    pub last_iterations: u32,
+}
+
+/// A run error (the run stops).
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("tick {tick} (t = {t} s): {message}")]
+pub struct RunError {
+    /// Tick index where it happened.
+    pub tick: u64,
+    /// Simulated time, s.
+    pub t: f64,
+    /// What happened.
+    pub message: String,
+}
+
+struct View<'a> {
+    lo: &'a [Signal],
+    hi: &'a [Signal],
+    start: usize,
+    end: usize,
+    srcs: &'a [Source],
+    delays: &'a [DelayLine],
+    zeros: &'a [Signal],
+    latches: &'a [Latch],
+    k: u64,
+}
+
+impl Inputs for View<'_> {
+    fn signal(&self, i: usize) -> &Signal {
+        match self.srcs[i] {
+            Source::Direct(g) => {
+                if g < self.start {
+                    &self.lo[g]
+                } else {
+                    &self.hi[g - self.end]
+                }
+            }
+            Source::Delay(d) => {
+                let line = &self.delays[d];
+                &line.ring[(self.k % line.ring.len() as u64) as usize]
+            }
+            Source::Unwired(z) => &self.zeros[z],
+            Source::Latch(l) => &self.latches[l].value,
+        }
+    }
+    fn is_connected(&self, i: usize) -> bool {
+        !matches!(self.srcs[i], Source::Unwired(_))
+    }
+}
+
+/// Everything that changes during a run (kept apart from the plan so the tick can borrow both).
+struct State {
+    blocks: Vec<Box<dyn Block>>,
+    periods: Vec<u64>,
+    dt: f64,
+    signals: Vec<Signal>,
+    offsets: Vec<usize>,
+    sources: Vec<Vec<Source>>,
+    delays: Vec<DelayLine>,
+    zeros: Vec<Signal>,
+    latches: Vec<Latch>,
+    latch_of_block: Vec<Vec<usize>>,
+    event_offsets: Vec<usize>,
+    event_flags: Vec<bool>,
+    event_counts: Vec<u64>,
+    loop_scratch: Vec<Vec<Signal>>,
+    k: u64,
+}
+
+impl State {
+    fn active(&self, b: usize) -> bool {
+        self.k % self.periods[b] == 0
+    }
+
+    fn tick(&self, b: usize) -> Tick {
+        Tick {
+            k: self.k,
+            t: self.k as f64 * self.dt,
+            dt: self.dt * self.periods[b] as f64,
+        }
+    }
+
+    fn output(&mut self, b: usize) {
+        let tick = self.tick(b);
+        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
+        let (lo, rest) = self.signals.split_at_mut(start);
+        let (mine, hi) = rest.split_at_mut(end - start);
+        let view = View {
+            lo,
+            hi,
+            start,
+            end,
+            srcs: &self.sources[b],
+            delays: &self.delays,
+            zeros: &self.zeros,
+            latches: &self.latches,
+            k: self.k,
+        };
+        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
+        let flags = &mut self.event_flags[e0..e1];
+        self.blocks[b].output(
+            &tick,
+            &view,
+            &mut Outputs::new(mine),
+            &mut Events::new(flags),
+        );
+        // The framework's own event, last in the block's list: a non-finite number on an output.
+        if mine
+            .iter()
+            .any(|s| s.as_vector().iter().any(|x| !x.is_finite()))
+        {
+            flags[flags.len() - 1] = true;
+        }
+        for &l in &self.latch_of_block[b] {
+            let src = self.latches[l].src - start;
+            self.latches[l].value.copy_from(&mine[src]);
+        }
+    }
+
+    fn update(&mut self, b: usize) {
+        let tick = self.tick(b);
+        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
+        let (lo, rest) = self.signals.split_at(start);
+        let hi = &rest[end - start..];
+        let view = View {
+            lo,
+            hi,
+            start,
+            end,
+            srcs: &self.sources[b],
+            delays: &self.delays,
+            zeros: &self.zeros,
+            latches: &self.latches,
+            k: self.k,
+        };
+        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
+        self.blocks[b].update(
+            &tick,
+            &view,
+            &mut Events::new(&mut self.event_flags[e0..e1]),
+        );
+    }
+}
+
+/// A model allocated and ready to run.
+pub struct Simulation {
+    plan: Plan,
+    state: State,
+    ticks: u64,
+    names: Vec<String>,
+    event_names: Vec<String>,
+    loop_stats: Vec<LoopStats>,
+    columns: Vec<String>,
+    record: Vec<(usize, usize)>,
+    data: Vec<f64>,
+    metrics: MetricsAcc,
+}
+
+impl Simulation {
+    /// Allocates every signal and calls each block's `allocate`. After this, ticks allocate nothing.
+    pub fn new(model: Model) -> Result<Self, String> {
+        let Model {
+            def,
+            instances,
+            wires,
+            plan,
+            metrics,
+            record,
+        } = model;
+        let dt = def.run.dt;
+        let seed = def.run.seed;
+        let mut offsets = vec![0];
+        let mut signals = Vec::new();
+        for inst in &instances {
+            for s in &inst.output_shapes {
+                signals.push(s.allocate());
+            }
+            offsets.push(signals.len());
+        }
+        let mut sources: Vec<Vec<Source>> = instances
+            .iter()
+            .map(|i| vec![Source::Unwired(0); i.input_shapes.len()])
+            .collect();
+        let mut zeros = Vec::new();
+        let mut delays = Vec::new();
+        let mut latches = Vec::new();
+        let mut latch_of_block = vec![Vec::new(); instances.len()];
+        let mut connected: Vec<Vec<bool>> = instances
+            .iter()
+            .map(|i| vec![false; i.input_shapes.len()])
+            .collect();
+        for w in &wires {
+            let g = offsets[w.from_block] + w.from_port;
+            connected[w.to_block][w.to_port] = true;
+            sources[w.to_block][w.to_port] = if w.delay > 0 {
+                let shape = instances[w.from_block].output_shapes[w.from_port];
+                delays.push(DelayLine {
+                    src: g,
+                    ring: (0..w.delay).map(|_| shape.allocate()).collect(),
+                });
+                Source::Delay(delays.len() - 1)
+            } else if w.from_block == w.to_block {
+                latches.push(Latch {
+                    src: g,
+                    value: signals[g].clone(),
+                });
+                latch_of_block[w.from_block].push(latches.len() - 1);
+                Source::Latch(latches.len() - 1)
+            } else {
+                Source::Direct(g)
+            };
+        }
+        for (b, inst) in instances.iter().enumerate() {
+            for (i, s) in inst.input_shapes.iter().enumerate() {
+                if !connected[b][i] {
+                    zeros.push(s.allocate());
+                    sources[b][i] = Source::Unwired(zeros.len() - 1);
+                }
+            }
+        }
+        let mut event_offsets = vec![0];
+        let mut event_names = Vec::new();
+        for inst in &instances {
+            for e in inst.block.events() {
+                event_names.push(format!("{}.{}", inst.name, e));
+            }
+            event_names.push(format!("{}.nonfinite_output", inst.name));
+            event_offsets.push(event_names.len());
+        }
+        let names: Vec<String> = instances.iter().map(|i| i.name.clone()).collect();
+        let periods: Vec<u64> = instances.iter().map(|i| i.period).collect();
+        let mut blocks = Vec::new();
+        for (b, inst) in instances.into_iter().enumerate() {
+            let mut block = inst.block;
+            let setup = Setup {
+                dt: dt * inst.period as f64,
+                seed: mix_seed(seed, &inst.name),
+                input_shapes: inst.input_shapes.clone(),
+                output_shapes: inst.output_shapes.clone(),
+                connected: connected[b].clone(),
+            };
+            block
+                .allocate(&setup)
+                .map_err(|e| format!("block `{}` ({}): {e}", inst.name, inst.type_name))?;
+            blocks.push(block);
+        }
+        let loop_scratch = plan
+            .loops
+            .iter()
+            .map(|l| {
+                l.blocks
+                    .iter()
+                    .flat_map(|b| (offsets[*b]..offsets[b + 1]).map(|g| signals[g].clone()))
+                    .collect()
+            })
+            .collect();
+        let loop_stats = plan
+            .loops
+            .iter()
+            .map(|l| LoopStats {
+                name: l.name.clone(),
+                ..Default::default()
+            })
+            .collect();
+
+        let mut columns = vec!["t".to_string()];
+        let mut rec = Vec::new();
+        for PortId { block, port } in &record {
+            let g = offsets[*block] + port;
+            let pname = format!("{}.{}", names[*block], blocks[*block].outputs()[*port].name);
+            let n = signals[g].as_vector().len();
+            if n == 1 {
+                columns.push(pname);
+                rec.push((g, 0));
+            } else {
+                for i in 0..n {
+                    columns.push(format!("{pname}[{i}]"));
+                    rec.push((g, i));
+                }
+            }
+        }
+        for l in &plan.loops {
+            columns.push(format!("loop.{}.iterations", l.name));
+        }
+        let ticks = def.run.ticks;
+        let data = Vec::with_capacity(columns.len() * ticks as usize);
+        let metric_ports: Vec<(String, usize)> = metrics
+            .iter()
+            .map(|(k, p)| (k.clone(), offsets[p.block] + p.port))
+            .collect();
+        let state = State {
+            blocks,
+            periods,
+            dt,
+            signals,
+            offsets,
+            sources,
+            delays,
+            zeros,
+            latches,
+            latch_of_block,
+            event_flags: vec![false; event_names.len()],
+            event_counts: vec![0; event_names.len()],
+            event_offsets,
+            loop_scratch,
+            k: 0,
+        };
+        Ok(Simulation {
+            plan,
+            state,
+            ticks,
+            names,
+            event_names,
+            loop_stats,
+            columns,
+            record: rec,
+            data,
+            metrics: MetricsAcc::new(&metric_ports),
+        })
+    }
+
+    /// Number of ticks the run has (N = round(duration/dt)).
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Index of the next tick.
+    pub fn k(&self) -> u64 {
+        self.state.k
+    }
+
+    /// Runs one tick (see the module doc for its phases).
+    pub fn step(&mut self) -> Result<(), RunError> {
+        let st = &mut self.state;
+        // 1. Output phase.
+        for step in &self.plan.steps {
+            match step {
+                Step::Block(b) => {
+                    if st.active(*b) {
+                        st.output(*b)
+                    }
+                }
+                Step::Passes { blocks, passes } => {
+                    for _ in 0..*passes {
+                        for &b in blocks {
+                            if st.active(b) {
+                                st.output(b)
+                            }
+                        }
+                    }
+                }
+                Step::FixedPoint(li) => {
+                    let lp = &self.plan.loops[*li];
+                    let mut converged = false;
+                    let mut iterations = 0;
+                    while iterations < lp.max_iterations {
+                        iterations += 1;
+                        let mut j = 0;
+                        for &b in &lp.blocks {
+                            for g in st.offsets[b]..st.offsets[b + 1] {
+                                st.loop_scratch[*li][j].copy_from(&st.signals[g]);
+                                j += 1;
+                            }
+                        }
+                        for &b in &lp.blocks {
+                            if st.active(b) {
+                                st.output(b);
+                            }
+                        }
+                        let mut change = 0.0f64;
+                        let mut j = 0;
+                        for &b in &lp.blocks {
+                            for g in st.offsets[b]..st.offsets[b + 1] {
+                                change = change
+                                    .max(st.loop_scratch[*li][j].max_abs_diff(&st.signals[g]));
+                                j += 1;
+                            }
+                        }
+                        if change <= lp.tolerance {
+                            converged = true;
+                            break;
+                        }
+                    }
+                    let stats = &mut self.loop_stats[*li];
+                    stats.total_iterations += iterations as u64;
+                    stats.max_iterations = stats.max_iterations.max(iterations);
+                    stats.last_iterations = iterations;
+                    if !converged {
+                        stats.nonconverged_ticks += 1;
+                        if !lp.record {
+                            return Err(RunError {
+                                tick: st.k,
+                                t: st.k as f64 * st.dt,
+                                message: format!(
+                                    "loop `{}` did not converge: its outputs still moved by more than the tolerance {:e} after {} iterations \
+                                     (the loop gain may be ≥ 1); raise max_iterations, change the gains, or set on_nonconvergence = \"record\"",
+                                    lp.name, lp.tolerance, lp.max_iterations
+                                ),
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        // 2. Update phase.
+        for b in 0..st.blocks.len() {
+            if st.active(b) {
+                st.update(b);
+            }
+        }
+        // 3. Delays, events, recording, metrics.
+        for d in st.delays.iter_mut() {
+            let slot = (st.k % d.ring.len() as u64) as usize;
+            d.ring[slot].copy_from(&st.signals[d.src]);
+        }
+        for (f, c) in st.event_flags.iter_mut().zip(st.event_counts.iter_mut()) {
+            if *f {
+                *c += 1;
+                *f = false;
+            }
+        }
+        if (self.data.len() + self.columns.len()) <= self.data.capacity() {
+            self.data.push(st.k as f64 * st.dt);
+            for &(g, i) in &self.record {
+                self.data.push(st.signals[g].as_vector()[i]);
+            }
+            for s in &self.loop_stats {
+                self.data.push(s.last_iterations as f64);
+            }
+        }
+        self.metrics.accumulate(&st.signals);
+        st.k += 1;
+        Ok(())
+    }
+
+    /// Runs all remaining ticks, calling `progress(k, N)` about every 1 % of the run.
+    pub fn run(&mut self, progress: &mut dyn FnMut(u64, u64)) -> Result<(), RunError> {
+        let every = (self.ticks / 100).max(1);
+        while self.state.k < self.ticks {
+            self.step()?;
+            if self.state.k % every == 0 {
+                progress(self.state.k, self.ticks);
+            }
+        }
+        Ok(())
+    }
+
+    /// Column names of the recording (`t`, then `block.port` or `block.port[i]`).
+    pub fn columns(&self) -> &[String] {
+        &self.columns
+    }
+
+    /// The recording, row-major (one row per tick run so far).
+    pub fn data(&self) -> &[f64] {
+        &self.data
+    }
+
+    /// Event names (`block.event`) and counts (ticks in which each happened).
+    pub fn events(&self) -> impl Iterator<Item = (&str, u64)> {
+        self.event_names
+            .iter()
+            .map(String::as_str)
+            .zip(self.state.event_counts.iter().copied())
+    }
+
+    /// Fixed-point loop statistics.
+    pub fn loop_stats(&self) -> &[LoopStats] {
+        &self.loop_stats
+    }
+
+    /// The metrics accumulated so far.
+    pub fn metrics(&self) -> &MetricsAcc {
+        &self.metrics
+    }
+
+    /// Block instance names, in file order.
+    pub fn block_names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The current value of output `port` of block `block` (by name), if it exists.
+    pub fn output(&self, block: &str, port: &str) -> Option<&Signal> {
+        let b = self.names.iter().position(|n| n == block)?;
+        let p = self.state.blocks[b]
+            .outputs()
+            .iter()
+            .position(|o| o.name == port)?;
+        self.state.signals.get(self.state.offsets[b] + p)
+    }
+
+    /// Shape of every output (for tools that inspect a built simulation).
+    pub fn output_shape(&self, block: &str, port: &str) -> Option<Shape> {
+        let s = self.output(block, port)?;
+        Some(match s {
+            Signal::Vector(v) => Shape::Vector(Some(v.len())),
+            Signal::Image(i) => Shape::Image {
+                width: i.width,
+                height: i.height,
+            },
+            Signal::Flow(f) => Shape::Flow {
+                capacity: f.capacity(),
+            },
+        })
+    }
+}
+
+/// Mixes the run seed with a block's instance name (FNV-1a then SplitMix64), so each block's random
+/// stream depends on the seed and its name only, not on the order of blocks in the file.
+pub fn mix_seed(seed: u64, name: &str) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in name.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    let mut z = seed ^ h;
+    z = z.wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,460 @@
+//! The scheduler's analysis: the port-level dependency graph built from the feedthrough
+//! declarations, algebraic loops as its strongly connected components, their `[[loop]]` policies,
+//! and the execution order.
+//!
+//! Nodes are ports. A wire with delay 0 is an edge from an output to an input; a block that
+//! declares feedthrough from input i to output o adds the edge i → o. A cycle in this graph is an
+//! algebraic loop: it runs only under a declared policy (`delay` turns one of its wires into a unit
+//! delay; `fixed_point` iterates its blocks within the tick).
+
+use std::collections::{BTreeSet, HashMap, VecDeque};
+
+use petgraph::algo::tarjan_scc;
+use petgraph::graph::{DiGraph, NodeIndex};
+
+use crate::diag::{Diagnostic, Diagnostics};
+use crate::model::{Instance, Wire};
+use crate::pipeline::{LoopPolicy, PipelineDef};
+
+/// One step of a tick's output phase.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Step {
+    /// Compute one block's outputs.
+    Block(usize),
+    /// Iterate a loop's blocks to a fixed point (index into [`Plan::loops`]).
+    FixedPoint(usize),
+    /// Blocks that form a cycle at block level but not at port level: running them in this
+    /// order `passes` times computes every output exactly (no tolerance involved).
+    Passes {
+        /// Blocks in file order.
+        blocks: Vec<usize>,
+        /// Number of sweeps.
+        passes: usize,
+    },
+}
+
+/// A loop resolved by fixed-point iteration.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FixedPointLoop {
+    /// Loop name (summary, iteration column).
+    pub name: String,
+    /// Its blocks in evaluation order.
+    pub blocks: Vec<usize>,
+    /// Convergence tolerance on the largest output change between iterations.
+    pub tolerance: f64,
+    /// Maximum iterations per tick.
+    pub max_iterations: u32,
+    /// Carry on when it does not converge (else the run stops).
+    pub record: bool,
+}
+
+/// The execution plan of a model.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Plan {
+    /// Output phase, in order.
+    pub steps: Vec<Step>,
+    /// Fixed-point loops.
+    pub loops: Vec<FixedPointLoop>,
+    /// Delay-policy loops: (name, wire index in the model).
+    pub delay_loops: Vec<(String, usize)>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+enum PortNode {
+    In(usize, usize),
+    Out(usize, usize),
+}
+
+struct PortGraph {
+    g: DiGraph<PortNode, Option<usize>>,
+}
+
+impl PortGraph {
+    fn new(instances: &[Instance], wires: &[Wire]) -> Self {
+        let mut g = DiGraph::new();
+        let mut idx: HashMap<PortNode, NodeIndex> = HashMap::new();
+        for (b, inst) in instances.iter().enumerate() {
+            for i in 0..inst.block.inputs().len() {
+                idx.insert(PortNode::In(b, i), g.add_node(PortNode::In(b, i)));
+            }
+            for o in 0..inst.block.outputs().len() {
+                idx.insert(PortNode::Out(b, o), g.add_node(PortNode::Out(b, o)));
+            }
+        }
+        for (b, inst) in instances.iter().enumerate() {
+            for i in 0..inst.block.inputs().len() {
+                for o in 0..inst.block.outputs().len() {
+                    if inst.block.feedthrough(i, o) {
+                        g.add_edge(idx[&PortNode::In(b, i)], idx[&PortNode::Out(b, o)], None);
+                    }
+                }
+            }
+        }
+        for (wi, w) in wires.iter().enumerate() {
+            if w.delay == 0 {
+                g.add_edge(
+                    idx[&PortNode::Out(w.from_block, w.from_port)],
+                    idx[&PortNode::In(w.to_block, w.to_port)],
+                    Some(wi),
+                );
+            }
+        }
+        PortGraph { g }
+    }
+
+    /// Strongly connected components that contain a cycle, each as (sorted block set, nodes).
+    fn loops(&self) -> Vec<(BTreeSet<usize>, Vec<NodeIndex>)> {
+        let mut out: Vec<(BTreeSet<usize>, Vec<NodeIndex>)> = tarjan_scc(&self.g)
+            .into_iter()
+            .filter(|c| c.len() > 1)
+            .map(|c| {
+                let blocks = c.iter().map(|n| block_of(self.g[*n])).collect();
+                (blocks, c)
+            })
+            .collect();
+        out.sort_by(|a, b| a.0.cmp(&b.0));
+        out
+    }
+
+    /// The shortest cycle within a component, as the wires it crosses, in order.
+    fn minimal_cycle(&self, comp: &[NodeIndex]) -> Vec<usize> {
+        let set: BTreeSet<NodeIndex> = comp.iter().copied().collect();
+        let mut best: Option<Vec<NodeIndex>> = None;
+        for &start in comp {
+            // BFS from start back to start, inside the component.
+            let mut prev: HashMap<NodeIndex, NodeIndex> = HashMap::new();
+            let mut q = VecDeque::from([start]);
+            let mut found = None;
+            'bfs: while let Some(n) = q.pop_front() {
+                for m in self.g.neighbors(n) {
+                    if !set.contains(&m) {
+                        continue;
+                    }
+                    if m == start {
+                        found = Some(n);
+                        break 'bfs;
+                    }
+                    if let std::collections::hash_map::Entry::Vacant(e) = prev.entry(m) {
+                        e.insert(n);
+                        q.push_back(m);
+                    }
+                }
+            }
+            if let Some(last) = found {
+                let mut path = vec![last];
+                let mut cur = last;
+                while cur != start {
+                    cur = prev[&cur];
+                    path.push(cur);
+                }
+                path.reverse();
+                if best.as_ref().map(|b| path.len() < b.len()).unwrap_or(true) {
+                    best = Some(path);
+                }
+            }
+        }
+        let path = best.unwrap_or_default();
+        // Collect the wire edges along the cycle path (closing back to its start).
+        let mut wires = Vec::new();
+        for i in 0..path.len() {
+            let (a, b) = (path[i], path[(i + 1) % path.len()]);
+            if let Some(e) = self.g.find_edge(a, b) {
+                if let Some(w) = self.g[e] {
+                    wires.push(w);
+                }
+            }
+        }
+        // Start the report at the wire leaving the first block in file order.
+        if let Some(pos) = (0..wires.len()).min_by_key(|&i| wires[i]) {
+            wires.rotate_left(pos);
+        }
+        wires
+    }
+}
+
+fn block_of(n: PortNode) -> usize {
+    match n {
+        PortNode::In(b, _) | PortNode::Out(b, _) => b,
+    }
+}
+
+/// Analyses loops and orders the blocks. A `delay` policy adds one tick of delay to its wire in
+/// `wires`. Every problem is reported with the file position of the wire or `[[loop]]` entry.
+pub fn plan(
+    def: &PipelineDef,
+    instances: &[Instance],
+    wires: &mut [Wire],
+) -> Result<Plan, Diagnostics> {
+    let src = &def.source;
+    let mut errors: Vec<Diagnostic> = Vec::new();
+    let names = |set: &BTreeSet<usize>| -> Vec<String> {
+        set.iter().map(|b| instances[*b].name.clone()).collect()
+    };
+    let wire_text = |wires: &[Wire], wi: usize| -> String {
+        let w = &def.wires[wires[wi].def];
+        let (l, _) = src.line_col(w.span.start);
+        format!("{} (line {l})", w.label())
+    };
+
+    let initial = PortGraph::new(instances, wires).loops();
+    let mut plan = Plan::default();
+    let mut fixed: Vec<(BTreeSet<usize>, usize)> = Vec::new();
+    let mut used = vec![false; def.loops.len()];
+
+    // Delay policies first: they change the graph.
+    for (li, l) in def.loops.iter().enumerate() {
+        let LoopPolicy::Delay { wire } = &l.policy else {
+            continue;
+        };
+        let set: BTreeSet<usize> = l
+            .blocks
+            .iter()
+            .filter_map(|n| instances.iter().position(|i| &i.name == n))
+            .collect();
+        let Some(wi) = wires
+            .iter()
+            .position(|w| def.wires[w.def].from == wire.0 && def.wires[w.def].to == wire.1)
+        else {
+            errors.push(src.diag(
+                l.span.start,
+                format!(
+                    "loop `{}`: there is no wire `{} -> {}` to delay",
+                    l.name, wire.0, wire.1
+                ),
+            ));
+            used[li] = true;
+            continue;
+        };
+        let in_loop = initial.iter().any(|(s, _)| {
+            *s == set && s.contains(&wires[wi].from_block) && s.contains(&wires[wi].to_block)
+        });
+        if !in_loop || set.len() != l.blocks.len() {
+            errors.push(src.diag(
+                l.span.start,
+                not_a_loop_message(&l.name, &l.blocks, &initial, instances),
+            ));
+        } else {
+            wires[wi].delay += 1;
+            plan.delay_loops.push((l.name.clone(), wi));
+        }
+        used[li] = true;
+    }
+
+    let graph = PortGraph::new(instances, wires);
+    for (set, comp) in graph.loops() {
+        let matching = def.loops.iter().enumerate().find(|(_, l)| {
+            matches!(l.policy, LoopPolicy::FixedPoint { .. }) && {
+                let s: BTreeSet<usize> = l
+                    .blocks
+                    .iter()
+                    .filter_map(|n| instances.iter().position(|i| &i.name == n))
+                    .collect();
+                s == set && s.len() == l.blocks.len()
+            }
+        });
+        match matching {
+            Some((li, l)) => {
+                used[li] = true;
+                if let LoopPolicy::FixedPoint {
+                    tolerance,
+                    max_iterations,
+                    record,
+                } = l.policy
+                {
+                    plan.loops.push(FixedPointLoop {
+                        name: l.name.clone(),
+                        blocks: set.iter().copied().collect(),
+                        tolerance,
+                        max_iterations,
+                        record,
+                    });
+                    fixed.push((set.clone(), plan.loops.len() - 1));
+                }
+            }
+            None => {
+                let cycle = graph.minimal_cycle(&comp);
+                let first = cycle
+                    .first()
+                    .map(|w| def.wires[wires[*w].def].span.start)
+                    .unwrap_or(0);
+                let block_list = names(&set);
+                let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
+                let path: Vec<String> = cycle.iter().map(|w| wire_text(wires, *w)).collect();
+                let delay_wire = cycle
+                    .last()
+                    .map(|w| def.wires[wires[*w].def].label())
+                    .unwrap_or_default();
+                let was_delayed = def.loops.iter().any(|l| {
+                    matches!(l.policy, LoopPolicy::Delay { .. })
+                        && l.blocks.iter().all(|b| block_list.contains(b))
+                });
+                let lead = if was_delayed {
+                    "algebraic loop remains after the delay policy"
+                } else {
+                    "algebraic loop"
+                };
+                errors.push(src.diag(
+                    first,
+                    format!(
+                        "{lead} between blocks {}: {} (each block passes its input to its output within the tick). \
+                         Resolve it with one of: [[loop]] blocks = [{}] policy = \"fixed_point\"; \
+                         [[loop]] blocks = [{}] policy = \"delay\" wire = \"{delay_wire}\"; or delay = 1 on one of these wires",
+                        block_list.iter().map(|b| format!("`{b}`")).collect::<Vec<_>>().join(", "),
+                        path.join(" ; "),
+                        quoted.join(", "),
+                        quoted.join(", "),
+                    ),
+                ));
+            }
+        }
+    }
+    let loops_now = graph.loops();
+    for (li, l) in def.loops.iter().enumerate() {
+        if !used[li] {
+            errors.push(src.diag(
+                l.span.start,
+                not_a_loop_message(&l.name, &l.blocks, &loops_now, instances),
+            ));
+        }
+    }
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+
+    // Order: a block-level graph over feedthrough dependencies, fixed-point loops collapsed.
+    let n = instances.len();
+    let mut group_of: Vec<Option<usize>> = vec![None; n];
+    for (set, li) in &fixed {
+        for b in set {
+            group_of[*b] = Some(*li);
+        }
+    }
+    // Super-nodes: one per free block, one per fixed-point loop.
+    let mut g: DiGraph<Vec<usize>, ()> = DiGraph::new();
+    let mut node_of = vec![NodeIndex::new(0); n];
+    let mut loop_node: HashMap<usize, NodeIndex> = HashMap::new();
+    for b in 0..n {
+        node_of[b] = match group_of[b] {
+            Some(li) => *loop_node
+                .entry(li)
+                .or_insert_with(|| g.add_node(plan.loops[li].blocks.clone())),
+            None => g.add_node(vec![b]),
+        };
+    }
+    for w in wires.iter() {
+        if w.delay > 0 {
+            continue;
+        }
+        let dst = &instances[w.to_block].block;
+        let ft = (0..dst.outputs().len()).any(|o| dst.feedthrough(w.to_port, o));
+        let (a, b) = (node_of[w.from_block], node_of[w.to_block]);
+        if ft && a != b && g.find_edge(a, b).is_none() {
+            g.add_edge(a, b, ());
+        }
+    }
+    // Condense block-level cycles that are not port-level loops into exact multi-pass steps.
+    let mut sccs = tarjan_scc(&g);
+    sccs.reverse(); // tarjan_scc yields reverse topological order
+                    // Kahn's algorithm over the condensation, ties broken by file order, for a readable, stable order.
+    let comp_of: HashMap<NodeIndex, usize> = sccs
+        .iter()
+        .enumerate()
+        .flat_map(|(ci, c)| c.iter().map(move |n| (*n, ci)))
+        .collect();
+    let nc = sccs.len();
+    let mut indeg = vec![0usize; nc];
+    let mut succ: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); nc];
+    for e in g.edge_indices() {
+        let (a, b) = g.edge_endpoints(e).expect("edge exists");
+        let (ca, cb) = (comp_of[&a], comp_of[&b]);
+        if ca != cb && succ[ca].insert(cb) {
+            indeg[cb] += 1;
+        }
+    }
+    let key = |ci: usize| -> usize {
+        sccs[ci]
+            .iter()
+            .flat_map(|nd| g[*nd].iter().copied())
+            .min()
+            .unwrap_or(0)
+    };
+    let mut ready: BTreeSet<(usize, usize)> = (0..nc)
+        .filter(|c| indeg[*c] == 0)
+        .map(|c| (key(c), c))
+        .collect();
+    while let Some(&(k, c)) = ready.iter().next() {
+        ready.remove(&(k, c));
+        let mut blocks: Vec<usize> = sccs[c]
+            .iter()
+            .flat_map(|nd| g[*nd].iter().copied())
+            .collect();
+        blocks.sort();
+        if sccs[c].len() == 1 {
+            match group_of[blocks[0]] {
+                Some(li) => plan.steps.push(Step::FixedPoint(li)),
+                None => plan.steps.push(Step::Block(blocks[0])),
+            }
+        } else {
+            let passes = blocks
+                .iter()
+                .map(|b| instances[*b].block.outputs().len())
+                .sum::<usize>()
+                + 1;
+            plan.steps.push(Step::Passes { blocks, passes });
+        }
+        for s in succ[c].clone() {
+            indeg[s] -= 1;
+            if indeg[s] == 0 {
+                ready.insert((key(s), s));
+            }
+        }
+    }
+    Ok(plan)
+}
+
+fn not_a_loop_message(
+    name: &str,
+    blocks: &[String],
+    loops: &[(BTreeSet<usize>, Vec<NodeIndex>)],
+    instances: &[Instance],
+) -> String {
+    let mut msg = format!(
+        "loop `{name}` names blocks [{}], which do not form an algebraic loop",
+        blocks.join(", ")
+    );
+    let unknown: Vec<&String> = blocks
+        .iter()
+        .filter(|b| !instances.iter().any(|i| &i.name == *b))
+        .collect();
+    if !unknown.is_empty() {
+        msg.push_str(&format!(
+            " (no block called {})",
+            unknown
+                .iter()
+                .map(|u| format!("`{u}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    if loops.is_empty() {
+        msg.push_str("; this pipeline has no algebraic loop: remove the [[loop]] entry");
+    } else {
+        let sets: Vec<String> = loops
+            .iter()
+            .map(|(s, _)| {
+                format!(
+                    "[{}]",
+                    s.iter()
+                        .map(|b| format!("\"{}\"", instances[*b].name))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                )
+            })
+            .collect();
+        msg.push_str(&format!(
+            "; the loops of this pipeline are: {}",
+            sets.join(", ")
+        ));
+    }
+    msg
+}

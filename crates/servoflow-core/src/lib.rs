@@ -1,0 +1,55 @@
+//! # servoflow-core
+//!
+//! servoflow's block-diagram framework. It knows nothing of vision or robotics: blocks with typed,
+//! named ports ([`block`]), a registry of block types by name ([`registry`]), pipeline files in
+//! TOML ([`pipeline`]), a port-level scheduler that finds algebraic loops and runs them under a
+//! declared policy ([`graph`], [`engine`]), and the run outputs ([`output`]).
+//!
+//! See `docs/architecture.md` for the concepts and the data flow of one tick.
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod block;
+pub mod diag;
+pub mod doc;
+pub mod engine;
+pub mod graph;
+pub mod metrics;
+pub mod model;
+pub mod output;
+pub mod params;
+pub mod pipeline;
+pub mod registry;
+pub mod signal;
+pub mod std_blocks;
+
+pub use block::{Block, Events, Inputs, Outputs, PortSpec, Setup, Tick};
+pub use diag::{Diagnostic, Diagnostics};
+pub use engine::{RunError, Simulation};
+pub use model::Model;
+pub use params::{ParamKind, ParamSpec, ParamValues};
+pub use pipeline::{LoadOptions, PipelineDef};
+pub use registry::{BlockType, Registry};
+pub use signal::{FlowSet, Image, Shape, Signal, SignalKind};
+
+use std::path::Path;
+
+/// Reads, resolves and builds a pipeline file in one call: the usual entry point.
+pub fn load_model(
+    path: &Path,
+    opts: &LoadOptions,
+    registry: &Registry,
+) -> Result<Model, Diagnostics> {
+    let src = pipeline::read_source(path)?;
+    load_model_from_source(&src, opts, registry)
+}
+
+/// Resolves and builds a pipeline from text already read.
+pub fn load_model_from_source(
+    src: &diag::Source,
+    opts: &LoadOptions,
+    registry: &Registry,
+) -> Result<Model, Diagnostics> {
+    let def = pipeline::load(src, opts)?;
+    model::build(def, registry)
+}

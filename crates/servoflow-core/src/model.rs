@@ -1,0 +1,486 @@
+//! Building a pipeline: instantiate each block from its type and params, resolve port shapes,
+//! check the wiring, and analyse the loops. The result, a [`Model`], is ready to allocate and run.
+
+use std::ops::Range;
+
+use crate::block::{Block, PortSpec};
+use crate::diag::{hint, Diagnostic, Diagnostics};
+use crate::graph::{self, Plan};
+use crate::params::ParamValues;
+use crate::pipeline::{PipelineDef, PortRef, RecordDef};
+use crate::registry::Registry;
+use crate::signal::Shape;
+
+/// A block instance in a built model.
+pub struct Instance {
+    /// Instance name.
+    pub name: String,
+    /// Type name.
+    pub type_name: String,
+    /// The block.
+    pub block: Box<dyn Block>,
+    /// Resolved parameter values (defaults filled).
+    pub params: ParamValues,
+    /// Sample period in base ticks.
+    pub period: u64,
+    /// Resolved input shapes.
+    pub input_shapes: Vec<Shape>,
+    /// Resolved output shapes.
+    pub output_shapes: Vec<Shape>,
+}
+
+/// A resolved wire between two instances, by index.
+#[derive(Clone, Debug)]
+pub struct Wire {
+    /// Source block index.
+    pub from_block: usize,
+    /// Source output index.
+    pub from_port: usize,
+    /// Destination block index.
+    pub to_block: usize,
+    /// Destination input index.
+    pub to_port: usize,
+    /// Ticks of delay (a `delay` loop policy adds one).
+    pub delay: u64,
+    /// Index of the wire in [`PipelineDef::wires`].
+    pub def: usize,
+}
+
+/// A port by index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct PortId {
+    /// Block index.
+    pub block: usize,
+    /// Output index.
+    pub port: usize,
+}
+
+/// A built pipeline: blocks, wires, resolved shapes and the execution plan.
+pub struct Model {
+    /// The loaded definition.
+    pub def: PipelineDef,
+    /// Block instances, in file order.
+    pub instances: Vec<Instance>,
+    /// Wires.
+    pub wires: Vec<Wire>,
+    /// Execution plan (order, loops).
+    pub plan: Plan,
+    /// Metric sources by key.
+    pub metrics: Vec<(String, PortId)>,
+    /// Recorded output ports, in column order.
+    pub record: Vec<PortId>,
+}
+
+impl Model {
+    /// Index of the block called `name`.
+    pub fn block_index(&self, name: &str) -> Option<usize> {
+        self.instances.iter().position(|i| i.name == name)
+    }
+    /// `block.port` name of an output.
+    pub fn port_name(&self, p: PortId) -> String {
+        format!(
+            "{}.{}",
+            self.instances[p.block].name,
+            self.instances[p.block].block.outputs()[p.port].name
+        )
+    }
+}
+
+/// Builds a model from a loaded pipeline, collecting every error.
+pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics> {
+    let src = def.source.clone();
+    let mut errors: Vec<Diagnostic> = Vec::new();
+    let mut err = |span: &Range<usize>, msg: String| errors.push(src.diag(span.start, msg));
+
+    // 1. Instantiate.
+    let mut instances: Vec<Option<Instance>> = Vec::new();
+    for b in &def.blocks {
+        let Some(bt) = registry.get(&b.type_name) else {
+            err(
+                &b.type_span,
+                format!(
+                    "unknown block type `{}`{}; `servoflow blocks` lists the registered types",
+                    b.type_name,
+                    hint(&b.type_name, registry.names())
+                ),
+            );
+            instances.push(None);
+            continue;
+        };
+        let mut ok = true;
+        let mut given = Vec::new();
+        for (k, v) in &b.params {
+            match bt.params.iter().find(|s| s.name == k.name) {
+                None => {
+                    ok = false;
+                    let names = bt.params.iter().map(|s| s.name);
+                    err(
+                        &k.span,
+                        format!(
+                            "block `{}` ({}) has no parameter `{}`{}",
+                            b.name.name,
+                            b.type_name,
+                            k.name,
+                            hint(&k.name, names)
+                        ),
+                    );
+                }
+                Some(spec) => match spec.kind.check(v) {
+                    Ok(()) => given.push((k.name.clone(), v.to_toml())),
+                    Err(e) => {
+                        ok = false;
+                        err(
+                            &v.span,
+                            format!("parameter `{}` of block `{}`: {e}", k.name, b.name.name),
+                        );
+                    }
+                },
+            }
+        }
+        if !ok {
+            instances.push(None);
+            continue;
+        }
+        let values = ParamValues::from_checked(&bt.params, &given);
+        match (bt.build)(&values) {
+            Ok(block) => {
+                let input_shapes = block.inputs().iter().map(|p| p.shape).collect();
+                let output_shapes = block.outputs().iter().map(|p| p.shape).collect();
+                instances.push(Some(Instance {
+                    name: b.name.name.clone(),
+                    type_name: b.type_name.clone(),
+                    block,
+                    params: values,
+                    period: b.period,
+                    input_shapes,
+                    output_shapes,
+                }))
+            }
+            Err(e) => {
+                err(
+                    &b.name.span,
+                    format!("block `{}` ({}): {e}", b.name.name, b.type_name),
+                );
+                instances.push(None);
+            }
+        }
+    }
+
+    // 2. Resolve wires.
+    let find_block = |name: &str| def.blocks.iter().position(|b| b.name.name == name);
+    let mut wires: Vec<Wire> = Vec::new();
+    let mut wired: Vec<Vec<Option<usize>>> = instances
+        .iter()
+        .map(|i| {
+            i.as_ref()
+                .map(|i| vec![None; i.block.inputs().len()])
+                .unwrap_or_default()
+        })
+        .collect();
+    for (wi, w) in def.wires.iter().enumerate() {
+        let resolve = |r: &PortRef,
+                       span: &Range<usize>,
+                       output: bool,
+                       err: &mut dyn FnMut(&Range<usize>, String)|
+         -> Option<(usize, usize)> {
+            let Some(bi) = find_block(&r.block) else {
+                err(
+                    span,
+                    format!(
+                        "no block `{}`{}",
+                        r.block,
+                        hint(&r.block, def.blocks.iter().map(|b| b.name.name.as_str()))
+                    ),
+                );
+                return None;
+            };
+            let inst = instances[bi].as_ref()?;
+            let ports: &[PortSpec] = if output {
+                inst.block.outputs()
+            } else {
+                inst.block.inputs()
+            };
+            match ports.iter().position(|p| p.name == r.port) {
+                Some(pi) => Some((bi, pi)),
+                None => {
+                    let what = if output { "output" } else { "input" };
+                    let names: Vec<&str> = ports.iter().map(|p| p.name.as_str()).collect();
+                    let other: &[PortSpec] = if output {
+                        inst.block.inputs()
+                    } else {
+                        inst.block.outputs()
+                    };
+                    let extra = if other.iter().any(|p| p.name == r.port) {
+                        format!(
+                            " (`{}` is an {} of it: wires go from an output to an input)",
+                            r.port,
+                            if output { "input" } else { "output" }
+                        )
+                    } else {
+                        hint(&r.port, names.iter().copied())
+                    };
+                    err(
+                        span,
+                        format!(
+                            "block `{}` ({}) has no {what} `{}`{extra}",
+                            r.block, inst.type_name, r.port
+                        ),
+                    );
+                    None
+                }
+            }
+        };
+        let from = resolve(&w.from, &w.from_span, true, &mut err);
+        let to = resolve(&w.to, &w.to_span, false, &mut err);
+        let (Some((fb, fp)), Some((tb, tp))) = (from, to) else {
+            continue;
+        };
+        if let Some(prev) = wired[tb][tp] {
+            let pw = &def.wires[prev];
+            let (l, _) = src.line_col(pw.span.start);
+            err(&w.to_span, format!("input `{}` is wired twice: here and at line {l} (`{}`); remove one of the wires", w.to, pw.label()));
+            continue;
+        }
+        wired[tb][tp] = Some(wi);
+        wires.push(Wire {
+            from_block: fb,
+            from_port: fp,
+            to_block: tb,
+            to_port: tp,
+            delay: w.delay,
+            def: wi,
+        });
+    }
+
+    // 3. Unwired inputs.
+    for (bi, inst) in instances.iter().enumerate() {
+        let Some(inst) = inst else { continue };
+        for (pi, p) in inst.block.inputs().iter().enumerate() {
+            if wired[bi][pi].is_none() && !p.optional {
+                err(
+                    &def.blocks[bi].name.span,
+                    format!(
+                        "input `{}.{}` is not wired: add a [[wire]] with to = \"{}.{}\" ({})",
+                        inst.name, p.name, inst.name, p.name, p.doc
+                    ),
+                );
+            }
+        }
+    }
+
+    // 4. Shapes: propagate vector lengths along wires and within groups until nothing changes.
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for w in &wires {
+            let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
+                continue;
+            };
+            let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
+            if let (Shape::Vector(x), Shape::Vector(y)) = (sa, sb) {
+                match (x, y) {
+                    (Some(n), None) => {
+                        set_len(instances[w.to_block].as_mut().unwrap(), false, w.to_port, n);
+                        changed = true;
+                    }
+                    (None, Some(n)) => {
+                        set_len(
+                            instances[w.from_block].as_mut().unwrap(),
+                            true,
+                            w.from_port,
+                            n,
+                        );
+                        changed = true;
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+    for w in &wires {
+        let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
+            continue;
+        };
+        let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
+        let wd = &def.wires[w.def];
+        if sa.kind() != sb.kind() {
+            err(
+                &wd.span,
+                format!(
+                    "`{}` carries a {} but `{}` expects a {}",
+                    wd.from,
+                    sa.kind(),
+                    wd.to,
+                    sb.kind()
+                ),
+            );
+        } else if sa != Shape::Vector(None) && sb != Shape::Vector(None) && !sa.fits(&sb) {
+            err(
+                &wd.span,
+                format!(
+                    "shape mismatch: `{}` is {sa} but `{}` is {sb}",
+                    wd.from, wd.to
+                ),
+            );
+        }
+    }
+    for (bi, inst) in instances.iter().enumerate() {
+        let Some(inst) = inst else { continue };
+        for (i, s) in inst.input_shapes.iter().enumerate() {
+            if *s == Shape::Vector(None) && wired[bi][i].is_some() {
+                err(&def.blocks[bi].name.span, format!("cannot infer the length of input `{}.{}` from the wiring; wire it from a port of known length", inst.name, inst.block.inputs()[i].name));
+            }
+        }
+        for (o, s) in inst.output_shapes.iter().enumerate() {
+            if *s == Shape::Vector(None) {
+                err(&def.blocks[bi].name.span, format!("cannot infer the length of output `{}.{}`: wire its input(s) from ports of known length", inst.name, inst.block.outputs()[o].name));
+            }
+        }
+    }
+    // Unwired optional inputs of unknown length get length 0.
+    for inst in instances.iter_mut().flatten() {
+        for s in inst.input_shapes.iter_mut() {
+            if *s == Shape::Vector(None) {
+                *s = Shape::Vector(Some(0));
+            }
+        }
+    }
+
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    let instances: Vec<Instance> = instances
+        .into_iter()
+        .map(|i| i.expect("no errors"))
+        .collect();
+
+    // 5. Loops and order.
+    let plan = graph::plan(&def, &instances, &mut wires)?;
+
+    // 6. Metrics and record.
+    let mut errors = Vec::new();
+    let find_output =
+        |r: &PortRef, span: &Range<usize>, errors: &mut Vec<Diagnostic>| -> Option<PortId> {
+            let Some(bi) = instances.iter().position(|i| i.name == r.block) else {
+                errors.push(src.diag(
+                    span.start,
+                    format!(
+                        "no block `{}`{}",
+                        r.block,
+                        hint(&r.block, instances.iter().map(|i| i.name.as_str()))
+                    ),
+                ));
+                return None;
+            };
+            let outs = instances[bi].block.outputs();
+            match outs.iter().position(|p| p.name == r.port) {
+                Some(pi) => Some(PortId {
+                    block: bi,
+                    port: pi,
+                }),
+                None => {
+                    errors.push(src.diag(
+                        span.start,
+                        format!(
+                            "block `{}` has no output `{}`{}",
+                            r.block,
+                            r.port,
+                            hint(&r.port, outs.iter().map(|p| p.name.as_str()))
+                        ),
+                    ));
+                    None
+                }
+            }
+        };
+    let mut metrics = Vec::new();
+    for (k, p, span) in &def.metrics {
+        if let Some(id) = find_output(p, span, &mut errors) {
+            let shape = instances[id.block].output_shapes[id.port];
+            let want = match k.as_str() {
+                "true_depth" | "depth_estimate" => Some(1),
+                "true_target_velocity" | "target_velocity_estimate" => Some(3),
+                _ => None,
+            };
+            match (shape, want) {
+                (Shape::Vector(Some(n)), Some(w)) if n != w => errors.push(src.diag(
+                    span.start,
+                    format!("metric `{k}` needs a vector[{w}] port, `{p}` is vector[{n}]"),
+                )),
+                (Shape::Vector(_), _) => metrics.push((k.clone(), id)),
+                _ => errors.push(src.diag(
+                    span.start,
+                    format!("metric `{k}` needs a numeric port, `{p}` is {shape}"),
+                )),
+            }
+        }
+    }
+    let record = match &def.record {
+        RecordDef::All => instances
+            .iter()
+            .enumerate()
+            .flat_map(|(bi, inst)| {
+                inst.output_shapes
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| matches!(s, Shape::Vector(_)))
+                    .map(move |(pi, _)| PortId {
+                        block: bi,
+                        port: pi,
+                    })
+            })
+            .collect(),
+        RecordDef::Signals(list) => {
+            let mut out = Vec::new();
+            for (p, span) in list {
+                if let Some(id) = find_output(p, span, &mut errors) {
+                    if matches!(instances[id.block].output_shapes[id.port], Shape::Vector(_)) {
+                        out.push(id);
+                    } else {
+                        errors.push(src.diag(
+                            span.start,
+                            format!("`{p}` is not numeric and cannot be recorded to signals.csv"),
+                        ));
+                    }
+                }
+            }
+            out
+        }
+    };
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    Ok(Model {
+        def,
+        instances,
+        wires,
+        plan,
+        metrics,
+        record,
+    })
+}
+
+fn set_len(inst: &mut Instance, output: bool, port: usize, n: usize) {
+    let group = if output {
+        inst.block.outputs()[port].group
+    } else {
+        inst.block.inputs()[port].group
+    };
+    let shapes = if output {
+        &mut inst.output_shapes
+    } else {
+        &mut inst.input_shapes
+    };
+    shapes[port] = Shape::Vector(Some(n));
+    if group != 0 {
+        for (i, p) in inst.block.inputs().iter().enumerate() {
+            if p.group == group && inst.input_shapes[i] == Shape::Vector(None) {
+                inst.input_shapes[i] = Shape::Vector(Some(n));
+            }
+        }
+        for (i, p) in inst.block.outputs().iter().enumerate() {
+            if p.group == group && inst.output_shapes[i] == Shape::Vector(None) {
+                inst.output_shapes[i] = Shape::Vector(Some(n));
+            }
+        }
+    }
+}

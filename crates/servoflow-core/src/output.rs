@@ -1,0 +1,220 @@
+//! Run outputs: `signals.csv`, `summary.json` and the resolved `pipeline.toml`, each written to a
+//! temporary file in the same folder and renamed, so an interrupted run never leaves a file that
+//! looks complete.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde_json::{json, Map, Value};
+
+use crate::engine::Simulation;
+use crate::model::Model;
+use crate::pipeline::{LoopPolicy, PipelineDef, RecordDef};
+
+/// Writes `bytes` to `path` atomically (temporary file + rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.partial-{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// The recording as CSV text: a header, then one row per tick. Numbers use Rust's shortest
+/// round-trip formatting, so equal runs give byte-identical files.
+pub fn signals_csv(sim: &Simulation) -> String {
+    let cols = sim.columns();
+    let data = sim.data();
+    let mut s = String::with_capacity(data.len() * 12);
+    s.push_str(&cols.join(","));
+    s.push('\n');
+    for row in data.chunks(cols.len()) {
+        for (i, x) in row.iter().enumerate() {
+            if i > 0 {
+                s.push(',');
+            }
+            use std::fmt::Write as _;
+            let _ = write!(s, "{x}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The summary object: samples, metrics, events, loop statistics and wall time.
+pub fn summary_json(
+    sim: &Simulation,
+    def: &PipelineDef,
+    wall_time_s: f64,
+    completed: bool,
+) -> Value {
+    let mut m = Map::new();
+    m.insert("samples".into(), json!(sim.k()));
+    m.insert("completed".into(), json!(completed));
+    if let Some(v) = &def.variant {
+        m.insert("variant".into(), json!(v));
+    }
+    m.insert("seed".into(), json!(def.run.seed));
+    m.insert("dt_s".into(), json!(def.run.dt));
+    sim.metrics().to_json(&mut m);
+    let mut ev = Map::new();
+    for (name, count) in sim.events() {
+        if count > 0 || !name.ends_with(".nonfinite_output") {
+            ev.insert(name.to_string(), json!(count));
+        }
+    }
+    m.insert("events".into(), Value::Object(ev));
+    if !sim.loop_stats().is_empty() {
+        let mut loops = Map::new();
+        for l in sim.loop_stats() {
+            let mean = if sim.k() > 0 {
+                l.total_iterations as f64 / sim.k() as f64
+            } else {
+                0.0
+            };
+            loops.insert(
+                l.name.clone(),
+                json!({"iterations_total": l.total_iterations, "iterations_mean": mean, "iterations_max": l.max_iterations, "nonconverged_ticks": l.nonconverged_ticks}),
+            );
+        }
+        m.insert("loops".into(), Value::Object(loops));
+    }
+    m.insert("wall_time_s".into(), json!(wall_time_s));
+    Value::Object(m)
+}
+
+/// The fully resolved pipeline (params substituted, variant applied, defaults filled) as TOML that
+/// servoflow can load again.
+pub fn resolved_pipeline_toml(model: &Model) -> String {
+    let def = &model.def;
+    let mut root = toml::Table::new();
+    let mut params = toml::Table::new();
+    for (k, v) in &def.params {
+        params.insert(k.clone(), v.clone());
+    }
+    root.insert("params".into(), toml::Value::Table(params));
+    let mut run = toml::Table::new();
+    run.insert("dt".into(), toml::Value::Float(def.run.dt));
+    run.insert("duration".into(), toml::Value::Float(def.run.duration));
+    run.insert("seed".into(), toml::Value::Integer(def.run.seed as i64));
+    root.insert("run".into(), toml::Value::Table(run));
+    let mut blocks = toml::Table::new();
+    for (inst, bd) in model.instances.iter().zip(&def.blocks) {
+        let mut t = toml::Table::new();
+        t.insert("type".into(), toml::Value::String(inst.type_name.clone()));
+        if bd.period != 1 {
+            t.insert(
+                "sample_period".into(),
+                toml::Value::Float(def.run.dt * bd.period as f64),
+            );
+        }
+        for (k, v) in inst.params.table() {
+            t.insert(k.clone(), v.clone());
+        }
+        blocks.insert(inst.name.clone(), toml::Value::Table(t));
+    }
+    root.insert("blocks".into(), toml::Value::Table(blocks));
+    let wires: Vec<toml::Value> = def
+        .wires
+        .iter()
+        .map(|w| {
+            let mut t = toml::Table::new();
+            t.insert("from".into(), toml::Value::String(w.from.to_string()));
+            t.insert("to".into(), toml::Value::String(w.to.to_string()));
+            if w.delay > 0 {
+                t.insert("delay".into(), toml::Value::Integer(w.delay as i64));
+            }
+            toml::Value::Table(t)
+        })
+        .collect();
+    root.insert("wire".into(), toml::Value::Array(wires));
+    if !def.loops.is_empty() {
+        let loops: Vec<toml::Value> = def
+            .loops
+            .iter()
+            .map(|l| {
+                let mut t = toml::Table::new();
+                t.insert("name".into(), toml::Value::String(l.name.clone()));
+                t.insert(
+                    "blocks".into(),
+                    toml::Value::Array(
+                        l.blocks
+                            .iter()
+                            .map(|b| toml::Value::String(b.clone()))
+                            .collect(),
+                    ),
+                );
+                match &l.policy {
+                    LoopPolicy::FixedPoint {
+                        tolerance,
+                        max_iterations,
+                        record,
+                    } => {
+                        t.insert("policy".into(), "fixed_point".into());
+                        t.insert("tolerance".into(), toml::Value::Float(*tolerance));
+                        t.insert(
+                            "max_iterations".into(),
+                            toml::Value::Integer(*max_iterations as i64),
+                        );
+                        t.insert(
+                            "on_nonconvergence".into(),
+                            (if *record { "record" } else { "error" }).into(),
+                        );
+                    }
+                    LoopPolicy::Delay { wire } => {
+                        t.insert("policy".into(), "delay".into());
+                        t.insert(
+                            "wire".into(),
+                            toml::Value::String(format!("{} -> {}", wire.0, wire.1)),
+                        );
+                    }
+                }
+                toml::Value::Table(t)
+            })
+            .collect();
+        root.insert("loop".into(), toml::Value::Array(loops));
+    }
+    if !def.metrics.is_empty() {
+        let mut t = toml::Table::new();
+        for (k, p, _) in &def.metrics {
+            t.insert(k.clone(), toml::Value::String(p.to_string()));
+        }
+        root.insert("metrics".into(), toml::Value::Table(t));
+    }
+    let mut rec = toml::Table::new();
+    match &def.record {
+        RecordDef::All => {
+            rec.insert("signals".into(), "all".into());
+        }
+        RecordDef::Signals(list) => {
+            rec.insert(
+                "signals".into(),
+                toml::Value::Array(
+                    list.iter()
+                        .map(|(p, _)| toml::Value::String(p.to_string()))
+                        .collect(),
+                ),
+            );
+        }
+    }
+    root.insert("record".into(), toml::Value::Table(rec));
+    let header = format!(
+        "# Resolved pipeline: {}{} (params substituted, defaults filled)\n",
+        def.source.name,
+        def.variant
+            .as_ref()
+            .map(|v| format!(", variant `{v}`"))
+            .unwrap_or_default()
+    );
+    header + &toml::to_string(&toml::Value::Table(root)).unwrap_or_default()
+}

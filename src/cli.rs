@@ -1,0 +1,273 @@
+//! The command line. [`main_with`] runs it over any registry, so a downstream crate can ship the
+//! full CLI with its own blocks added:
+//!
+//! ```no_run
+//! let mut reg = servoflow::registry();
+//! // my_crate::register(&mut reg);
+//! std::process::ExitCode::from(servoflow::cli::main_with(reg));
+//! ```
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use servoflow_core::pipeline::{read_source, variant_names};
+use servoflow_core::{load_model, load_model_from_source, Diagnostics, LoadOptions, Registry};
+
+use crate::describe;
+use crate::run::{default_out_dir, run_model, summary_text};
+
+/// servoflow: image-based visual servoing of moving targets, as TOML block diagrams.
+#[derive(Parser, Debug)]
+#[command(name = "servoflow", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one pipeline; print the summary; write signals.csv, summary.json, pipeline.toml.
+    Run {
+        /// Pipeline file (TOML).
+        file: PathBuf,
+        /// Variant to apply ([variants.NAME] of the file).
+        #[arg(long)]
+        variant: Option<String>,
+        /// Override a [params] value: NAME=VALUE (VALUE is parsed as TOML, else taken as text). Repeatable.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+        /// Seed of every random part (overrides [run] seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output folder (default runs/<file>-<variant>/).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not show a progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Check pipeline files and all their variants without running them.
+    Validate {
+        /// Pipeline files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Print the wired block diagram (loops and their policies marked).
+    Graph {
+        /// Pipeline file.
+        file: PathBuf,
+        /// Variant to apply.
+        #[arg(long)]
+        variant: Option<String>,
+        /// Output format.
+        #[arg(long, value_enum, default_value_t = GraphFormat::Dot)]
+        format: GraphFormat,
+    },
+    /// List the registered block types: ports, params (type, default, unit, doc), feedthrough.
+    Blocks {
+        /// Only this type.
+        #[arg(value_name = "TYPE")]
+        block_type: Option<String>,
+        /// Emit JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum GraphFormat {
+    Dot,
+    Mermaid,
+}
+
+fn parse_sets(sets: &[String]) -> Result<Vec<(String, String)>, String> {
+    sets.iter()
+        .map(|s| match s.split_once('=') {
+            Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_string(), v.to_string())),
+            _ => Err(format!("--set {s}: expected NAME=VALUE")),
+        })
+        .collect()
+}
+
+fn print_diags(d: &Diagnostics) {
+    for e in &d.0 {
+        eprintln!("{e}");
+    }
+}
+
+/// Runs the CLI with the given registry and returns the process exit code (0 ok, 1 pipeline or
+/// run error, 2 usage error).
+pub fn main_with(registry: Registry) -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+        }
+    };
+    match execute(cli, &registry) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(code) => ExitCode::from(code),
+    }
+}
+
+fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
+    match cli.command {
+        Command::Run {
+            file,
+            variant,
+            sets,
+            seed,
+            out,
+            quiet,
+        } => {
+            let sets = parse_sets(&sets).map_err(|e| {
+                eprintln!("error: {e}");
+                2u8
+            })?;
+            let opts = LoadOptions {
+                variant: variant.clone(),
+                sets,
+                seed,
+            };
+            let model = load_model(&file, &opts, reg).map_err(|d| {
+                print_diags(&d);
+                1u8
+            })?;
+            let dir = out.unwrap_or_else(|| default_out_dir(&file, variant.as_deref()));
+            let show = !quiet && std::io::stderr().is_terminal();
+            let bar = progress_bar(show, model.def.run.ticks);
+            let outcome =
+                run_model(model, Some(&dir), &mut |k, _| bar.set_position(k)).map_err(|e| {
+                    eprintln!("{}: {e}", file.display());
+                    1u8
+                })?;
+            bar.finish_and_clear();
+            print!("{}", summary_text(&outcome.summary));
+            println!("outputs: {}", dir.display());
+            if let Some(e) = outcome.error {
+                eprintln!("{}: run stopped at {e}", file.display());
+                return Err(1);
+            }
+            Ok(())
+        }
+        Command::Validate { files } => {
+            let mut failed = false;
+            for f in &files {
+                match validate_file(f, reg) {
+                    Ok(n) => println!(
+                        "{}: ok (base pipeline and {n} variant{})",
+                        f.display(),
+                        if n == 1 { "" } else { "s" }
+                    ),
+                    Err(d) => {
+                        print_diags(&d);
+                        failed = true;
+                    }
+                }
+            }
+            if failed {
+                Err(1)
+            } else {
+                Ok(())
+            }
+        }
+        Command::Graph {
+            file,
+            variant,
+            format,
+        } => {
+            let opts = LoadOptions {
+                variant,
+                ..Default::default()
+            };
+            let model = load_model(&file, &opts, reg).map_err(|d| {
+                print_diags(&d);
+                1u8
+            })?;
+            print!(
+                "{}",
+                describe::graph_text(&model, matches!(format, GraphFormat::Mermaid))
+            );
+            Ok(())
+        }
+        Command::Blocks { block_type, json } => {
+            let names: Vec<&str> = match &block_type {
+                Some(t) => {
+                    if reg.get(t).is_none() {
+                        eprintln!(
+                            "error: unknown block type `{t}`{}",
+                            servoflow_core::diag::hint(t, reg.names())
+                        );
+                        return Err(1);
+                    }
+                    vec![t.as_str()]
+                }
+                None => reg.names().collect(),
+            };
+            if json {
+                let all: Vec<serde_json::Value> = names
+                    .iter()
+                    .filter_map(|n| describe::block_type_json(reg, n))
+                    .collect();
+                let v = if block_type.is_some() {
+                    all.into_iter().next().unwrap_or_default()
+                } else {
+                    serde_json::Value::Array(all)
+                };
+                println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+            } else {
+                for n in names {
+                    if let Some(t) = describe::block_type_text(reg, n) {
+                        println!("{t}");
+                    }
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Checks a file's base pipeline and every variant; returns the number of variants.
+pub fn validate_file(file: &Path, reg: &Registry) -> Result<usize, Diagnostics> {
+    let src = read_source(file)?;
+    let mut errors = Vec::new();
+    if let Err(d) = load_model_from_source(&src, &LoadOptions::default(), reg) {
+        errors.extend(d.0);
+    }
+    let variants = variant_names(&src);
+    for v in &variants {
+        let opts = LoadOptions {
+            variant: Some(v.clone()),
+            ..Default::default()
+        };
+        if let Err(d) = load_model_from_source(&src, &opts, reg) {
+            for mut e in d.0 {
+                if !errors.contains(&e) {
+                    e.message = format!("[variant {v}] {}", e.message);
+                    errors.push(e);
+                }
+            }
+        }
+    }
+    if errors.is_empty() {
+        Ok(variants.len())
+    } else {
+        Err(Diagnostics(errors))
+    }
+}
+
+fn progress_bar(show: bool, ticks: u64) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(ticks);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} ticks ({eta})")
+    {
+        bar.set_style(style);
+    }
+    bar
+}

@@ -1,0 +1,139 @@
+//! Running one pipeline to an output folder: `signals.csv`, `summary.json`, `pipeline.toml`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde_json::Value;
+use servoflow_core::output::{resolved_pipeline_toml, signals_csv, summary_json, write_atomic};
+use servoflow_core::{Model, Simulation};
+
+/// What a finished (or stopped) run produced.
+pub struct RunOutcome {
+    /// The summary written to `summary.json`.
+    pub summary: Value,
+    /// The simulation after the run (recording, events, metrics).
+    pub sim: Simulation,
+    /// The run error, if it stopped early.
+    pub error: Option<String>,
+}
+
+/// The default output folder: `runs/<file stem>-<variant>/` (`base` without a variant).
+pub fn default_out_dir(file: &Path, variant: Option<&str>) -> PathBuf {
+    let stem = file
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "pipeline".into());
+    PathBuf::from("runs").join(format!("{stem}-{}", variant.unwrap_or("base")))
+}
+
+/// Runs a built model. With `out`, writes the output files there (each atomically). `progress`
+/// is called about every 1 % of the run.
+pub fn run_model(
+    model: Model,
+    out: Option<&Path>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<RunOutcome, String> {
+    let resolved = resolved_pipeline_toml(&model);
+    let def = model.def.clone();
+    let mut sim = Simulation::new(model)?;
+    let start = Instant::now();
+    let result = sim.run(progress);
+    let wall = start.elapsed().as_secs_f64();
+    let error = result.err().map(|e| e.to_string());
+    let mut summary = summary_json(&sim, &def, wall, error.is_none());
+    if let (Some(e), Some(obj)) = (&error, summary.as_object_mut()) {
+        obj.insert("error".into(), Value::String(e.clone()));
+    }
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
+        let w = |name: &str, bytes: &[u8]| {
+            write_atomic(&dir.join(name), bytes)
+                .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+        };
+        w("pipeline.toml", resolved.as_bytes())?;
+        w("signals.csv", signals_csv(&sim).as_bytes())?;
+        // The summary goes last: its presence (with "completed": true) marks a complete run.
+        w(
+            "summary.json",
+            (serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n").as_bytes(),
+        )?;
+    }
+    Ok(RunOutcome {
+        summary,
+        sim,
+        error,
+    })
+}
+
+/// A short human-readable summary for the terminal.
+pub fn summary_text(s: &Value) -> String {
+    let mut out = String::new();
+    let f = |v: &Value| {
+        v.as_f64()
+            .map(|x| format!("{x:.4}"))
+            .unwrap_or_else(|| v.to_string())
+    };
+    out.push_str(&format!("samples: {}\n", s["samples"]));
+    if let Some(e) = s.get("error_norm_px") {
+        out.push_str(&format!(
+            "visual error ‖e‖ [px]: max {}  mean {}  rms {}\n",
+            f(&e["max"]),
+            f(&e["mean"]),
+            f(&e["rms"])
+        ));
+    }
+    if let Some(z) = s.get("true_depth_m") {
+        out.push_str(&format!(
+            "true depth Z [m]: min {}  max {}\n",
+            f(&z["min"]),
+            f(&z["max"])
+        ));
+    }
+    if let Some(z) = s.get("depth_estimate_m") {
+        out.push_str(&format!(
+            "depth estimate Ẑ [m]: min {}  max {}  final {}\n",
+            f(&z["min"]),
+            f(&z["max"]),
+            f(&z["final"])
+        ));
+    }
+    if let Some(z) = s.get("depth_error_m") {
+        out.push_str(&format!(
+            "depth error |Ẑ−Z| [m]: rms {}  max {}\n",
+            f(&z["rms"]),
+            f(&z["max"])
+        ));
+    }
+    if let Some(v) = s.get("target_velocity_error_mps") {
+        let r = &v["rms"];
+        out.push_str(&format!(
+            "target velocity error RMS [m/s]: x {}  y {}  z {}\n",
+            f(&r[0]),
+            f(&r[1]),
+            f(&r[2])
+        ));
+    }
+    if let Some(ev) = s.get("events").and_then(|e| e.as_object()) {
+        let nz: Vec<String> = ev
+            .iter()
+            .filter(|(_, c)| c.as_u64().unwrap_or(0) > 0)
+            .map(|(k, c)| format!("{k} {c}"))
+            .collect();
+        if !nz.is_empty() {
+            out.push_str(&format!("events (ticks): {}\n", nz.join(", ")));
+        }
+    }
+    if let Some(l) = s.get("loops").and_then(|e| e.as_object()) {
+        for (k, v) in l {
+            out.push_str(&format!(
+                "loop {k}: {} iterations/tick on average, max {}, non-converged ticks {}\n",
+                f(&v["iterations_mean"]),
+                v["iterations_max"],
+                v["nonconverged_ticks"]
+            ));
+        }
+    }
+    out.push_str(&format!("wall time: {} s\n", f(&s["wall_time_s"])));
+    out
+}
