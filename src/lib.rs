@@ -19,5 +19,7 @@ use servoflow_core::Registry;
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     servoflow_core::std_blocks::register(&mut r);
+    servoflow_ibvs::register(&mut r);
+    servoflow_plant::register(&mut r);
     r
 }

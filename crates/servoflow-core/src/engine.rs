@@ -116,7 +116,9 @@ struct State {
 
 impl State {
     fn active(&self, b: usize) -> bool {
-        self.k % self.periods[b] == 0
+        // Most blocks run every tick: skip the 64-bit division (it dominated the tick's overhead).
+        let p = self.periods[b];
+        p == 1 || self.k % p == 0
     }
 
     fn tick(&self, b: usize) -> Tick {

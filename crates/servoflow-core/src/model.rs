@@ -318,8 +318,8 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
             err(
                 &wd.span,
                 format!(
-                    "shape mismatch: `{}` is {sa} but `{}` is {sb}",
-                    wd.from, wd.to
+                    "shape mismatch: `{}` is {sa} but `{}` is {sb}; wire `{}` from a port of shape {sb} (or change the source's length)",
+                    wd.from, wd.to, wd.to
                 ),
             );
         }

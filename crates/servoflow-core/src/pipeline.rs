@@ -12,7 +12,8 @@
 //!   merged into the base block's parameters;
 //! - `remove_wires = ["a.out -> b.in", ...]`;
 //! - `[[variants.V.wire]]`: wires added; one whose `to` is already wired replaces that wire;
-//! - `[[variants.V.loop]]`: loop policies added;
+//! - `[[variants.V.loop]]`: loop policies added; one naming the same set of blocks as a base
+//!   `[[loop]]` replaces it;
 //! - `metrics` (a table): keys replacing the base `[metrics]`.
 
 use std::ops::Range;
@@ -466,7 +467,15 @@ pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics
             }
             wires_nodes.push(w);
         }
-        loop_nodes.extend(array_of_tables(&mut cx, v.get("loop"), "loop"));
+        for l in array_of_tables(&mut cx, v.get("loop"), "loop") {
+            // A variant's loop policy replaces the base policy for the same set of blocks (as a
+            // variant wire replaces the wire into the same input).
+            let set = loop_block_set(&l);
+            if set.is_some() {
+                loop_nodes.retain(|x| loop_block_set(x) != set);
+            }
+            loop_nodes.push(l);
+        }
         if let Some(vm) = v.get("metrics").and_then(|m| m.as_table()) {
             for (k, val) in vm {
                 match metrics_nodes.iter_mut().find(|(x, _)| x.name == k.name) {
@@ -754,6 +763,19 @@ fn string_list(cx: &mut Ctx, n: &Node, what: &str) -> Vec<(String, Range<usize>)
             vec![]
         }
     }
+}
+
+/// The sorted block names of a `[[loop]]` node (`None` if `blocks` is not an array of strings).
+fn loop_block_set(l: &Node) -> Option<Vec<String>> {
+    let mut set = l
+        .get("blocks")?
+        .as_array()?
+        .iter()
+        .map(|b| b.as_str().map(str::to_string))
+        .collect::<Option<Vec<String>>>()?;
+    set.sort();
+    set.dedup();
+    Some(set)
 }
 
 fn normalise_label(s: &str) -> String {

@@ -114,6 +114,9 @@ pub struct FlowSet {
     pub cur: Vec<[f64; 2]>,
     /// Whether pair i is a valid track.
     pub valid: Vec<bool>,
+    /// Identity of track i: a consumer that filters per track restarts its filter when the id changes
+    /// (a re-seeded track).
+    pub ids: Vec<u64>,
     /// Number of pairs in use (≤ capacity).
     pub len: usize,
     /// Time between the two frames (s); 0 when there is no previous frame yet.
@@ -127,6 +130,7 @@ impl FlowSet {
             prev: vec![[0.0; 2]; capacity],
             cur: vec![[0.0; 2]; capacity],
             valid: vec![false; capacity],
+            ids: vec![0; capacity],
             len: 0,
             interval: 0.0,
         }
@@ -213,6 +217,7 @@ impl Signal {
                 a.prev[..b.len].copy_from_slice(&b.prev[..b.len]);
                 a.cur[..b.len].copy_from_slice(&b.cur[..b.len]);
                 a.valid[..b.len].copy_from_slice(&b.valid[..b.len]);
+                a.ids[..b.len].copy_from_slice(&b.ids[..b.len]);
                 a.len = b.len;
                 a.interval = b.interval;
             }

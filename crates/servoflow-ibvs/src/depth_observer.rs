@@ -1,0 +1,295 @@
+//! `depth_observer`: the nonlinear depth observer adapted to a moving target (eqs. 6–8 as
+//! corrected in `equations.md` §3; De Luca, Oriolo, Robuffo Giordano's construction).
+//!
+//! State x̂ = (f̂_u, f̂_v, 1/Ẑ), measurement y = f, input u = (v_c − v̂_P, ω_c):
+//! x̂̇ = α(x̂, y) u + β, β = (k1 e1, k2 e2, k3 (c1 e1 + c2 e2)), e = y − x̂₁₂,
+//! c = (−λu1 + y1u3, −λu2 + y2u3). Discretised by forward Euler with the input held over the
+//! sample, then x̂3 is clamped to [1/Z_max, 1/Z_min] (§10).
+
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Tick};
+
+/// Parameters of [`DepthObserver`].
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// λ, px.
+    pub focal_px: f64,
+    /// Innovation gain on f_u, 1/s.
+    pub k1: f64,
+    /// Innovation gain on f_v, 1/s.
+    pub k2: f64,
+    /// 1/Z adaptation gain, 1/(px²·m²).
+    pub k3: f64,
+    /// Depth clamp, lower bound (m).
+    pub z_min: f64,
+    /// Depth clamp, upper bound (m).
+    pub z_max: f64,
+    /// Initial estimate Ẑ₀ (m).
+    pub initial_depth: f64,
+    /// "a_priori" (output Ẑ_k = 1/x̂3,k, no feedthrough) or "a_posteriori" (output 1/x̂3,k+1).
+    pub mode: String,
+}
+
+/// The depth observer of §3 as a block.
+pub struct DepthObserver {
+    p: Params,
+    x: Vector3<f64>,
+    initialised: bool,
+    excitation: f64,
+    a_posteriori: bool,
+    inputs: Vec<PortSpec>,
+    outputs: Vec<PortSpec>,
+}
+
+const IN_FEATURE: usize = 0;
+const IN_TWIST: usize = 1;
+const IN_VP: usize = 2;
+const IN_VISIBLE: usize = 3;
+const EV_CLAMP: usize = 0;
+const EV_NONFINITE: usize = 1;
+const EV_LOST: usize = 2;
+
+/// One forward-Euler step of the observer (§3, "Discrete"): returns x̂_{k+1} (unclamped) and ‖c‖.
+/// `u` = (v_c − v̂_P, ω_c); `y` the measured feature (px).
+pub fn observer_step(
+    x: &Vector3<f64>,
+    y: &Vector2<f64>,
+    u: &[f64; 6],
+    p: &Params,
+    dt: f64,
+) -> (Vector3<f64>, f64) {
+    let l = p.focal_px;
+    let (y1, y2, z) = (y.x, y.y, x.z);
+    let [u1, u2, u3, u4, u5, u6] = *u;
+    let (e1, e2) = (y1 - x.x, y2 - x.y);
+    let c1 = -l * u1 + y1 * u3;
+    let c2 = -l * u2 + y2 * u3;
+    let d1 =
+        -l * z * u1 + y1 * z * u3 + y1 * y2 / l * u4 - (l + y1 * y1 / l) * u5 + y2 * u6 + p.k1 * e1;
+    let d2 =
+        -l * z * u2 + y2 * z * u3 + (l + y2 * y2 / l) * u4 - y1 * y2 / l * u5 - y1 * u6 + p.k2 * e2;
+    let d3 = z * z * u3 + y2 * z / l * u4 - y1 * z / l * u5 + p.k3 * (c1 * e1 + c2 * e2);
+    (
+        x + dt * Vector3::new(d1, d2, d3),
+        (c1 * c1 + c2 * c2).sqrt(),
+    )
+}
+
+/// The block type `depth_observer`.
+pub fn block_type() -> BlockType {
+    BlockType::new::<Params, _>(
+        "depth_observer",
+        "Depth observer for a moving target (§3, eqs. 6–8 corrected): x̂ = (f̂, 1/Ẑ), input u = (v_c − v̂_P, ω_c), forward Euler, \
+         1/Ẑ clamped to [1/z_max, 1/z_min]. Without `target_velocity` it is the static-target observer (u = ν). \
+         mode = \"a_posteriori\" outputs the depth already updated with this tick's input: it then has direct feedthrough \
+         and forms an algebraic loop with the disturbance observer and the law (§8), to be resolved by a fixed_point [[loop]].",
+        vec![
+            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
+            ParamSpec::float("k1", 10.0, "1/s", "innovation gain on f_u"),
+            ParamSpec::float("k2", 10.0, "1/s", "innovation gain on f_v"),
+            ParamSpec::float("k3", 2e-4, "1/(px²·m²)", "1/Z adaptation gain"),
+            ParamSpec::float("z_min", 0.05, "m", "depth clamp, lower bound"),
+            ParamSpec::float("z_max", 20.0, "m", "depth clamp, upper bound"),
+            ParamSpec::float("initial_depth", 1.0, "m", "initial estimate Ẑ₀"),
+            ParamSpec::choice("mode", &["a_priori", "a_posteriori"], "which estimate the `depth` output carries"),
+        ],
+        |p: Params| DepthObserver::new(p),
+    )
+}
+
+impl DepthObserver {
+    /// An observer with the given params.
+    pub fn new(p: Params) -> Result<Self, String> {
+        if !(p.z_min > 0.0 && p.z_max > p.z_min) {
+            return Err(format!(
+                "need 0 < z_min < z_max, got z_min = {}, z_max = {}",
+                p.z_min, p.z_max
+            ));
+        }
+        if !(p.initial_depth > 0.0) || !(p.focal_px > 0.0) {
+            return Err("initial_depth and focal_px must be > 0".into());
+        }
+        let a_posteriori = p.mode == "a_posteriori";
+        let x = Vector3::new(0.0, 0.0, 1.0 / p.initial_depth.clamp(p.z_min, p.z_max));
+        Ok(DepthObserver {
+            p,
+            x,
+            initialised: false,
+            excitation: 0.0,
+            a_posteriori,
+            inputs: vec![
+                PortSpec::vector("feature", 2, "measured feature y = f (px)"),
+                PortSpec::vector("twist", 6, "applied camera twist ν_k = (v_c, ω_c) (m/s, rad/s)"),
+                PortSpec::vector("target_velocity", 3, "target velocity estimate v̂_P (m/s); unwired = static target").optional(),
+                PortSpec::vector("visible", 1, "1 when the feature is measured; 0 holds the state").optional(),
+            ],
+            outputs: vec![
+                PortSpec::vector("depth", 1, "depth estimate Ẑ (m)"),
+                PortSpec::vector("state", 3, "observer state x̂ = (f̂_u [px], f̂_v [px], 1/Ẑ [1/m])"),
+                PortSpec::vector("excitation", 1, "‖c‖ of the input over the last sample (px·m/s): persistent excitation when > 0"),
+            ],
+        })
+    }
+
+    fn input(&self, inp: &dyn Inputs) -> Option<(Vector2<f64>, [f64; 6])> {
+        let f = inp.vector(IN_FEATURE);
+        let nu = inp.vector(IN_TWIST);
+        let mut u = [nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]];
+        if inp.is_connected(IN_VP) {
+            let vp = inp.vector(IN_VP);
+            for i in 0..3 {
+                u[i] -= vp[i];
+            }
+        }
+        let y = Vector2::new(f[0], f[1]);
+        (y.iter().all(|x| x.is_finite()) && u.iter().all(|x| x.is_finite())).then_some((y, u))
+    }
+
+    /// x̂_{k+1} from this tick's inputs (clamped), and whether the clamp acted.
+    fn next_state(&self, y: &Vector2<f64>, u: &[f64; 6], dt: f64) -> (Vector3<f64>, f64, bool) {
+        let x0 = if self.initialised {
+            self.x
+        } else {
+            Vector3::new(y.x, y.y, self.x.z)
+        };
+        let (mut x1, c) = observer_step(&x0, y, u, &self.p, dt);
+        let (lo, hi) = (1.0 / self.p.z_max, 1.0 / self.p.z_min);
+        let clamped = !(x1.z >= lo && x1.z <= hi);
+        if clamped {
+            x1.z = if x1.z.is_nan() {
+                x0.z
+            } else {
+                x1.z.clamp(lo, hi)
+            };
+        }
+        (x1, c, clamped)
+    }
+
+    fn lost(inp: &dyn Inputs) -> bool {
+        inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5
+    }
+}
+
+impl Block for DepthObserver {
+    fn inputs(&self) -> &[PortSpec] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        &self.outputs
+    }
+    fn feedthrough(&self, input: usize, output: usize) -> bool {
+        self.a_posteriori && output <= 1 && input != IN_VISIBLE
+    }
+    fn events(&self) -> &[&'static str] {
+        &["depth_clamped", "input_nonfinite", "feature_lost"]
+    }
+    fn allocate(&mut self, _: &Setup) -> Result<(), String> {
+        self.x = Vector3::new(
+            0.0,
+            0.0,
+            1.0 / self.p.initial_depth.clamp(self.p.z_min, self.p.z_max),
+        );
+        self.initialised = false;
+        self.excitation = 0.0;
+        Ok(())
+    }
+    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+        let x = if self.a_posteriori && !Self::lost(inp) {
+            match self.input(inp) {
+                Some((y, u)) => self.next_state(&y, &u, tick.dt).0,
+                None => self.x,
+            }
+        } else {
+            self.x
+        };
+        out.set_scalar(0, 1.0 / x.z);
+        out.set(1, x.as_slice());
+        out.set_scalar(2, self.excitation);
+    }
+    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+        if Self::lost(inp) {
+            ev.raise(EV_LOST);
+            // Re-initialise the feature part on re-acquisition; keep 1/Ẑ.
+            self.initialised = false;
+            return;
+        }
+        let Some((y, u)) = self.input(inp) else {
+            ev.raise(EV_NONFINITE);
+            return;
+        };
+        let (x1, c, clamped) = self.next_state(&y, &u, tick.dt);
+        if clamped {
+            ev.raise(EV_CLAMP);
+        }
+        self.x = x1;
+        self.excitation = c;
+        self.initialised = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> Params {
+        Params {
+            focal_px: 800.0,
+            k1: 10.0,
+            k2: 10.0,
+            k3: 2e-4,
+            z_min: 0.05,
+            z_max: 20.0,
+            initial_depth: 1.0,
+            mode: "a_priori".into(),
+        }
+    }
+
+    #[test]
+    fn true_state_is_a_fixed_point_of_the_error_dynamics() {
+        // With x̂ = x the innovation vanishes and x̂ follows the true dynamics ẋ = α(x, y)u exactly.
+        let p = params();
+        let (z, f) = (1.3, Vector2::new(40.0, -25.0));
+        let x = Vector3::new(f.x, f.y, 1.0 / z);
+        let u = [0.05, -0.02, 0.03, 0.01, -0.02, 0.005];
+        let (x1, _) = observer_step(&x, &f, &u, &p, 1e-6);
+        // Compare with the interaction-matrix feature rate.
+        let j = crate::interaction::interaction_matrix(&f, z, p.focal_px);
+        let fdot = j * nalgebra::Vector6::from_column_slice(&u);
+        assert!(((x1.x - x.x) / 1e-6 - fdot.x).abs() < 1e-9);
+        assert!(((x1.y - x.y) / 1e-6 - fdot.y).abs() < 1e-9);
+        // 1/Z rate: d(1/Z)/dt = −Ż/Z² with Ż = −u3 − (ω × P)_z.
+        let (xx, yy) = (f.x * z / p.focal_px, f.y * z / p.focal_px);
+        let zdot = -u[2] - (u[3] * yy - u[4] * xx);
+        assert!(((x1.z - x.z) / 1e-6 + zdot / (z * z)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lyapunov_cross_terms_cancel() {
+        // V = ½(e1² + e2² + e3²/k3): V̇ = −k1e1² − k2e2² + g e3²/k3 (§3), checked by finite differences.
+        let p = params();
+        let (z, f) = (1.2, Vector2::new(60.0, 30.0));
+        let x = Vector3::new(f.x, f.y, 1.0 / z);
+        let xh = Vector3::new(f.x - 0.7, f.y + 0.4, 1.0 / 1.5);
+        let u = [0.08, -0.05, 0.02, 0.01, 0.02, -0.01];
+        let h = 1e-7;
+        // True state moves with the same input (the observer sees y = x12).
+        let j = crate::interaction::interaction_matrix(&f, z, p.focal_px);
+        let fdot = j * nalgebra::Vector6::from_column_slice(&u);
+        let (xx, yy) = (f.x * z / p.focal_px, f.y * z / p.focal_px);
+        let zdot = -u[2] - (u[3] * yy - u[4] * xx);
+        let xdot = Vector3::new(fdot.x, fdot.y, -zdot / (z * z));
+        let (xh1, _) = observer_step(&xh, &f, &u, &p, h);
+        let e0 = x - xh;
+        let e1 = (x + h * xdot) - xh1;
+        let v = |e: &Vector3<f64>| 0.5 * (e.x * e.x + e.y * e.y + e.z * e.z / p.k3);
+        let vdot = (v(&e1) - v(&e0)) / h;
+        let g = (x.z + xh.z) * u[2] + (f.y * u[3] - f.x * u[4]) / p.focal_px;
+        let want = -p.k1 * e0.x * e0.x - p.k2 * e0.y * e0.y + g * e0.z * e0.z / p.k3;
+        assert!(
+            (vdot - want).abs() < 1e-3 * want.abs().max(1.0),
+            "V̇ {vdot} vs {want}"
+        );
+    }
+}

@@ -1,0 +1,468 @@
+//! `velocity_fusion`: the target velocity v̂_P from the DOB's orthogonal estimate and the focus of
+//! expansion of the target's optical flow (paper §IV-B, eq. 11; `equations.md` §5–§7, guards §10).
+//!
+//! Per tick, with the flow of the tracked target points over the last frame interval:
+//! 1. de-rotation with the previous twist's ω (§5, mid-point form):
+//!    p̄_i = (p_i,k + p_i,k−1)/2, d_i = (p_i,k − p_i,k−1) − Δt·J_ω(p̄_i)·ω_c,k−1;
+//! 2. lag-consistent filtering with the DOB pole (§7): d̄_i ← d̄_i + hΔt (d_i − d̄_i),
+//!    v̄_c ← v̄_c + h dt (v_c,k−1 − v̄_c);
+//! 3. an FOE estimator (§6) on {(p̄_i, d̄_i)}, the guards of §10, then μ (the along-ray relative
+//!    velocity) and v̂_P = v̂_⊥ + μ n(f), |μ| ≤ v_z,max.
+//!
+//! `fusion = "paper_literal"` implements the paper's recipe literally (v̂_R,xy = v̂_⊥,xy − v_c,xy(k−1)
+//! with the instantaneous FOE, v̂_Pz = v̂_Rz + v_cz(k−1)). It is **unstable in closed loop** (§7, §12.9):
+//! it is there to reproduce that finding, not to be used.
+
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+use servoflow_core::{
+    Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+};
+
+use crate::foe::{self, FoeMethod};
+use crate::interaction::{ray, rotational_jacobian};
+
+/// Parameters of [`VelocityFusion`].
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// λ, px.
+    pub focal_px: f64,
+    /// h, rad/s: the DOB bandwidth, used as the pole of the lag-consistent filters.
+    pub bandwidth: f64,
+    /// FOE estimator.
+    pub method: String,
+    /// "lag_consistent" (reference) or "paper_literal" (unstable, §7).
+    pub fusion: String,
+    /// |μ| saturation, m/s.
+    pub vz_max: f64,
+    /// Minimum valid tracks.
+    pub min_tracks: u64,
+    /// Minimum median ‖d̄‖, px per frame.
+    pub min_flow_px: f64,
+    /// Maximum s3/s2 of the homogeneous LS.
+    pub max_singular_ratio: f64,
+    /// Minimum angle between the FOE direction and the target ray, degrees.
+    pub min_ray_angle_deg: f64,
+    /// Optional extra low-pass on μ, rad/s (0 = off).
+    pub mu_bandwidth: f64,
+    /// Image width, px (border guard and matched-filter window).
+    pub width: f64,
+    /// Image height, px.
+    pub height: f64,
+    /// Border margin m: the FOE is unavailable when |f_u| > W/2 − m or |f_v| > H/2 − m (px).
+    pub border_margin_px: f64,
+    /// Matched filter coarse step s1, px.
+    pub mf_coarse_px: f64,
+    /// Matched filter fine step s2, px.
+    pub mf_fine_px: f64,
+    /// Matched filter line half-length t_max, px.
+    pub mf_line_half_length_px: f64,
+    /// Capacity of the flow input (tracks).
+    pub max_tracks: u64,
+}
+
+const IN_VPERP: usize = 0;
+const IN_FEATURE: usize = 1;
+const IN_DEPTH: usize = 2;
+const IN_TWIST: usize = 3;
+const IN_FLOW: usize = 4;
+const IN_VISIBLE: usize = 5;
+
+const EV_FEW: usize = 0;
+const EV_SMALL: usize = 1;
+const EV_AMBIG: usize = 2;
+const EV_AT_TARGET: usize = 3;
+const EV_OUTSIDE: usize = 4;
+const EV_BORDER: usize = 5;
+const EV_SAT: usize = 6;
+const EV_NONFINITE: usize = 7;
+
+/// Lag-consistent DOB + FOE fusion (§7) as a block.
+pub struct VelocityFusion {
+    p: Params,
+    method: FoeMethod,
+    literal: bool,
+    min_sin: f64,
+    // Committed state.
+    dbar: Vec<[f64; 2]>,
+    dbar_id: Vec<u64>,
+    dbar_ok: Vec<bool>,
+    vbar: Vector3<f64>,
+    v_prev: Vector3<f64>,
+    w_prev: Vector3<f64>,
+    mu: f64,
+    mu_f: f64,
+    // Pending (computed by `output`, committed by `update`).
+    dnew: Vec<[f64; 2]>,
+    dnew_ok: Vec<bool>,
+    mu_new: f64,
+    mu_f_new: f64,
+    // Scratch.
+    pts: Vec<[f64; 2]>,
+    fls: Vec<[f64; 2]>,
+    dirs: Vec<[f64; 2]>,
+    norms: Vec<f64>,
+    inputs: Vec<PortSpec>,
+    outputs: Vec<PortSpec>,
+}
+
+/// The block type `velocity_fusion`.
+pub fn block_type() -> BlockType {
+    BlockType::new::<Params, _>(
+        "velocity_fusion",
+        "Target velocity from DOB + focus of expansion (eq. 11, §5–§7): de-rotated flows (mid-point, previous ω), \
+         lag-consistent low-pass with the DOB pole, an FOE estimator, guards (§10), then v̂_P = v̂_⊥ + μ·n(f). \
+         fusion = \"paper_literal\" is the paper's literal recipe, unstable in closed loop (§7): for reproducing that finding only.",
+        vec![
+            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
+            ParamSpec::float("bandwidth", 5.0, "rad/s", "h, the DOB bandwidth (pole of the lag-consistent filters)"),
+            ParamSpec::choice("method", &FoeMethod::NAMES, "FOE estimator (§6): homogeneous LS, line LS, matched filter 2-D / line, divergence fit"),
+            ParamSpec::choice("fusion", &["lag_consistent", "paper_literal"], "lag_consistent (§7, reference) or paper_literal (unstable in closed loop)"),
+            ParamSpec::float("vz_max", 0.5, "m/s", "saturation |μ| ≤ v_z,max"),
+            ParamSpec::uint("min_tracks", 6, "-", "hold μ with fewer valid tracks"),
+            ParamSpec::float("min_flow_px", 1e-6, "px", "hold μ when the median ‖d̄‖ is below this"),
+            ParamSpec::float("max_singular_ratio", 0.3, "-", "hold μ when s3/s2 of the homogeneous LS exceeds this"),
+            ParamSpec::float("min_ray_angle_deg", 2.0, "deg", "hold μ when the FOE direction is within this angle of the target ray"),
+            ParamSpec::float("mu_bandwidth", 0.0, "rad/s", "extra low-pass on μ (h_z); 0 = off"),
+            ParamSpec::float("width", 640.0, "px", "image width W"),
+            ParamSpec::float("height", 480.0, "px", "image height H"),
+            ParamSpec::float("border_margin_px", 30.0, "px", "FOE unavailable within this margin of the image border"),
+            ParamSpec::float("mf_coarse_px", 16.0, "px", "matched filter coarse grid step s1"),
+            ParamSpec::float("mf_fine_px", 1.0, "px", "matched filter fine grid step s2"),
+            ParamSpec::float("mf_line_half_length_px", 4000.0, "px", "matched filter line search half-length t_max"),
+            ParamSpec::uint("max_tracks", 256, "-", "capacity of the flow input"),
+        ],
+        |p: Params| VelocityFusion::new(p),
+    )
+}
+
+impl VelocityFusion {
+    /// A fusion block with the given params.
+    pub fn new(p: Params) -> Result<Self, String> {
+        let method = FoeMethod::from_name(&p.method)
+            .ok_or_else(|| format!("unknown method `{}`", p.method))?;
+        if !(p.mf_coarse_px > 0.0 && p.mf_fine_px > 0.0) {
+            return Err("mf_coarse_px and mf_fine_px must be > 0".into());
+        }
+        let cap = p.max_tracks as usize;
+        Ok(VelocityFusion {
+            method,
+            literal: p.fusion == "paper_literal",
+            min_sin: p.min_ray_angle_deg.to_radians().sin(),
+            dbar: vec![[0.0; 2]; cap],
+            dbar_id: vec![u64::MAX; cap],
+            dbar_ok: vec![false; cap],
+            vbar: Vector3::zeros(),
+            v_prev: Vector3::zeros(),
+            w_prev: Vector3::zeros(),
+            mu: 0.0,
+            mu_f: 0.0,
+            dnew: vec![[0.0; 2]; cap],
+            dnew_ok: vec![false; cap],
+            mu_new: 0.0,
+            mu_f_new: 0.0,
+            pts: vec![[0.0; 2]; cap],
+            fls: vec![[0.0; 2]; cap],
+            dirs: vec![[0.0; 2]; cap],
+            norms: vec![0.0; cap],
+            inputs: vec![
+                PortSpec::vector("dob_velocity", 3, "v̂_⊥ from the disturbance observer (m/s)"),
+                PortSpec::vector("feature", 2, "measured target feature f (px)"),
+                PortSpec::vector(
+                    "depth",
+                    1,
+                    "depth estimate Ẑ (m), used by the divergence fit",
+                ),
+                PortSpec::vector(
+                    "twist",
+                    6,
+                    "applied camera twist ν_k (m/s, rad/s); used from the next tick on",
+                ),
+                PortSpec::typed(
+                    "flow",
+                    Shape::Flow { capacity: cap },
+                    "tracked target points, previous → current frame (px)",
+                ),
+                PortSpec::vector("visible", 1, "1 when the feature is measured").optional(),
+            ],
+            outputs: vec![
+                PortSpec::vector(
+                    "velocity",
+                    3,
+                    "target velocity estimate v̂_P = v̂_⊥ + μ n (m/s, camera frame)",
+                ),
+                PortSpec::vector("mu", 1, "along-ray relative velocity μ (m/s)"),
+                PortSpec::vector(
+                    "camera_velocity_filtered",
+                    3,
+                    "v̄_c, the camera velocity low-passed with the DOB pole (m/s)",
+                ),
+            ],
+            p,
+        })
+    }
+
+    /// Computes μ for this tick (or `None` to hold it), filling the pending d̄.
+    fn estimate_mu(
+        &mut self,
+        inp: &dyn Inputs,
+        vperp: &Vector3<f64>,
+        f: &Vector2<f64>,
+        z: f64,
+        n: &Vector3<f64>,
+        ev: &mut Events,
+    ) -> Option<f64> {
+        let flow = inp.signal(IN_FLOW).as_flow()?;
+        let dtf = flow.interval;
+        let len = flow.len.min(self.dnew.len());
+        for i in 0..self.dnew_ok.len() {
+            self.dnew_ok[i] = false;
+        }
+        if dtf <= 0.0 || len == 0 {
+            return None;
+        }
+        let h = self.p.bandwidth;
+        let mut m = 0;
+        for i in 0..len {
+            if !flow.valid[i] {
+                continue;
+            }
+            let (a, b) = (flow.prev[i], flow.cur[i]);
+            let pbar = Vector2::new(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
+            let rot = rotational_jacobian(&pbar, self.p.focal_px) * self.w_prev * dtf;
+            let d = [b[0] - a[0] - rot.x, b[1] - a[1] - rot.y];
+            if !(d[0].is_finite() && d[1].is_finite()) {
+                continue;
+            }
+            let same = self.dbar_ok[i] && self.dbar_id[i] == flow.ids[i];
+            let dn = if same {
+                [
+                    self.dbar[i][0] + h * dtf * (d[0] - self.dbar[i][0]),
+                    self.dbar[i][1] + h * dtf * (d[1] - self.dbar[i][1]),
+                ]
+            } else {
+                d
+            };
+            self.dnew[i] = dn;
+            self.dnew_ok[i] = true;
+            self.pts[m] = [pbar.x, pbar.y];
+            self.fls[m] = if self.literal { d } else { dn };
+            self.norms[m] = (self.fls[m][0].powi(2) + self.fls[m][1].powi(2)).sqrt();
+            m += 1;
+        }
+        let half_w = 0.5 * self.p.width - self.p.border_margin_px;
+        let half_h = 0.5 * self.p.height - self.p.border_margin_px;
+        if f.x.abs() > half_w || f.y.abs() > half_h {
+            ev.raise(EV_BORDER);
+            return None;
+        }
+        if m < self.p.min_tracks as usize || m < 2 {
+            ev.raise(EV_FEW);
+            return None;
+        }
+        let mid = m / 2;
+        self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        if !(self.norms[mid] >= self.p.min_flow_px) {
+            ev.raise(EV_SMALL);
+            return None;
+        }
+        let (pts, fls) = (&self.pts[..m], &self.fls[..m]);
+        let lambda = self.p.focal_px;
+        if self.literal {
+            let (q, ratio) = foe::homogeneous_ls(pts, fls, lambda)?;
+            if ratio > self.p.max_singular_ratio {
+                ev.raise(EV_AMBIG);
+                return None;
+            }
+            // v̂_R,xy = v̂_P,xy − v_c,xy(k−1); v̂_Rz from q ∝ v_R; v̂_Pz = v̂_Rz + v_cz(k−1).
+            let (rx, ry) = (vperp.x - self.v_prev.x, vperp.y - self.v_prev.y);
+            let qq = q.x * q.x + q.y * q.y;
+            if qq <= 0.0 {
+                return None;
+            }
+            let vrz = q.z * (q.x * rx + q.y * ry) / qq;
+            return Some(vrz + self.v_prev.z);
+        }
+        let a = vperp - self.vbar;
+        let mut mean_d = [0.0, 0.0];
+        for d in fls {
+            mean_d[0] += d[0] / m as f64;
+            mean_d[1] += d[1] / m as f64;
+        }
+        let dn = (mean_d[0].powi(2) + mean_d[1].powi(2)).sqrt();
+        let dp = if dn > 0.0 {
+            [mean_d[0] / dn, mean_d[1] / dn]
+        } else {
+            [0.0, 0.0]
+        };
+        let q = match self.method {
+            FoeMethod::HomogeneousLs => {
+                let (q, ratio) = foe::homogeneous_ls(pts, fls, lambda)?;
+                if ratio > self.p.max_singular_ratio {
+                    ev.raise(EV_AMBIG);
+                    return None;
+                }
+                q
+            }
+            FoeMethod::LineLs => return foe::line_ls(pts, fls, lambda, &a, n),
+            FoeMethod::Divergence => {
+                let b = foe::divergence_fit(pts, fls, &[f.x, f.y])?;
+                let vrz = -z * b / dtf;
+                if n.z.abs() < 1e-12 {
+                    return None;
+                }
+                return Some((vrz + self.vbar.z - vperp.z) / n.z);
+            }
+            FoeMethod::MatchedFilter2d => {
+                foe::unit_directions(fls, &mut self.dirs[..m]);
+                let r = foe::matched_filter_2d(
+                    pts,
+                    &self.dirs[..m],
+                    0.5 * self.p.width,
+                    0.5 * self.p.height,
+                    self.p.mf_coarse_px,
+                    self.p.mf_fine_px,
+                );
+                if r.on_border {
+                    ev.raise(EV_OUTSIDE);
+                    Vector3::new(dp[0], dp[1], 0.0)
+                } else {
+                    foe::direction_of_pixel(&r.foe, lambda)
+                }
+            }
+            FoeMethod::MatchedFilterLine => {
+                foe::unit_directions(fls, &mut self.dirs[..m]);
+                let r = foe::matched_filter_line(
+                    pts,
+                    &self.dirs[..m],
+                    &[f.x, f.y],
+                    &dp,
+                    self.p.mf_line_half_length_px,
+                    self.p.mf_coarse_px,
+                    self.p.mf_fine_px,
+                );
+                if r.on_border {
+                    ev.raise(EV_OUTSIDE);
+                    return None;
+                }
+                foe::direction_of_pixel(&r.foe, lambda)
+            }
+        };
+        match foe::mu_from_direction(&a, n, &q, self.min_sin) {
+            Some(mu) => Some(mu),
+            None => {
+                ev.raise(EV_AT_TARGET);
+                None
+            }
+        }
+    }
+}
+
+impl Block for VelocityFusion {
+    fn inputs(&self) -> &[PortSpec] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        &self.outputs
+    }
+    fn feedthrough(&self, input: usize, output: usize) -> bool {
+        input != IN_TWIST && output != 2
+    }
+    fn events(&self) -> &[&'static str] {
+        &[
+            "foe_few_tracks",
+            "foe_small_flow",
+            "foe_ambiguous",
+            "foe_at_target",
+            "foe_outside_window",
+            "foe_near_border",
+            "mu_saturated",
+            "input_nonfinite",
+        ]
+    }
+    fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
+        if let Shape::Flow { capacity } = setup.input_shapes[IN_FLOW] {
+            if capacity > self.dbar.len() {
+                return Err(format!(
+                    "flow input has capacity {capacity} > max_tracks {}",
+                    self.dbar.len()
+                ));
+            }
+        }
+        self.dbar_ok.iter_mut().for_each(|x| *x = false);
+        self.vbar = Vector3::zeros();
+        self.v_prev = Vector3::zeros();
+        self.w_prev = Vector3::zeros();
+        self.mu = 0.0;
+        self.mu_f = 0.0;
+        Ok(())
+    }
+    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+        let v = inp.vector(IN_VPERP);
+        let vperp = Vector3::new(v[0], v[1], v[2]);
+        let fv = inp.vector(IN_FEATURE);
+        let f = Vector2::new(fv[0], fv[1]);
+        let z = inp.scalar(IN_DEPTH);
+        let lost = inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5;
+        let finite = vperp.iter().chain(f.iter()).all(|x| x.is_finite()) && z.is_finite();
+        if !finite {
+            ev.raise(EV_NONFINITE);
+        }
+        let n = ray(&f, self.p.focal_px);
+        let raw = if lost || !finite {
+            None
+        } else {
+            self.estimate_mu(inp, &vperp, &f, z, &n, ev)
+        };
+        let vz_max = self.p.vz_max;
+        let mut mu = match raw {
+            Some(m) if m.is_finite() => m,
+            _ => self.mu,
+        };
+        if mu.abs() > vz_max {
+            ev.raise(EV_SAT);
+            mu = mu.clamp(-vz_max, vz_max);
+        }
+        self.mu_new = mu;
+        let mu_out = if self.p.mu_bandwidth > 0.0 {
+            self.mu_f_new = self.mu_f + self.p.mu_bandwidth * tick.dt * (mu - self.mu_f);
+            self.mu_f_new
+        } else {
+            mu
+        };
+        let vp = if !finite {
+            Vector3::zeros()
+        } else if self.literal {
+            Vector3::new(vperp.x, vperp.y, mu_out)
+        } else {
+            vperp + mu_out * n
+        };
+        out.set(0, vp.as_slice());
+        out.set_scalar(1, mu_out);
+        out.set(2, self.vbar.as_slice());
+    }
+    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
+        let nu = inp.vector(IN_TWIST);
+        let flow = inp.signal(IN_FLOW).as_flow();
+        for i in 0..self.dbar.len() {
+            if self.dnew_ok[i] {
+                self.dbar[i] = self.dnew[i];
+                self.dbar_ok[i] = true;
+                if let Some(fl) = flow {
+                    self.dbar_id[i] = fl.ids[i];
+                }
+            } else if flow.map(|fl| i < fl.len && !fl.valid[i]).unwrap_or(false) {
+                self.dbar_ok[i] = false;
+            }
+        }
+        self.mu = self.mu_new;
+        self.mu_f = self.mu_f_new;
+        if nu.iter().all(|x| x.is_finite()) {
+            let v = Vector3::new(nu[0], nu[1], nu[2]);
+            self.vbar += self.p.bandwidth * tick.dt * (v - self.vbar);
+            self.v_prev = v;
+            self.w_prev = Vector3::new(nu[3], nu[4], nu[5]);
+        }
+    }
+}
