@@ -16,6 +16,23 @@ use servoflow_core::pipeline::{read_source, variant_names};
 use servoflow_core::{load_model, load_model_from_source, Diagnostics, LoadOptions, Registry};
 
 use crate::describe;
+
+/// `print!` that does not panic when stdout is closed (`servoflow blocks | head`): the output is
+/// simply dropped, as the reader asked for no more.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `println!` that does not panic when stdout is closed (see `out!`).
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
 use crate::run::{default_out_dir, run_model, summary_text};
 
 /// servoflow: image-based visual servoing of moving targets, as TOML block diagrams.
@@ -145,8 +162,8 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
                     1u8
                 })?;
             bar.finish_and_clear();
-            print!("{}", summary_text(&outcome.summary));
-            println!("outputs: {}", dir.display());
+            out!("{}", summary_text(&outcome.summary));
+            outln!("outputs: {}", dir.display());
             if let Some(e) = outcome.error {
                 eprintln!("{}: run stopped at {e}", file.display());
                 return Err(1);
@@ -157,7 +174,7 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             let mut failed = false;
             for f in &files {
                 match validate_file(f, reg) {
-                    Ok(n) => println!(
+                    Ok(n) => outln!(
                         "{}: ok (base pipeline and {n} variant{})",
                         f.display(),
                         if n == 1 { "" } else { "s" }
@@ -187,7 +204,7 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
                 print_diags(&d);
                 1u8
             })?;
-            print!(
+            out!(
                 "{}",
                 describe::graph_text(&model, matches!(format, GraphFormat::Mermaid))
             );
@@ -217,11 +234,11 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
                 } else {
                     serde_json::Value::Array(all)
                 };
-                println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+                outln!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
             } else {
                 for n in names {
                     if let Some(t) = describe::block_type_text(reg, n) {
-                        println!("{t}");
+                        outln!("{t}");
                     }
                 }
             }

@@ -101,6 +101,10 @@ impl Node {
     pub fn type_name(&self) -> &'static str {
         self.value.type_name()
     }
+    /// The type name with its article ("a string", "an integer"), for error messages.
+    pub fn a_type_name(&self) -> &'static str {
+        self.value.a_type_name()
+    }
     /// Converts into a plain `toml::Value` (positions dropped), e.g. to deserialize block params with serde.
     pub fn to_toml(&self) -> toml::Value {
         match &self.value {
@@ -156,6 +160,18 @@ impl Node {
 }
 
 impl Value {
+    /// The type name with its article ("a string", "an integer"), for error messages.
+    pub fn a_type_name(&self) -> &'static str {
+        match self {
+            Value::Str(_) => "a string",
+            Value::Int(_) => "an integer",
+            Value::Float(_) => "a float",
+            Value::Bool(_) => "a boolean",
+            Value::Datetime(_) => "a datetime",
+            Value::Array(_) => "an array",
+            Value::Table(_) => "a table",
+        }
+    }
     /// Name of the TOML type, for error messages.
     pub fn type_name(&self) -> &'static str {
         match self {

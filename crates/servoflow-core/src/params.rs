@@ -80,8 +80,8 @@ impl ParamKind {
             (ParamKind::FloatArray(n), Value::Array(a)) => {
                 if let Some(bad) = a.iter().find(|x| !is_num(x)) {
                     return Err(format!(
-                        "array elements must be numbers, found a {}",
-                        bad.type_name()
+                        "array elements must be numbers, found {}",
+                        bad.a_type_name()
                     ));
                 }
                 if let Some(n) = n {
@@ -95,7 +95,13 @@ impl ParamKind {
                 if a.is_empty() {
                     return Err("must not be an empty array".into());
                 }
-                a.iter().all(is_num)
+                if let Some(bad) = a.iter().find(|x| !is_num(x)) {
+                    return Err(format!(
+                        "array elements must be numbers, found {}",
+                        bad.a_type_name()
+                    ));
+                }
+                true
             }
             (ParamKind::FloatOrArray, _) => is_num(v),
             (ParamKind::FloatMatrix, Value::Array(a)) => a.iter().all(|row| {
@@ -109,9 +115,9 @@ impl ParamKind {
             Ok(())
         } else {
             Err(format!(
-                "expected {}, found a {}",
+                "expected {}, found {}",
                 self.describe(),
-                v.type_name()
+                v.a_type_name()
             ))
         }
     }

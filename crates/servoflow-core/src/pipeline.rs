@@ -531,7 +531,7 @@ pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics
         let Some(type_name) = tv.as_str() else {
             cx.err(
                 &tv.span,
-                format!("`type` must be a string, found a {}", tv.type_name()),
+                format!("`type` must be a string, found {}", tv.a_type_name()),
             );
             continue;
         };
@@ -878,8 +878,8 @@ fn parse_run(cx: &mut Ctx, r: &Node, seed_override: Option<u64>) -> Option<RunDe
                     cx.err(
                         &v.span,
                         format!(
-                            "[run] {key} must be a number of seconds, found a {}",
-                            v.type_name()
+                            "[run] {key} must be a number of seconds, found {}",
+                            v.a_type_name()
                         ),
                     );
                     None

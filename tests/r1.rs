@@ -1,0 +1,295 @@
+//! Scenario R1 (scenarios.md) in geometric mode: every variant reproduces the reference table, the
+//! proposed scheme matches the reference trace sample by sample, and the spec's closed-loop
+//! findings hold (equations.md §8, §13).
+
+use std::path::Path;
+
+use serde_json::Value;
+use servoflow::core::diag::Source;
+use servoflow::core::{load_model_from_source, LoadOptions, Simulation};
+use servoflow::run::run_model;
+
+fn r1_text() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/r1.toml"))
+        .expect("pipelines/r1.toml")
+}
+
+/// Runs R1 text (optionally with extra TOML appended) and returns the simulation and its summary.
+fn run_text(text: &str, variant: Option<&str>, sets: &[(&str, &str)]) -> (Simulation, Value) {
+    let opts = LoadOptions {
+        variant: variant.map(str::to_string),
+        sets: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        seed: None,
+    };
+    let model =
+        load_model_from_source(&Source::new("r1.toml", text), &opts, &servoflow::registry())
+            .unwrap_or_else(|d| panic!("{d}"));
+    let out = run_model(model, None, &mut |_, _| {}).expect("runs");
+    assert!(out.error.is_none(), "{:?}", out.error);
+    (out.sim, out.summary)
+}
+
+fn run_r1(variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) {
+    run_text(&r1_text(), Some(variant), sets)
+}
+
+fn column(sim: &Simulation, name: &str) -> Vec<f64> {
+    let cols = sim.columns();
+    let i = cols
+        .iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    sim.data().chunks(cols.len()).map(|r| r[i]).collect()
+}
+
+fn err(s: &Value) -> (f64, f64, f64) {
+    let e = &s["error_norm_px"];
+    (
+        e["max"].as_f64().unwrap(),
+        e["mean"].as_f64().unwrap(),
+        e["rms"].as_f64().unwrap(),
+    )
+}
+
+/// (variant, max, mean, rms) from scenarios.md.
+const R1: [(&str, f64, f64, f64); 6] = [
+    ("classical", 87.8917, 56.1738, 58.7514),
+    ("proposed", 14.7626, 6.7581, 7.1154),
+    ("no_foe", 14.7617, 6.7561, 7.1136),
+    ("constant_depth", 14.7810, 6.8355, 7.1948),
+    ("no_compensation", 84.1967, 53.8904, 56.5277),
+    ("ideal", 0.2415, 0.1667, 0.1759),
+];
+
+const R1O: [(&str, f64, f64, f64); 6] = [
+    ("classical", 88.6494, 56.9155, 59.3928),
+    ("proposed", 38.0486, 7.6506, 8.9765),
+    ("no_foe", 38.0486, 7.6494, 8.9759),
+    ("constant_depth", 38.0486, 7.7493, 9.0596),
+    ("no_compensation", 84.8519, 54.5823, 57.1299),
+    ("ideal", 38.0486, 1.4009, 4.9281),
+];
+
+fn check_table(table: &[(&str, f64, f64, f64)], sets: &[(&str, &str)]) {
+    for &(v, max, mean, rms) in table {
+        let (_, s) = run_r1(v, sets);
+        assert_eq!(s["samples"], 3000);
+        let got = err(&s);
+        for (name, g, want) in [
+            ("max", got.0, max),
+            ("mean", got.1, mean),
+            ("rms", got.2, rms),
+        ] {
+            let ok = if v == "classical" || v == "ideal" {
+                (g - want).abs() <= 0.01
+            } else {
+                (g - want).abs() <= 0.01 * want
+            };
+            assert!(ok, "{v} {name}: {g} vs reference {want}");
+        }
+    }
+}
+
+#[test]
+fn r1_every_variant_reproduces_the_reference_table() {
+    check_table(&R1, &[]);
+}
+
+#[test]
+fn r1o_off_centre_start_reproduces_the_reference_table() {
+    check_table(&R1O, &[("target_offset", "[0.05, -0.03, 1.476]")]);
+}
+
+/// Compares a run with a reference trace, column by column, with the tolerance of equations.md §11:
+/// |a − b| ≤ 1e-6·max(|b|, RMS of the column). Columns that are analytically zero (w_cz: a single
+/// centred point never needs a rotation about the optical axis) hold only round-off (RMS ~5e-21 in
+/// the trace); there the bound is 1e-15 absolute, since two evaluation orders cannot agree on noise.
+fn compare_with_trace(sim: &Simulation, case: &str, depth: &str, vphat: Option<&str>) {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/traces_r1/{case}.csv"));
+    let text = std::fs::read_to_string(&path).expect("trace");
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), sim.data().len() / sim.columns().len());
+    let mut map: Vec<(&str, String)> = vec![
+        ("t", "t".into()),
+        ("f_u", "camera.feature[0]".into()),
+        ("f_v", "camera.feature[1]".into()),
+        ("Z_true", "plant.depth".into()),
+        ("Z_hat", depth.into()),
+        ("vP_x", "plant.target_velocity[0]".into()),
+        ("vP_y", "plant.target_velocity[1]".into()),
+        ("vP_z", "plant.target_velocity[2]".into()),
+    ];
+    if let Some(v) = vphat {
+        for (i, c) in ["vPhat_x", "vPhat_y", "vPhat_z"].iter().enumerate() {
+            map.push((c, format!("{v}[{i}]")));
+        }
+    }
+    for (i, c) in ["v_cx", "v_cy", "v_cz", "w_cx", "w_cy", "w_cz"]
+        .iter()
+        .enumerate()
+    {
+        map.push((c, format!("law.twist[{i}]")));
+    }
+    for (rc, sc) in map {
+        let j = header.iter().position(|h| *h == rc).unwrap();
+        let b: Vec<f64> = rows.iter().map(|r| r[j]).collect();
+        let a = column(sim, &sc);
+        let rms = (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt();
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            let bound = if rms < 1e-12 {
+                1e-15
+            } else {
+                1e-6 * y.abs().max(rms)
+            };
+            assert!(
+                (x - y).abs() <= bound,
+                "{case} {rc} at sample {k}: {x} vs {y} (bound {bound:e})"
+            );
+        }
+    }
+}
+
+#[test]
+fn proposed_matches_trace_case_b_sample_by_sample() {
+    let (sim, _) = run_r1("proposed", &[]);
+    compare_with_trace(&sim, "case_b", "depth.depth", Some("fusion.velocity"));
+}
+
+#[test]
+fn other_variants_match_their_traces() {
+    let (sim, _) = run_r1("classical", &[]);
+    compare_with_trace(&sim, "case_a", "zbar.depth", None);
+    let (sim, _) = run_r1("no_foe", &[]);
+    compare_with_trace(&sim, "case_c", "depth.depth", Some("dob.velocity"));
+    let (sim, _) = run_r1("constant_depth", &[]);
+    compare_with_trace(&sim, "case_d", "zbar.depth", Some("fusion.velocity"));
+    let (sim, _) = run_r1("no_compensation", &[]);
+    compare_with_trace(&sim, "case_e2", "depth.depth", Some("fusion.velocity"));
+    let (sim, _) = run_r1("ideal", &[]);
+    compare_with_trace(&sim, "case_f", "plant.depth", Some("plant.target_velocity"));
+}
+
+const A_POSTERIORI: &str = r#"
+[variants.a_posteriori]
+[variants.a_posteriori.blocks.depth]
+mode = "a_posteriori"
+[[variants.a_posteriori.loop]]
+blocks = ["depth", "dob", "fusion", "law"]
+policy = "fixed_point"
+tolerance = 1e-13
+max_iterations = 50
+"#;
+
+#[test]
+fn a_posteriori_depth_needs_a_loop_policy() {
+    // Without the [[loop]] entry the scheduler reports the loop of §8.1 and refuses to run.
+    let text = r1_text()
+        + "\n[variants.ap_no_loop]\n[variants.ap_no_loop.blocks.depth]\nmode = \"a_posteriori\"\n";
+    let opts = LoadOptions {
+        variant: Some("ap_no_loop".into()),
+        ..Default::default()
+    };
+    let err = match load_model_from_source(
+        &Source::new("r1.toml", text),
+        &opts,
+        &servoflow::registry(),
+    ) {
+        Err(e) => e.to_string(),
+        Ok(_) => panic!("an a-posteriori depth without a loop policy must not build"),
+    };
+    assert!(
+        err.contains("algebraic loop") && err.contains("`depth`") && err.contains("`law`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_posteriori_fixed_point_reaches_machine_precision_in_three_iterations() {
+    let text = r1_text() + A_POSTERIORI;
+    let (sim, s) = run_text(&text, Some("a_posteriori"), &[]);
+    let l = &s["loops"]["depth+dob+fusion+law"];
+    assert_eq!(l["nonconverged_ticks"], 0);
+    // Iteration 1 starts from the previous tick's values; the last iteration only confirms.
+    assert!(l["iterations_max"].as_u64().unwrap() <= 5, "{l}");
+    // Three iterations per tick give the converged run: per tick the third iterate is within
+    // round-off of the fixed point, so over 3000 ticks the whole twist trajectory agrees to 1e-12
+    // relative (what remains is round-off carried through the closed loop).
+    let three = text.replace(
+        "max_iterations = 50",
+        "max_iterations = 3\non_nonconvergence = \"record\"",
+    );
+    let (sim3, _) = run_text(&three, Some("a_posteriori"), &[]);
+    for c in 0..6 {
+        let (a, b) = (
+            column(&sim, &format!("law.twist[{c}]")),
+            column(&sim3, &format!("law.twist[{c}]")),
+        );
+        let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-300);
+        let d = a
+            .iter()
+            .zip(&b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        assert!(
+            d <= 1e-12 * scale.max(1e-3),
+            "twist[{c}]: 3 iterations differ by {d:e}"
+        );
+    }
+    // The a-posteriori depth changes the image error only marginally (§13: it is insensitive to Ẑ).
+    let mean = s["error_norm_px"]["mean"].as_f64().unwrap();
+    assert!((mean - 6.7581).abs() < 0.1, "{mean}");
+}
+
+#[test]
+fn paper_literal_fusion_is_unstable_in_closed_loop() {
+    // §7 / §12.9: the literal recipe drifts the camera away from the target; lag-consistent keeps it.
+    let text = r1_text()
+        + "\n[variants.literal]\n[variants.literal.blocks.fusion]\nfusion = \"paper_literal\"\n";
+    let (_, s) = run_text(&text, Some("literal"), &[]);
+    let zmax = s["true_depth_m"]["max"].as_f64().unwrap();
+    let (_, good) = run_r1("proposed", &[]);
+    let zgood = good["true_depth_m"]["max"].as_f64().unwrap();
+    assert!(zgood < 1.26, "lag-consistent keeps the depth: {zgood}");
+    assert!(
+        zmax > 3.0,
+        "paper-literal fusion should drift the depth far away, got max Z = {zmax} m"
+    );
+}
+
+#[test]
+fn depth_observer_converges_from_1_3_z_when_fed_the_true_target_velocity() {
+    // §13: with the true v_P as input and no compensation, the observer converges from 1.3·Z0 to
+    // within 5 % in about 10.4 s (k3 = 2e-4). This validates the observer itself.
+    let text = r1_text()
+        + r#"
+[variants.true_vp]
+remove_blocks = ["fusion"]
+[[variants.true_vp.wire]]
+from = "plant.target_velocity"
+to = "depth.target_velocity"
+"#;
+    let (sim, _) = run_text(&text, Some("true_vp"), &[("depth_guess", "1.5938")]);
+    let (z, zh) = (column(&sim, "plant.depth"), column(&sim, "depth.depth"));
+    let rel: Vec<f64> = z.iter().zip(&zh).map(|(a, b)| (b - a).abs() / a).collect();
+    assert!(rel[0] > 0.29);
+    let first = rel
+        .iter()
+        .position(|r| *r < 0.05)
+        .expect("converges within 5 %");
+    let t = first as f64 * 0.01;
+    assert!(
+        (8.0..13.0).contains(&t),
+        "reached 5 % at t = {t} s (spec: about 10.4 s)"
+    );
+    assert!(
+        rel[first..].iter().all(|r| *r < 0.05),
+        "stays within 5 % after {t} s"
+    );
+}
