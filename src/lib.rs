@@ -9,6 +9,7 @@
 
 pub mod cli;
 pub mod describe;
+pub mod fused;
 pub mod run;
 
 pub use servoflow_core as core;

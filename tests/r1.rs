@@ -293,3 +293,110 @@ to = "depth.target_velocity"
         "stays within 5 % after {t} s"
     );
 }
+
+#[test]
+fn not_tuned_to_r1_other_scenarios_match_the_hand_written_reference() {
+    // The same pipeline with other named params against servoflow::fused, an independent
+    // one-loop implementation of equations.md §9 (no framework, no blocks).
+    use nalgebra::Vector3;
+    use servoflow::fused::{run, FusedConfig, FusedTrace};
+    use servoflow_plant::trajectory::Trajectory;
+    struct Sc {
+        focal: f64,
+        dt: f64,
+        duration: f64,
+        depth_guess: f64,
+        offset: [f64; 3],
+        amplitude: [f64; 3],
+        omega: [f64; 3],
+        phase: [f64; 3],
+        h: f64,
+    }
+    let scenarios = [
+        Sc {
+            focal: 600.0,
+            dt: 0.005,
+            duration: 12.0,
+            depth_guess: 1.0,
+            offset: [0.04, 0.02, 1.3],
+            amplitude: [0.2, 0.25, 0.15],
+            omega: [0.7, 0.5, 0.4],
+            phase: [0.3, 1.0, 0.0],
+            h: 5.0,
+        },
+        Sc {
+            focal: 1000.0,
+            dt: 0.02,
+            duration: 20.0,
+            depth_guess: 1.6,
+            offset: [-0.05, 0.03, 2.0],
+            amplitude: [0.1, 0.3, -0.2],
+            omega: [0.9, 0.3, 0.5],
+            phase: [0.0, 0.0, 1.2],
+            h: 2.0,
+        },
+    ];
+    let arr = |a: [f64; 3]| format!("[{}, {}, {}]", a[0], a[1], a[2]);
+    for (i, sc) in scenarios.iter().enumerate() {
+        for (variant, proposed) in [("proposed", true), ("classical", false)] {
+            let sets = [
+                ("focal_px", sc.focal.to_string()),
+                ("dt", sc.dt.to_string()),
+                ("duration", sc.duration.to_string()),
+                ("depth_guess", sc.depth_guess.to_string()),
+                ("target_offset", arr(sc.offset)),
+                ("target_amplitude", arr(sc.amplitude)),
+                ("target_omega", arr(sc.omega)),
+                ("target_phase", arr(sc.phase)),
+                ("dob_bandwidth", sc.h.to_string()),
+            ];
+            let sets: Vec<(&str, &str)> = sets.iter().map(|(k, v)| (*k, v.as_str())).collect();
+            let (sim, _) = run_r1(variant, &sets);
+            let cfg = FusedConfig {
+                focal_px: sc.focal,
+                dt: sc.dt,
+                ticks: (sc.duration / sc.dt).round() as usize,
+                depth_guess: sc.depth_guess,
+                trajectory: Trajectory::Sinusoid {
+                    offset: Vector3::from(sc.offset),
+                    amplitude: Vector3::from(sc.amplitude),
+                    omega: Vector3::from(sc.omega),
+                    phase: Vector3::from(sc.phase),
+                },
+                h: sc.h,
+                proposed,
+                ..FusedConfig::r1()
+            };
+            let mut tr = FusedTrace::default();
+            run(&cfg, &mut tr);
+            let e = column(&sim, "law.error[0]")
+                .iter()
+                .zip(column(&sim, "law.error[1]"))
+                .map(|(a, b)| (a * a + b * b).sqrt())
+                .collect::<Vec<_>>();
+            assert_eq!(e.len(), tr.error_norm.len());
+            let scale = tr.error_norm.iter().fold(0.0f64, |m, x| m.max(*x));
+            for (k, (a, b)) in e.iter().zip(&tr.error_norm).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-9 * scale,
+                    "scenario {i} {variant} tick {k}: ‖e‖ {a} vs {b}"
+                );
+            }
+            let zcol = if proposed {
+                "depth.depth"
+            } else {
+                "zbar.depth"
+            };
+            for (k, (a, b)) in column(&sim, zcol)
+                .iter()
+                .zip(&tr.depth_estimate)
+                .enumerate()
+            {
+                assert!(
+                    (a - b).abs() <= 1e-9 * b,
+                    "scenario {i} {variant} tick {k}: Ẑ {a} vs {b}"
+                );
+            }
+        }
+    }
+}

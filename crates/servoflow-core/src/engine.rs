@@ -332,7 +332,19 @@ impl Simulation {
             columns.push(format!("loop.{}.iterations", l.name));
         }
         let ticks = def.run.ticks;
-        let data = Vec::with_capacity(columns.len() * ticks as usize);
+        // The recording is allocated up front (ticks never allocate); say so when it cannot be.
+        let values = usize::try_from(ticks)
+            .ok()
+            .and_then(|t| t.checked_mul(columns.len()));
+        let mut data = Vec::new();
+        if values.is_none_or(|n| data.try_reserve_exact(n).is_err()) {
+            return Err(format!(
+                "cannot allocate the recording of {ticks} ticks × {} columns ({:.1} GB): record fewer signals \
+                 ([record] signals = [...]) or shorten the run",
+                columns.len(),
+                ticks as f64 * columns.len() as f64 * 8e-9
+            ));
+        }
         let metric_ports: Vec<(String, usize)> = metrics
             .iter()
             .map(|(k, p)| (k.clone(), offsets[p.block] + p.port))

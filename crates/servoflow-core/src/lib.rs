@@ -22,6 +22,7 @@ pub mod pipeline;
 pub mod registry;
 pub mod signal;
 pub mod std_blocks;
+pub mod testkit;
 
 pub use block::{Block, Events, Inputs, Outputs, PortSpec, Setup, Tick};
 pub use diag::{Diagnostic, Diagnostics};

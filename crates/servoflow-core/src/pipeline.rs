@@ -45,6 +45,11 @@ const VARIANT_KEYS: [&str; 8] = [
     "metrics",
 ];
 
+/// The most ticks a run may have (N = round(duration / dt)).
+pub const MAX_TICKS: u64 = 1_000_000_000;
+/// The largest `delay` a `[[wire]]` may have, in ticks (a delay line stores one sample per tick).
+pub const MAX_WIRE_DELAY: u64 = 1_000_000;
+
 /// Options that select what to load.
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
@@ -596,7 +601,14 @@ pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics
         let delay = match w.get("delay") {
             None => 0,
             Some(d) => match d.value {
-                Value::Int(i) if i >= 0 => i as u64,
+                Value::Int(i) if (0..=MAX_WIRE_DELAY as i64).contains(&i) => i as u64,
+                Value::Int(i) if i > 0 => {
+                    cx.err(
+                        &d.span,
+                        format!("delay = {i} ticks is more than the {MAX_WIRE_DELAY} a wire may have (each tick of delay stores one sample)"),
+                    );
+                    0
+                }
                 _ => {
                     cx.err(
                         &d.span,
@@ -905,6 +917,16 @@ fn parse_run(cx: &mut Ctx, r: &Node, seed_override: Option<u64>) -> Option<RunDe
         cx.err(
             &r.span,
             format!("[run] duration {duration} s is shorter than one tick of dt {dt} s"),
+        );
+        return None;
+    }
+    if ticks.is_nan() || ticks > MAX_TICKS as f64 {
+        cx.err(
+            &r.span,
+            format!(
+                "[run] duration / dt = {duration} s / {dt} s gives {ticks:e} ticks, more than the {MAX_TICKS:e} a run may have: \
+                 use a larger dt or a shorter duration"
+            ),
         );
         return None;
     }

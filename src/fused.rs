@@ -1,0 +1,254 @@
+//! The R1 scheme hand-written in one loop, no framework: the per-sample ordering of
+//! `equations.md` §9 for the `proposed` scheme (depth observer + DOB + homogeneous-LS FOE with
+//! lag-consistent fusion + compensated law) or the `classical` one, with the same plant calls
+//! (SE(3) exponential, rapier pose update). It is the baseline of `framework_overhead_ratio`
+//! (`servoflow bench`) and a second implementation the tests compare the pipelines with.
+
+use nalgebra::{Vector2, Vector3, Vector6};
+use rapier3d::glamx::{Quat, Vec3};
+use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, Pose as RPose, RigidBodyBuilder};
+use servoflow_ibvs::depth_observer::{observer_step, Params as ObsParams};
+use servoflow_ibvs::foe::{homogeneous_ls, mu_from_direction};
+use servoflow_ibvs::interaction::{
+    ibvs_command, interaction_matrix, ray, rotational_jacobian, translational_pinv,
+};
+use servoflow_plant::se3::{exp_twist, Pose};
+use servoflow_plant::trajectory::Trajectory;
+
+/// Scenario and gains of a fused run (the names of `pipelines/r1.toml`'s `[params]`).
+#[derive(Clone, Debug)]
+pub struct FusedConfig {
+    /// λ, px.
+    pub focal_px: f64,
+    /// dt, s.
+    pub dt: f64,
+    /// Number of ticks.
+    pub ticks: usize,
+    /// Z̄ and Ẑ₀, m.
+    pub depth_guess: f64,
+    /// Target trajectory.
+    pub trajectory: Trajectory,
+    /// K, 1/s.
+    pub gain: f64,
+    /// k1, k2 (1/s), k3 (1/(px²·m²)).
+    pub k: [f64; 3],
+    /// h, rad/s.
+    pub h: f64,
+    /// Patch side (m) and points per side.
+    pub patch: (f64, usize),
+    /// `false` = classical IBVS (constant depth, no compensation).
+    pub proposed: bool,
+}
+
+impl FusedConfig {
+    /// Scenario R1 with the default gains.
+    pub fn r1() -> Self {
+        FusedConfig {
+            focal_px: 800.0,
+            dt: 0.01,
+            ticks: 3000,
+            depth_guess: 1.226,
+            trajectory: Trajectory::Sinusoid {
+                offset: Vector3::new(0.0, 0.0, 1.476),
+                amplitude: Vector3::new(0.3, 0.2, -0.25),
+                omega: Vector3::new(0.4, 0.6, 0.3),
+                phase: Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2),
+            },
+            gain: 1.0,
+            k: [10.0, 10.0, 2e-4],
+            h: 5.0,
+            patch: (0.05, 5),
+            proposed: true,
+        }
+    }
+}
+
+/// Per-tick outputs of a fused run (allocated once, before the loop).
+#[derive(Clone, Debug, Default)]
+pub struct FusedTrace {
+    /// ‖e_k‖, px.
+    pub error_norm: Vec<f64>,
+    /// Ẑ_k, m.
+    pub depth_estimate: Vec<f64>,
+    /// ν_k.
+    pub twist: Vec<[f64; 6]>,
+}
+
+/// Runs the scheme for `cfg.ticks` ticks into `out` (which it clears and fills without reallocating
+/// when its capacity suffices).
+pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
+    let l = cfg.focal_px;
+    let dt = cfg.dt;
+    let h = cfg.h;
+    let obs = ObsParams {
+        focal_px: l,
+        k1: cfg.k[0],
+        k2: cfg.k[1],
+        k3: cfg.k[2],
+        z_min: 0.05,
+        z_max: 20.0,
+        initial_depth: cfg.depth_guess,
+        mode: "a_priori".into(),
+    };
+    let n_side = cfg.patch.1;
+    let offsets: Vec<Vector3<f64>> = (0..n_side * n_side)
+        .map(|i| {
+            let s = |k: usize| {
+                if n_side > 1 {
+                    cfg.patch.0 * (k as f64 / (n_side - 1) as f64 - 0.5)
+                } else {
+                    0.0
+                }
+            };
+            Vector3::new(s(i % n_side), s(i / n_side), 0.0)
+        })
+        .collect();
+    let np = offsets.len();
+    let mut prev = vec![[0.0f64; 2]; np];
+    let mut cur = vec![[0.0f64; 2]; np];
+    let mut dbar = vec![[0.0f64; 2]; np];
+    let mut pts = vec![[0.0f64; 2]; np];
+    let mut norms = vec![0.0f64; np];
+    // rapier world with the two kinematic bodies, poses pushed each tick (as `physics = "pose_update"`).
+    let mut world = PhysicsWorld::new();
+    let (cam_h, _) = world.insert(
+        RigidBodyBuilder::kinematic_position_based(),
+        ColliderBuilder::ball(0.03).sensor(true),
+    );
+    let (tgt_h, _) = world.insert(
+        RigidBodyBuilder::kinematic_position_based(),
+        ColliderBuilder::cuboid(0.1, 0.1, 0.002).sensor(true),
+    );
+    let to_r = |p: &Pose| {
+        let q = p.rotation.quaternion();
+        RPose::from_parts(
+            Vec3::new(
+                p.translation.x as f32,
+                p.translation.y as f32,
+                p.translation.z as f32,
+            ),
+            Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
+        )
+    };
+
+    let mut camera = Pose::identity();
+    let mut x = Vector3::new(0.0, 0.0, 1.0 / cfg.depth_guess);
+    let mut w = Vector2::zeros();
+    let mut vbar = Vector3::zeros();
+    let mut w_prev = Vector3::zeros();
+    let mut mu = 0.0;
+    out.error_norm.clear();
+    out.depth_estimate.clear();
+    out.twist.clear();
+    for k in 0..cfg.ticks {
+        let t = k as f64 * dt;
+        // 1. measure f_k and the patch.
+        let (p_world, _) = cfg.trajectory.at(t);
+        let pc = camera.to_local(&p_world);
+        let f = Vector2::new(l * pc.x / pc.z, l * pc.y / pc.z);
+        for (i, o) in offsets.iter().enumerate() {
+            let q = camera.to_local(&(p_world + o));
+            cur[i] = [l * q.x / q.z, l * q.y / q.z];
+        }
+        if k == 0 {
+            x.x = f.x;
+            x.y = f.y;
+            w = f;
+        }
+        let e = -f;
+        let nu = if cfg.proposed {
+            // 2. Ẑ_k; 3. DOB output.
+            let z = 1.0 / x.z;
+            let r = f - w;
+            let vperp = -(translational_pinv(&f, z, l).unwrap() * (h * r));
+            // 4. FOE: de-rotate, low-pass, homogeneous LS, guards, μ.
+            let n = ray(&f, l);
+            if k >= 1 {
+                for i in 0..np {
+                    let pbar = Vector2::new(
+                        0.5 * (cur[i][0] + prev[i][0]),
+                        0.5 * (cur[i][1] + prev[i][1]),
+                    );
+                    let rot = rotational_jacobian(&pbar, l) * w_prev * dt;
+                    let d = [
+                        cur[i][0] - prev[i][0] - rot.x,
+                        cur[i][1] - prev[i][1] - rot.y,
+                    ];
+                    dbar[i] = if k == 1 {
+                        d
+                    } else {
+                        [
+                            dbar[i][0] + h * dt * (d[0] - dbar[i][0]),
+                            dbar[i][1] + h * dt * (d[1] - dbar[i][1]),
+                        ]
+                    };
+                    pts[i] = [pbar.x, pbar.y];
+                    norms[i] = (dbar[i][0].powi(2) + dbar[i][1].powi(2)).sqrt();
+                }
+                let inside = f.x.abs() <= 290.0 && f.y.abs() <= 210.0;
+                norms.select_nth_unstable_by(np / 2, |a, b| a.total_cmp(b));
+                if inside && np >= 6 && norms[np / 2] >= 1e-6 {
+                    if let Some((q, ratio)) = homogeneous_ls(&pts, &dbar, l) {
+                        if ratio <= 0.3 {
+                            if let Some(m) =
+                                mu_from_direction(&(vperp - vbar), &n, &q, 2f64.to_radians().sin())
+                            {
+                                mu = m.clamp(-0.5, 0.5);
+                            }
+                        }
+                    }
+                }
+            }
+            let vp = vperp + mu * n;
+            // 5. the law.
+            let nu = ibvs_command(&f, &e, z, l, &Vector2::new(cfg.gain, cfg.gain), &vp).unwrap();
+            // 6. depth observer; 7. DOB and v̄_c.
+            let u = [
+                nu[0] - vp.x,
+                nu[1] - vp.y,
+                nu[2] - vp.z,
+                nu[3],
+                nu[4],
+                nu[5],
+            ];
+            let (mut x1, _) = observer_step(&x, &f, &u, &obs, dt);
+            x1.z = x1.z.clamp(1.0 / 20.0, 1.0 / 0.05);
+            x = x1;
+            w += dt * (interaction_matrix(&f, z, l) * nu + h * r);
+            vbar += h * dt * (Vector3::new(nu[0], nu[1], nu[2]) - vbar);
+            out.depth_estimate.push(z);
+            nu
+        } else {
+            out.depth_estimate.push(cfg.depth_guess);
+            ibvs_command(
+                &f,
+                &e,
+                cfg.depth_guess,
+                l,
+                &Vector2::new(cfg.gain, cfg.gain),
+                &Vector3::zeros(),
+            )
+            .unwrap()
+        };
+        out.error_norm.push(e.norm());
+        out.twist.push([nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]]);
+        // 8. apply ν_k for dt.
+        let nu6 = Vector6::from_column_slice(nu.as_slice());
+        camera = camera.compose(&exp_twist(
+            &Vector3::new(nu6[0], nu6[1], nu6[2]),
+            &Vector3::new(nu6[3], nu6[4], nu6[5]),
+            dt,
+        ));
+        w_prev = Vector3::new(nu6[3], nu6[4], nu6[5]);
+        let (target_next, _) = cfg.trajectory.at(t + dt);
+        world.bodies[cam_h].set_position(to_r(&camera), false);
+        world.bodies[tgt_h].set_position(
+            to_r(&Pose {
+                rotation: nalgebra::UnitQuaternion::identity(),
+                translation: target_next,
+            }),
+            false,
+        );
+        std::mem::swap(&mut prev, &mut cur);
+    }
+}
