@@ -400,3 +400,88 @@ fn not_tuned_to_r1_other_scenarios_match_the_hand_written_reference() {
         }
     }
 }
+
+fn event(s: &Value, name: &str) -> u64 {
+    s["events"][name]
+        .as_u64()
+        .unwrap_or_else(|| panic!("no event {name} in {}", s["events"]))
+}
+
+#[test]
+fn feature_leaving_the_image_and_coming_back_is_recorded_and_the_estimates_recover() {
+    // A slow law (K = 0.1) and a wide target motion: the feature leaves the image near t = 18.6 s
+    // and comes back about 2.2 s later. The estimators keep running (no compensation variant).
+    let (sim, s) = run_r1(
+        "no_compensation",
+        &[
+            ("ibvs_gain", "0.1"),
+            ("target_amplitude", "[0.6, 0.2, -0.25]"),
+        ],
+    );
+    assert_eq!(s["completed"], true);
+    let lost = event(&s, "camera.feature_lost");
+    assert!(lost > 100, "feature lost in {lost} ticks");
+    for b in ["law", "depth", "dob"] {
+        assert_eq!(event(&s, &format!("{b}.feature_lost")), lost);
+    }
+    let vis = column(&sim, "camera.visible");
+    let back = (1..vis.len()).filter(|&k| vis[k] > vis[k - 1]).count();
+    assert!(
+        back >= 1 && *vis.last().unwrap() == 1.0,
+        "the feature comes back"
+    );
+    for c in 0..6 {
+        assert!(column(&sim, &format!("law.twist[{c}]"))
+            .iter()
+            .all(|x| x.is_finite()));
+    }
+    // v̂_P,xy error after re-acquisition is no worse than before the loss.
+    let rms = |a: usize, b: usize| {
+        let mut s2 = 0.0;
+        for i in 0..2 {
+            let (e, t) = (
+                column(&sim, &format!("fusion.velocity[{i}]")),
+                column(&sim, &format!("plant.target_velocity[{i}]")),
+            );
+            s2 += (a..b).map(|k| (e[k] - t[k]).powi(2)).sum::<f64>();
+        }
+        (s2 / (b - a) as f64).sqrt()
+    };
+    let (before, after) = (rms(1000, 1800), rms(2600, 3000));
+    assert!(
+        after <= 1.2 * before,
+        "v̂ error {after} after vs {before} before"
+    );
+}
+
+#[test]
+fn depth_at_its_clamp_is_recorded_and_bounded() {
+    let (sim, s) = run_r1("proposed", &[("k3", "1.0")]);
+    assert!(event(&s, "depth.depth_clamped") > 100);
+    assert!(column(&sim, "depth.depth")
+        .iter()
+        .all(|z| (0.05 - 1e-12..=20.0 + 1e-9).contains(z)));
+    let (sim, s) = run_r1("proposed", &[("k3", "-1.0")]);
+    assert!(event(&s, "depth.depth_clamped") > 100);
+    assert!(column(&sim, "depth.depth")
+        .iter()
+        .all(|z| *z >= 0.05 - 1e-12));
+}
+
+#[test]
+fn foe_guards_trip_and_hold_mu() {
+    // 2×2 patch: 4 tracks < 6, so the FOE is never used and μ holds its initial 0.
+    let text = r1_text().replace("patch_points = 5", "patch_points = 2");
+    let (sim, s) = run_text(&text, Some("proposed"), &[]);
+    assert_eq!(event(&s, "fusion.foe_few_tracks"), 2999);
+    assert!(column(&sim, "fusion.mu").iter().all(|m| *m == 0.0));
+    // A patch of zero size: all flows are equal, the FOE is ambiguous or at infinity → guarded.
+    let text = r1_text().replace("patch_size = 0.05", "patch_size = 0.0");
+    let (sim, s) = run_text(&text, Some("proposed"), &[]);
+    let tripped: u64 = ["foe_ambiguous", "foe_small_flow", "foe_at_target"]
+        .iter()
+        .map(|e| event(&s, &format!("fusion.{e}")))
+        .sum();
+    assert!(tripped > 2900, "{}", s["events"]);
+    assert!(column(&sim, "fusion.mu").iter().all(|m| m.is_finite()));
+}

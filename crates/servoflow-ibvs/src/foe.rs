@@ -50,7 +50,9 @@ pub fn flow_line_row(p: &[f64; 2], d: &[f64; 2], lambda: f64) -> Vector3<f64> {
 }
 
 /// Homogeneous LS (§6b): returns q (unit, sign arbitrary) and s3/s2, the ratio of the two smallest
-/// singular values of M (a guard: large means ambiguous). `None` with fewer than 2 points.
+/// singular values of M (a guard: large means ambiguous). `None` with fewer than 2 points, and
+/// when M has rank < 2 (s2 ≤ 1e-9·s1: every flow line is the same line, so q is undetermined and
+/// s3/s2 would compare two round-off values).
 pub fn homogeneous_ls(
     points: &[[f64; 2]],
     flows: &[[f64; 2]],
@@ -73,6 +75,10 @@ pub fn homogeneous_ls(
     let q = eig.eigenvectors.column(idx[0]).into_owned();
     let s3 = eig.eigenvalues[idx[0]].max(0.0).sqrt();
     let s2 = eig.eigenvalues[idx[1]].max(0.0).sqrt();
+    let s1 = eig.eigenvalues[idx[2]].max(0.0).sqrt();
+    if !(s2 > 1e-9 * s1) {
+        return None;
+    }
     let ratio = if s2 > 0.0 { s3 / s2 } else { f64::INFINITY };
     Some((q.normalize(), ratio))
 }
@@ -303,6 +309,15 @@ mod tests {
         let a = v_r - n * n.dot(&v_r);
         let mu = mu_from_direction(&a, &n, &q, 0.035).unwrap();
         assert!((a + mu * n - v_r).norm() < 1e-9);
+    }
+
+    #[test]
+    fn homogeneous_ls_rejects_identical_flow_lines() {
+        // Regression: a zero-size patch gives 25 copies of one flow line; M has rank 1, both small
+        // singular values are round-off, and s3/s2 alone let a random q through.
+        let p = vec![[10.0, 5.0]; 25];
+        let d = vec![[0.3, -0.1]; 25];
+        assert!(homogeneous_ls(&p, &d, L).is_none());
     }
 
     #[test]

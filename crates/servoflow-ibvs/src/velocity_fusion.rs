@@ -270,7 +270,10 @@ impl VelocityFusion {
         let (pts, fls) = (&self.pts[..m], &self.fls[..m]);
         let lambda = self.p.focal_px;
         if self.literal {
-            let (q, ratio) = foe::homogeneous_ls(pts, fls, lambda)?;
+            let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
+                ev.raise(EV_AMBIG);
+                return None;
+            };
             if ratio > self.p.max_singular_ratio {
                 ev.raise(EV_AMBIG);
                 return None;
@@ -298,7 +301,10 @@ impl VelocityFusion {
         };
         let q = match self.method {
             FoeMethod::HomogeneousLs => {
-                let (q, ratio) = foe::homogeneous_ls(pts, fls, lambda)?;
+                let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
+                    ev.raise(EV_AMBIG);
+                    return None;
+                };
                 if ratio > self.p.max_singular_ratio {
                     ev.raise(EV_AMBIG);
                     return None;
