@@ -485,3 +485,38 @@ fn foe_guards_trip_and_hold_mu() {
     assert!(tripped > 2900, "{}", s["events"]);
     assert!(column(&sim, "fusion.mu").iter().all(|m| m.is_finite()));
 }
+
+#[test]
+fn scale_ambiguous_pairs_give_identical_features() {
+    // §13 (V8): (Z, v_P) and (sZ, v_c − s(v_c − v_P)) give identical images for every s > 0, so
+    // the depth of one moving point with unknown velocity is unobservable.
+    use nalgebra::Vector3;
+    use servoflow_plant::se3::{exp_twist, Pose};
+    let (p0, v_p, v_c) = (
+        Vector3::new(0.05, -0.02, 1.226),
+        Vector3::new(0.12, 0.1, -0.03),
+        Vector3::new(0.08, 0.05, 0.02),
+    );
+    let lambda = 800.0;
+    for s in [0.5, 1.7, 3.0] {
+        let (mut cam, dt) = (Pose::identity(), 0.01);
+        let v_b = v_c - s * (v_c - v_p);
+        for k in 0..500 {
+            let t = k as f64 * dt;
+            let (a, b) = (
+                cam.to_local(&(p0 + v_p * t)),
+                cam.to_local(&(s * p0 + v_b * t)),
+            );
+            let (fa, fb) = (
+                [lambda * a.x / a.z, lambda * a.y / a.z],
+                [lambda * b.x / b.z, lambda * b.y / b.z],
+            );
+            assert!(
+                (fa[0] - fb[0]).abs() < 1e-9 && (fa[1] - fb[1]).abs() < 1e-9,
+                "s = {s}, tick {k}: {fa:?} vs {fb:?}"
+            );
+            assert!((b.z - s * a.z).abs() < 1e-12);
+            cam = cam.compose(&exp_twist(&v_c, &Vector3::zeros(), dt));
+        }
+    }
+}

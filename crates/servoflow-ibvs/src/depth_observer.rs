@@ -253,16 +253,17 @@ mod tests {
         let (z, f) = (1.3, Vector2::new(40.0, -25.0));
         let x = Vector3::new(f.x, f.y, 1.0 / z);
         let u = [0.05, -0.02, 0.03, 0.01, -0.02, 0.005];
-        let (x1, _) = observer_step(&x, &f, &u, &p, 1e-6);
+        // Euler is linear in dt, so dt = 1 reads the rate off exactly.
+        let (x1, _) = observer_step(&x, &f, &u, &p, 1.0);
         // Compare with the interaction-matrix feature rate.
         let j = crate::interaction::interaction_matrix(&f, z, p.focal_px);
         let fdot = j * nalgebra::Vector6::from_column_slice(&u);
-        assert!(((x1.x - x.x) / 1e-6 - fdot.x).abs() < 1e-9);
-        assert!(((x1.y - x.y) / 1e-6 - fdot.y).abs() < 1e-9);
+        assert!(((x1.x - x.x) - fdot.x).abs() < 1e-9);
+        assert!(((x1.y - x.y) - fdot.y).abs() < 1e-9);
         // 1/Z rate: d(1/Z)/dt = −Ż/Z² with Ż = −u3 − (ω × P)_z.
         let (xx, yy) = (f.x * z / p.focal_px, f.y * z / p.focal_px);
         let zdot = -u[2] - (u[3] * yy - u[4] * xx);
-        assert!(((x1.z - x.z) / 1e-6 + zdot / (z * z)).abs() < 1e-9);
+        assert!(((x1.z - x.z) + zdot / (z * z)).abs() < 1e-12);
     }
 
     #[test]

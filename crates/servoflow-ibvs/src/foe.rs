@@ -269,11 +269,20 @@ mod tests {
     /// Exact translational flows of a fronto-parallel patch at depth z for relative velocity v_R
     /// (d = −dt·J_v(p, Z) v_R).
     fn flows(v_r: &Vector3<f64>, z: f64, dt: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+        flows_spaced(v_r, z, dt, 8.0)
+    }
+
+    fn flows_spaced(
+        v_r: &Vector3<f64>,
+        z: f64,
+        dt: f64,
+        spacing: f64,
+    ) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let mut ps = vec![];
         let mut ds = vec![];
         for i in -2..=2 {
             for j in -2..=2 {
-                let p = [30.0 + 8.0 * i as f64, -12.0 + 8.0 * j as f64];
+                let p = [30.0 + spacing * i as f64, -12.0 + spacing * j as f64];
                 let jv =
                     crate::interaction::translational_jacobian(&Vector2::new(p[0], p[1]), z, L);
                 let d = -(jv * v_r) * dt;
@@ -332,9 +341,10 @@ mod tests {
 
     #[test]
     fn matched_filter_2d_finds_an_interior_foe() {
-        // FOE at λ v_x/v_z = (133.3, −53.3) px: inside a 640×480 window.
+        // FOE at λ v_x/v_z = (133.3, −53.3) px: inside a 640×480 window; flow spread over the
+        // image, the matched filter's use case (§6 "when to prefer which").
         let v_r = Vector3::new(0.05, -0.02, 0.3);
-        let (p, d) = flows(&v_r, 1.2, 0.01);
+        let (p, d) = flows_spaced(&v_r, 1.2, 0.01, 60.0);
         let mut dirs = vec![[0.0; 2]; d.len()];
         unit_directions(&d, &mut dirs);
         let r = matched_filter_2d(&p, &dirs, 320.0, 240.0, 16.0, 1.0);
