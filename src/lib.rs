@@ -22,5 +22,6 @@ pub fn registry() -> Registry {
     servoflow_core::std_blocks::register(&mut r);
     servoflow_ibvs::register(&mut r);
     servoflow_plant::register(&mut r);
+    servoflow_camera::register(&mut r);
     r
 }
