@@ -12,9 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand, ValueEnum};
-use servoflow_core::pipeline::{read_source, variant_names};
+use servoflow_core::pipeline::{load_with_distributions, read_source, variant_names};
 use servoflow_core::{load_model, load_model_from_source, Diagnostics, LoadOptions, Registry};
 
+use crate::ablate::{self, AblateArgs};
 use crate::describe;
 
 /// `print!` that does not panic when stdout is closed (`servoflow blocks | head`): the output is
@@ -61,9 +62,79 @@ enum Command {
         /// Output folder (default runs/<file>-<variant>/).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Sample the params of this file's [distributions] table with the seed (see docs/experiments.md).
+        #[arg(long, value_name = "FILE")]
+        distributions: Option<PathBuf>,
         /// Do not show a progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Run every variant (× seeds × sweep points) in parallel; print and write the comparison table.
+    ///
+    /// Writes DIR/ablation.csv (DIR/sweep.csv with --sweep), DIR/ablation.md, DIR/runs.json, the
+    /// figures error_norms.png, boxplot.png (--seeds) and sweep.png (--sweep), and one folder per
+    /// run in DIR/runs/. With --shard i/n, runs only every n-th run of the grid (from the i-th) and
+    /// writes DIR/shard.json for `servoflow merge`.
+    Ablate {
+        /// Pipeline file (TOML).
+        file: PathBuf,
+        /// Variants to run, in table order (default: every variant, in the file's order).
+        #[arg(long, value_delimiter = ',', value_name = "A,B,...")]
+        variants: Option<Vec<String>>,
+        /// Override a [params] value in every run: NAME=VALUE. Repeatable.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+        /// First seed (default: the file's [run] seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Monte Carlo: run seeds SEED … SEED+N−1 and tabulate mean, std and 95 % intervals.
+        #[arg(long, value_name = "N")]
+        seeds: Option<u64>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_name = "J", value_parser = clap::value_parser!(u64).range(1..=4096))]
+        jobs: Option<u64>,
+        /// Variant the change columns compare against (default: classical, when it runs).
+        #[arg(long, value_name = "V")]
+        baseline: Option<String>,
+        /// Sweep one param: NAME=v1,v2,... or NAME=start:stop:count.
+        #[arg(long, value_name = "NAME=VALUES")]
+        sweep: Option<String>,
+        /// Run only slice i of n of the grid (1 ≤ i ≤ n); combine with `servoflow merge`.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Output folder (default runs/<file>-ablation/; a shard: its shard-I-of-N/ subfolder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// A file with a [distributions] table: params sampled per seed (see docs/experiments.md).
+        #[arg(long, value_name = "FILE")]
+        distributions: Option<PathBuf>,
+        /// Keep signals.csv of every run (default: only of each cell's first seed).
+        #[arg(long)]
+        all_signals: bool,
+        /// Do not show a progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Combine the folders of `ablate --shard i/n` runs into the files one `ablate` would write.
+    Merge {
+        /// The shard folders (all n of them, any order).
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, required = true)]
+        out: PathBuf,
+    },
+    /// Re-draw the figures of a run folder (from signals.csv) or of an ablation folder (runs.json).
+    Plot {
+        /// A `run --out` or `ablate --out` folder.
+        #[arg(value_name = "RUN_DIR")]
+        dir: PathBuf,
+    },
+    /// The built-in benchmark suite.
+    Bench {
+        /// Emit one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Check pipeline files and all their variants without running them.
     Validate {
@@ -138,6 +209,7 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             sets,
             seed,
             out,
+            distributions,
             quiet,
         } => {
             let sets = parse_sets(&sets).map_err(|e| {
@@ -149,7 +221,15 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
                 sets,
                 seed,
             };
-            let model = load_model(&file, &opts, reg).map_err(|d| {
+            let model = match &distributions {
+                None => load_model(&file, &opts, reg),
+                Some(d) => read_source(&file).and_then(|src| {
+                    let dsrc = read_source(d)?;
+                    let def = load_with_distributions(&src, &opts, Some(&dsrc))?;
+                    servoflow_core::model::build(def, reg)
+                }),
+            }
+            .map_err(|d| {
                 print_diags(&d);
                 1u8
             })?;
@@ -164,12 +244,97 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             bar.finish_and_clear();
             out!("{}", summary_text(&outcome.summary));
             outln!("outputs: {}", dir.display());
+            if let Some(e) = &outcome.plot_error {
+                eprintln!("{}: the figures could not be drawn: {e}", file.display());
+            }
             if let Some(e) = outcome.error {
                 eprintln!("{}: run stopped at {e}", file.display());
                 return Err(1);
             }
+            if outcome.plot_error.is_some() {
+                return Err(1);
+            }
             Ok(())
         }
+        Command::Ablate {
+            file,
+            variants,
+            sets,
+            seed,
+            seeds,
+            jobs,
+            baseline,
+            sweep,
+            shard,
+            out,
+            distributions,
+            all_signals,
+            quiet,
+        } => {
+            let sets = parse_sets(&sets).map_err(|e| {
+                eprintln!("error: {e}");
+                2u8
+            })?;
+            let args = AblateArgs {
+                file,
+                variants: variants.map(|v| v.into_iter().map(|s| s.trim().to_string()).collect()),
+                sets,
+                seed,
+                seeds,
+                jobs: jobs.map(|j| j as usize),
+                baseline,
+                sweep,
+                shard,
+                out,
+                distributions,
+                all_signals,
+                progress: !quiet && std::io::stderr().is_terminal(),
+            };
+            let report = ablate::ablate(&args, reg).map_err(|ablate::Failure(m)| {
+                eprintln!("{m}");
+                1u8
+            })?;
+            out!("{}", report.text);
+            outln!("outputs: {}", report.dir.display());
+            report_failures(&report.failures)
+        }
+        Command::Merge { dirs, out } => {
+            let report = ablate::merge(&dirs, &out).map_err(|ablate::Failure(m)| {
+                eprintln!("{m}");
+                1u8
+            })?;
+            out!("{}", report.text);
+            outln!("outputs: {}", out.display());
+            report_failures(&report.failures)
+        }
+        Command::Plot { dir } => {
+            let r = if dir.join("signals.csv").is_file() {
+                crate::run::plot_run_dir(&dir)
+            } else if dir.join("runs.json").is_file() {
+                ablate::plot_ablation_dir(&dir)
+            } else {
+                Err(format!(
+                    "{}: neither a run folder (signals.csv) nor an ablation folder (runs.json)",
+                    dir.display()
+                ))
+            };
+            match r {
+                Ok(files) => {
+                    for f in files {
+                        outln!("{}", f.display());
+                    }
+                    Ok(())
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    Err(1)
+                }
+            }
+        }
+        Command::Bench { json } => crate::bench::main(json).map_err(|e| {
+            eprintln!("error: {e}");
+            1u8
+        }),
         Command::Validate { files } => {
             let mut failed = false;
             for f in &files {
@@ -274,6 +439,21 @@ pub fn validate_file(file: &Path, reg: &Registry) -> Result<usize, Diagnostics> 
     } else {
         Err(Diagnostics(errors))
     }
+}
+
+fn report_failures(failures: &[String]) -> Result<(), u8> {
+    if failures.is_empty() {
+        return Ok(());
+    }
+    eprintln!(
+        "{} run{} failed:",
+        failures.len(),
+        if failures.len() == 1 { "" } else { "s" }
+    );
+    for f in failures {
+        eprintln!("  {f}");
+    }
+    Err(1)
 }
 
 fn progress_bar(show: bool, ticks: u64) -> indicatif::ProgressBar {

@@ -222,3 +222,120 @@ pub fn graph_text(model: &Model, mermaid: bool) -> String {
     }
     s
 }
+
+/// `docs/blocks.md`: every registered block type with its ports, params (type, default, unit, doc),
+/// feedthrough and events, generated from the registry (a test keeps the file in sync).
+pub fn blocks_markdown(reg: &Registry) -> String {
+    let mut s = String::from(
+        "# Block reference\n\n<!-- Generated from the registry by `servoflow::describe::blocks_markdown`; \
+         `UPDATE_DOCS=1 cargo test --test docs` rewrites it, and the test fails when it is stale. -->\n\n\
+         Every block shipped with servoflow: ports (with shapes; `vector[nK]` is a length inferred from the wiring, \
+         shared by ports with the same K), parameters (type, default, unit), direct feedthrough (input → output \
+         within one tick) and the events it counts in `summary.json`. Every block also counts `nonfinite_output` \
+         (a NaN or ±inf on one of its outputs). Equation numbers refer to the paper; § numbers to `equations.md`.\n\n",
+    );
+    let names: Vec<&str> = reg.names().collect();
+    s.push_str("| type | summary |\n|---|---|\n");
+    for n in &names {
+        let doc = reg.get(n).map(|b| b.doc).unwrap_or("");
+        let first = first_sentence(doc);
+        s.push_str(&format!(
+            "| [`{n}`](#{n}) | {} |\n",
+            first.replace('|', "\\|")
+        ));
+    }
+    for n in names {
+        let Some(v) = block_type_json(reg, n) else {
+            continue;
+        };
+        s.push_str(&format!(
+            "\n## {n}\n\n{}\n",
+            v["doc"].as_str().unwrap_or("")
+        ));
+        for (title, key) in [("Inputs", "inputs"), ("Outputs", "outputs")] {
+            if let Some(a) = v[key].as_array().filter(|a| !a.is_empty()) {
+                s.push_str(&format!(
+                    "\n**{title}**\n\n| port | shape | | description |\n|---|---|---|---|\n"
+                ));
+                for p in a {
+                    let opt = if p["optional"].as_bool() == Some(true) {
+                        "optional"
+                    } else {
+                        ""
+                    };
+                    s.push_str(&format!(
+                        "| `{}` | {} | {opt} | {} |\n",
+                        p["name"].as_str().unwrap_or(""),
+                        p["shape"].as_str().unwrap_or(""),
+                        p["doc"].as_str().unwrap_or("").replace('|', "\\|")
+                    ));
+                }
+            }
+        }
+        if let Some(a) = v["params"].as_array().filter(|a| !a.is_empty()) {
+            s.push_str("\n**Parameters**\n\n| name | type | default | unit | description |\n|---|---|---|---|---|\n");
+            for p in a {
+                s.push_str(&format!(
+                    "| `{}` | {} | `{}` | {} | {} |\n",
+                    p["name"].as_str().unwrap_or(""),
+                    p["type"].as_str().unwrap_or("").replace('|', "\\|"),
+                    p["default"],
+                    p["unit"].as_str().unwrap_or(""),
+                    p["doc"].as_str().unwrap_or("").replace('|', "\\|")
+                ));
+            }
+        }
+        let ft: Vec<String> = v["feedthrough"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|p| {
+                        format!(
+                            "`{}` → `{}`",
+                            p[0].as_str().unwrap_or(""),
+                            p[1].as_str().unwrap_or("")
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
+        s.push_str(&format!(
+            "\n**Feedthrough**: {}\n",
+            if ft.is_empty() {
+                "none (outputs come from the state only)".to_string()
+            } else {
+                ft.join(", ")
+            }
+        ));
+        let ev: Vec<String> = v["events"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter_map(|e| e.as_str())
+                    .map(|e| format!("`{e}`"))
+                    .collect()
+            })
+            .unwrap_or_default();
+        if !ev.is_empty() {
+            s.push_str(&format!("\n**Events**: {}\n", ev.join(", ")));
+        }
+    }
+    s
+}
+
+/// The first sentence of a doc string (a ". " after "eq"/"eqs" or an initial does not end it).
+fn first_sentence(doc: &str) -> &str {
+    let mut from = 0;
+    while let Some(i) = doc[from..].find(". ") {
+        let end = from + i;
+        let word = doc[..end]
+            .rsplit(|c: char| !c.is_alphanumeric())
+            .next()
+            .unwrap_or("");
+        if !(word == "eq" || word == "eqs" || word == "e.g" || word == "i.e" || word.len() == 1) {
+            return &doc[..end];
+        }
+        from = end + 2;
+    }
+    doc.trim_end_matches('.')
+}

@@ -7,9 +7,12 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod ablate;
+pub mod bench;
 pub mod cli;
 pub mod describe;
 pub mod fused;
+pub mod plot;
 pub mod run;
 
 pub use servoflow_core as core;

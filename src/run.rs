@@ -1,4 +1,5 @@
-//! Running one pipeline to an output folder: `signals.csv`, `summary.json`, `pipeline.toml`.
+//! Running one pipeline to an output folder: `signals.csv`, `summary.json`, `pipeline.toml` and
+//! the run's figures (see [`crate::plot`]).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -15,6 +16,26 @@ pub struct RunOutcome {
     pub sim: Simulation,
     /// The run error, if it stopped early.
     pub error: Option<String>,
+    /// Why the figures could not be drawn, if they could not (the data files are written anyway).
+    pub plot_error: Option<String>,
+}
+
+/// What [`run_model_with`] writes into the output folder.
+#[derive(Clone, Copy, Debug)]
+pub struct WriteOptions {
+    /// Write `signals.csv` (every recorded sample).
+    pub signals: bool,
+    /// Draw the run's PNG figures (needs the recording; see [`crate::plot::plot_run`]).
+    pub plots: bool,
+}
+
+impl Default for WriteOptions {
+    fn default() -> Self {
+        WriteOptions {
+            signals: true,
+            plots: true,
+        }
+    }
 }
 
 /// The default output folder: `runs/<file stem>-<variant>/` (`base` without a variant).
@@ -26,12 +47,23 @@ pub fn default_out_dir(file: &Path, variant: Option<&str>) -> PathBuf {
     PathBuf::from("runs").join(format!("{stem}-{}", variant.unwrap_or("base")))
 }
 
-/// Runs a built model. With `out`, writes the output files there (each atomically). `progress`
-/// is called about every 1 % of the run.
+/// Runs a built model. With `out`, writes the output files and figures there (each atomically).
+/// `progress` is called about every 1 % of the run.
 pub fn run_model(
     model: Model,
     out: Option<&Path>,
     progress: &mut dyn FnMut(u64, u64),
+) -> Result<RunOutcome, String> {
+    run_model_with(model, out, progress, WriteOptions::default())
+}
+
+/// [`run_model`] choosing what is written. A figure that cannot be drawn is reported in
+/// [`RunOutcome::plot_error`]; it never leaves a half-written PNG.
+pub fn run_model_with(
+    model: Model,
+    out: Option<&Path>,
+    progress: &mut dyn FnMut(u64, u64),
+    write: WriteOptions,
 ) -> Result<RunOutcome, String> {
     let resolved = resolved_pipeline_toml(&model);
     let def = model.def.clone();
@@ -52,17 +84,33 @@ pub fn run_model(
                 .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
         };
         w("pipeline.toml", resolved.as_bytes())?;
-        w("signals.csv", signals_csv(&sim).as_bytes())?;
+        if write.signals {
+            w("signals.csv", signals_csv(&sim).as_bytes())?;
+        }
         // The summary goes last: its presence (with "completed": true) marks a complete run.
         w(
             "summary.json",
             (serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n").as_bytes(),
         )?;
     }
+    let mut plot_error = None;
+    if let (Some(dir), true) = (out, write.plots) {
+        let table = crate::plot::SignalTable {
+            columns: sim.columns(),
+            data: sim.data(),
+        };
+        let label = def.variant.clone().unwrap_or_default();
+        if let Err(e) =
+            crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
+        {
+            plot_error = Some(e);
+        }
+    }
     Ok(RunOutcome {
         summary,
         sim,
         error,
+        plot_error,
     })
 }
 
@@ -136,4 +184,21 @@ pub fn summary_text(s: &Value) -> String {
     }
     out.push_str(&format!("wall time: {} s\n", f(&s["wall_time_s"])));
     out
+}
+
+/// Re-draws a run folder's figures from its `signals.csv` and `pipeline.toml`; returns the files.
+pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    let (columns, data) = crate::plot::read_signals_csv(&dir.join("signals.csv"))?;
+    let resolved = std::fs::read_to_string(dir.join("pipeline.toml"))
+        .map_err(|e| format!("{}: {e}", dir.join("pipeline.toml").display()))?;
+    let label = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
+        .and_then(|v| v.get("variant").and_then(Value::as_str).map(str::to_string))
+        .unwrap_or_default();
+    let table = crate::plot::SignalTable {
+        columns: &columns,
+        data: &data,
+    };
+    crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
 }

@@ -166,8 +166,17 @@ policy = "fixed_point"
 tolerance = 1e-9
 "#;
 
+/// One test function only: the counter is global, so a second test running on another thread
+/// while this one measures would add its own (counted) allocations to it.
 #[test]
 fn a_steady_state_tick_allocates_nothing() {
+    // First, a sanity check of the instrument itself: a Vec allocation is seen.
+    let n = count_allocations(|| {
+        let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
+        drop(v);
+    });
+    assert!(n >= 1, "the counting allocator saw {n} allocations");
+
     let model = load_model_from_source(
         &Source::new("alloc.toml", PIPELINE),
         &LoadOptions::default(),
@@ -198,14 +207,4 @@ fn a_steady_state_tick_allocates_nothing() {
     assert_eq!(stats.nonconverged_ticks, 0);
     assert!(stats.total_iterations >= 10_100);
     assert_eq!(sim.data().len(), sim.columns().len() * 10_100);
-}
-
-#[test]
-fn the_counter_counts() {
-    // A sanity check of the instrument itself: a Vec allocation is seen.
-    let n = count_allocations(|| {
-        let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(16));
-        drop(v);
-    });
-    assert!(n >= 1, "the counting allocator saw {n} allocations");
 }

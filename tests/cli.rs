@@ -392,6 +392,18 @@ const CATALOG: &[Case] = &[
         message: "the number -inf is not finite",
     },
     Case {
+        file: "tests/bad/too_many_ticks.toml",
+        args: &[],
+        line: 2,
+        message: "use a larger dt or a shorter duration",
+    },
+    Case {
+        file: "tests/bad/huge_delay.toml",
+        args: &[],
+        line: 16,
+        message: "is more than the 1000000 a wire may have",
+    },
+    Case {
         file: "tests/bad/loop_not_a_loop.toml",
         args: &[],
         line: 18,
@@ -416,6 +428,19 @@ const CATALOG: &[Case] = &[
         args: &["--set", "kk=1"],
         line: 2,
         message: "[params] has no `kk` (did you mean `k`?); add it to [params] first",
+    },
+    Case {
+        // Points at the param being set.
+        file: FIXED_POINT,
+        args: &["--set", "k=nan"],
+        line: 4,
+        message: "--set k=nan: the number NaN is not finite",
+    },
+    Case {
+        file: FIXED_POINT,
+        args: &["--set", "c=[1, -inf]"],
+        line: 3,
+        message: "the number -inf is not finite",
     },
     Case {
         file: "tests/bad/does_not_exist.toml",
@@ -754,8 +779,24 @@ fn graph_prints_dot_and_mermaid_with_loops_marked() {
 fn help_works_for_every_subcommand() {
     let top = servoflow!("--help");
     top.expect_code(0, "--help");
+    // Every subcommand that `--help` lists (so new ones are covered too).
+    let commands: Vec<String> = top
+        .stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter_map(|l| l.split_whitespace().next().map(str::to_string))
+        .filter(|c| c != "help")
+        .collect();
     for cmd in ["run", "validate", "graph", "blocks"] {
-        assert!(top.stdout.contains(cmd), "--help lists {cmd}");
+        assert!(
+            commands.iter().any(|c| c == cmd),
+            "--help lists {cmd}: {commands:?}"
+        );
+    }
+    for cmd in &commands {
+        let cmd = cmd.as_str();
         let out = servoflow!(cmd, "--help");
         out.expect_code(0, &format!("{cmd} --help"));
         assert!(
@@ -800,5 +841,61 @@ fn set_overrides_params_with_toml_values() {
     let (header, rows) = read_csv(&dir.join("signals.csv"));
     for y in column(&header, &rows, "sum.out") {
         assert!((y - 4.0).abs() < 1e-12, "sum.out = {y}");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The documentation's pipeline examples are valid pipelines.
+
+/// The ```toml blocks of a Markdown file.
+fn toml_blocks(md: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(root().join(md)).expect("the doc exists");
+    let mut blocks = Vec::new();
+    let mut cur: Option<String> = None;
+    for line in text.lines() {
+        match (&mut cur, line.trim_start()) {
+            (None, l) if l.starts_with("```toml") => cur = Some(String::new()),
+            (Some(_), l) if l.starts_with("```") => blocks.extend(cur.take()),
+            (Some(b), _) => {
+                b.push_str(line);
+                b.push('\n');
+            }
+            _ => {}
+        }
+    }
+    blocks
+}
+
+#[test]
+fn documented_pipelines_validate_and_run() {
+    let readme = toml_blocks("README.md");
+    let format = toml_blocks("docs/pipeline-format.md");
+    assert!(!readme.is_empty() && format.len() >= 2);
+    // The format page's second example overlays its first.
+    let cases = [
+        ("readme", readme[0].clone()),
+        ("format", format[0].clone()),
+        ("format-variants", format[0].clone() + &format[1]),
+    ];
+    let dir = scratch("docs");
+    for (name, text) in cases {
+        let file = dir.join(format!("{name}.toml"));
+        std::fs::write(&file, &text).unwrap();
+        let out = servoflow!("validate", &file);
+        out.expect_code(0, &format!("validate of the {name} example"));
+        let variants: Vec<String> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("[variants."))
+            .filter_map(|l| l.split(['.', ']']).next().map(str::to_string))
+            .collect();
+        for v in std::iter::once(None).chain(variants.iter().map(Some)) {
+            let out_dir = dir.join(format!("{name}-{}", v.map_or("base", |v| v.as_str())));
+            let mut args: Vec<std::ffi::OsString> = vec!["run".into(), file.clone().into()];
+            if let Some(v) = v {
+                args.extend(["--variant".into(), v.into()]);
+            }
+            args.extend(["--quiet".into(), "--out".into(), out_dir.into()]);
+            servoflow(&args).expect_code(0, &format!("run of the {name} example, variant {v:?}"));
+        }
     }
 }

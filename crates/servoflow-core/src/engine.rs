@@ -112,13 +112,21 @@ struct State {
     event_counts: Vec<u64>,
     loop_scratch: Vec<Vec<Signal>>,
     k: u64,
+    /// Optional per-block timing (see [`Simulation::enable_profiling`]).
+    profile: Option<Profile>,
+}
+
+/// Per-block wall time of `output` + `update`, per active tick (ns), preallocated for the run.
+struct Profile {
+    this_tick: Vec<u64>,
+    samples: Vec<Vec<u32>>,
 }
 
 impl State {
     fn active(&self, b: usize) -> bool {
         // Most blocks run every tick: skip the 64-bit division (it dominated the tick's overhead).
         let p = self.periods[b];
-        p == 1 || self.k % p == 0
+        p == 1 || self.k.is_multiple_of(p)
     }
 
     fn tick(&self, b: usize) -> Tick {
@@ -130,6 +138,14 @@ impl State {
     }
 
     fn output(&mut self, b: usize) {
+        let started = self.profile.as_ref().map(|_| std::time::Instant::now());
+        self.output_inner(b);
+        if let (Some(t0), Some(p)) = (started, self.profile.as_mut()) {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    fn output_inner(&mut self, b: usize) {
         let tick = self.tick(b);
         let (start, end) = (self.offsets[b], self.offsets[b + 1]);
         let (lo, rest) = self.signals.split_at_mut(start);
@@ -167,6 +183,14 @@ impl State {
     }
 
     fn update(&mut self, b: usize) {
+        let started = self.profile.as_ref().map(|_| std::time::Instant::now());
+        self.update_inner(b);
+        if let (Some(t0), Some(p)) = (started, self.profile.as_mut()) {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    fn update_inner(&mut self, b: usize) {
         let tick = self.tick(b);
         let (start, end) = (self.offsets[b], self.offsets[b + 1]);
         let (lo, rest) = self.signals.split_at(start);
@@ -365,6 +389,7 @@ impl Simulation {
             event_offsets,
             loop_scratch,
             k: 0,
+            profile: None,
         };
         Ok(Simulation {
             plan,
@@ -474,6 +499,14 @@ impl Simulation {
             let slot = (st.k % d.ring.len() as u64) as usize;
             d.ring[slot].copy_from(&st.signals[d.src]);
         }
+        if let Some(p) = st.profile.as_mut() {
+            for b in 0..p.this_tick.len() {
+                if st.k % st.periods[b] == 0 && p.samples[b].len() < p.samples[b].capacity() {
+                    p.samples[b].push(p.this_tick[b].min(u32::MAX as u64) as u32);
+                }
+                p.this_tick[b] = 0;
+            }
+        }
         for (f, c) in st.event_flags.iter_mut().zip(st.event_counts.iter_mut()) {
             if *f {
                 *c += 1;
@@ -499,11 +532,38 @@ impl Simulation {
         let every = (self.ticks / 100).max(1);
         while self.state.k < self.ticks {
             self.step()?;
-            if self.state.k % every == 0 {
+            if self.state.k.is_multiple_of(every) {
                 progress(self.state.k, self.ticks);
             }
         }
         Ok(())
+    }
+
+    /// Turns on per-block timing of `output` + `update` (wall time, ns, one sample per active
+    /// tick, buffers preallocated for the whole run). It costs two clock reads per block call, so
+    /// leave it off for end-to-end timings.
+    pub fn enable_profiling(&mut self) {
+        let n = self.state.blocks.len();
+        let ticks = self.ticks as usize;
+        let periods = self.state.periods.clone();
+        self.state.profile = Some(Profile {
+            this_tick: vec![0; n],
+            samples: (0..n)
+                .map(|b| Vec::with_capacity(ticks / periods[b] as usize + 1))
+                .collect(),
+        });
+    }
+
+    /// Per-block timing samples (ns per active tick), by block name, if profiling was enabled.
+    pub fn profile(&self) -> Option<Vec<(&str, &[u32])>> {
+        let p = self.state.profile.as_ref()?;
+        Some(
+            self.names
+                .iter()
+                .map(String::as_str)
+                .zip(p.samples.iter().map(Vec::as_slice))
+                .collect(),
+        )
     }
 
     /// Column names of the recording (`t`, then `block.port` or `block.port[i]`).

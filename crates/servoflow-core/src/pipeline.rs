@@ -15,6 +15,19 @@
 //! - `[[variants.V.loop]]`: loop policies added; one naming the same set of blocks as a base
 //!   `[[loop]]` replaces it;
 //! - `metrics` (a table): keys replacing the base `[metrics]`.
+//!
+//! `[distributions]` (optional) makes params random, sampled per run seed (Monte Carlo): each key
+//! names a `[params]` entry and holds one inline table with exactly one of
+//! - `uniform = [lo, hi]` (numbers, or arrays of the param's length: per-element bounds);
+//! - `normal = [mean, sd]` (numbers or arrays; sd ≥ 0);
+//! - `scale_uniform = [a, b]` / `scale_normal = [mean, sd]`: the param's value (after the variant)
+//!   times a random factor, one factor per element;
+//! - `choice = [v1, v2, ...]`: one of the listed values.
+//!
+//! Sampled values replace the param like a variant's params do (a `--set` still beats them). Each
+//! param's stream is seeded from (run seed, param name) only, so the values do not depend on the
+//! order of the entries, on the variant or on threads. [`load_with_distributions`] takes the table
+//! from a second file (`--distributions FILE`), whose entries replace the file's own.
 
 use std::ops::Range;
 use std::path::Path;
@@ -31,8 +44,25 @@ pub const METRIC_KEYS: [&str; 5] = [
     "target_velocity_estimate",
 ];
 
-const TOP_KEYS: [&str; 8] = [
-    "params", "run", "blocks", "wire", "loop", "metrics", "record", "variants",
+const TOP_KEYS: [&str; 9] = [
+    "params",
+    "run",
+    "blocks",
+    "wire",
+    "loop",
+    "metrics",
+    "record",
+    "variants",
+    "distributions",
+];
+
+/// The distribution kinds `[distributions]` accepts.
+pub const DISTRIBUTION_KINDS: [&str; 5] = [
+    "uniform",
+    "normal",
+    "scale_uniform",
+    "scale_normal",
+    "choice",
 ];
 const VARIANT_KEYS: [&str; 8] = [
     "description",
@@ -234,6 +264,44 @@ impl Ctx<'_> {
 
 /// Loads and resolves a pipeline from its text.
 pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics> {
+    load_with_distributions(src, opts, None)
+}
+
+/// Loads like [`load`], sampling the `[distributions]` of `extra` (a file holding only a
+/// `[distributions]` table, `--distributions FILE`) as well; its entries replace the pipeline's
+/// own entries of the same name. Errors in `extra` carry its own `FILE:LINE:COL`.
+pub fn load_with_distributions(
+    src: &Source,
+    opts: &LoadOptions,
+    extra: Option<&Source>,
+) -> Result<PipelineDef, Diagnostics> {
+    let extra_root = match extra {
+        Some(e) => {
+            let r = doc::parse(e)?;
+            let mut ecx = Ctx {
+                src: e,
+                errors: Vec::new(),
+            };
+            match r.as_table() {
+                Some(t) if t.iter().any(|(k, _)| k.name == "distributions") => {
+                    for (k, _) in t {
+                        if k.name != "distributions" {
+                            ecx.err(&k.span, format!("unknown section `{}` in a distributions file: it holds only [distributions]", k.name));
+                        }
+                    }
+                }
+                _ => ecx.err(
+                    &(0..0),
+                    "a distributions file needs a [distributions] table (see docs/experiments.md)",
+                ),
+            }
+            if !ecx.errors.is_empty() {
+                return Err(Diagnostics(ecx.errors));
+            }
+            Some((e, r))
+        }
+        None => None,
+    };
     let root = doc::parse(src)?;
     let mut cx = Ctx {
         src,
@@ -336,6 +404,48 @@ pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics
             }
         }
     }
+    // [distributions] (the file's, then the extra file's), sampled from the run seed.
+    {
+        let seed = run_seed(&root, &params, opts.seed);
+        let extra_entries: Vec<(Key, Node)> = extra_root
+            .as_ref()
+            .and_then(|(_, r)| r.get("distributions"))
+            .and_then(Node::as_table)
+            .cloned()
+            .unwrap_or_default();
+        if let Some(d) = root.get("distributions") {
+            match d.as_table() {
+                Some(t) => {
+                    for (k, spec) in t {
+                        if extra_entries.iter().any(|(ek, _)| ek.name == k.name) {
+                            continue;
+                        }
+                        apply_distribution(&mut cx, &mut params, k, spec, seed);
+                    }
+                }
+                None => cx.err(
+                    &d.span,
+                    "[distributions] must be a table: NAME = { uniform = [lo, hi] } etc.",
+                ),
+            }
+        }
+        if let Some((esrc, eroot)) = &extra_root {
+            let mut ecx = Ctx {
+                src: esrc,
+                errors: Vec::new(),
+            };
+            match eroot.get("distributions") {
+                Some(d) if d.as_table().is_some() => {
+                    for (k, spec) in &extra_entries {
+                        apply_distribution(&mut ecx, &mut params, k, spec, seed);
+                    }
+                }
+                Some(d) => ecx.err(&d.span, "[distributions] must be a table"),
+                None => {}
+            }
+            cx.errors.extend(ecx.errors);
+        }
+    }
     // --set
     for (name, text) in &opts.sets {
         let value = doc::parse_cli_value(text);
@@ -343,7 +453,20 @@ pub fn load(src: &Source, opts: &LoadOptions) -> Result<PipelineDef, Diagnostics
             name: name.clone(),
             span: params_span.clone(),
         };
+        let mut non_finite = None;
+        Node::synthetic(value.clone()).visit_floats(&mut |x, _| {
+            if !x.is_finite() {
+                non_finite.get_or_insert(x);
+            }
+        });
         match params.iter_mut().find(|(k, _)| &k.name == name) {
+            Some((k, _)) if non_finite.is_some() => cx.err(
+                &k.span,
+                format!(
+                    "--set {name}={text}: the number {} is not finite: every number in a pipeline must be finite",
+                    non_finite.unwrap_or_default()
+                ),
+            ),
             Some((_, slot)) => slot.value = value,
             None => {
                 let names: Vec<&str> = params.iter().map(|(k, _)| k.name.as_str()).collect();
@@ -924,7 +1047,7 @@ fn parse_run(cx: &mut Ctx, r: &Node, seed_override: Option<u64>) -> Option<RunDe
         cx.err(
             &r.span,
             format!(
-                "[run] duration / dt = {duration} s / {dt} s gives {ticks:e} ticks, more than the {MAX_TICKS:e} a run may have: \
+                "[run] duration / dt gives {ticks:e} ticks, more than the {MAX_TICKS:e} a run may have: \
                  use a larger dt or a shorter duration"
             ),
         );
@@ -995,7 +1118,7 @@ fn parse_loop(cx: &mut Ctx, l: &Node) -> Option<LoopDef> {
             let max_iterations = match l.get("max_iterations") {
                 None => 50,
                 Some(m) => match m.value {
-                    Value::Int(i) if i >= 1 && i <= 1_000_000 => i as u32,
+                    Value::Int(i) if (1..=1_000_000).contains(&i) => i as u32,
                     _ => {
                         cx.err(&m.span, "max_iterations must be an integer ≥ 1");
                         50
@@ -1061,4 +1184,230 @@ fn parse_loop(cx: &mut Ctx, l: &Node) -> Option<LoopDef> {
         policy,
         span: l.span.clone(),
     })
+}
+
+/// The run seed before `[run]` is parsed: `--seed`, else `[run] seed` (a literal or a `$param`).
+fn run_seed(root: &Node, params: &[(Key, Node)], over: Option<u64>) -> u64 {
+    if let Some(s) = over {
+        return s;
+    }
+    let node = root.get("run").and_then(|r| r.get("seed"));
+    let value = match node.map(|n| &n.value) {
+        Some(Value::Str(s)) if s.starts_with('$') => params
+            .iter()
+            .find(|(k, _)| k.name == s[1..])
+            .map(|(_, v)| v.value.clone()),
+        other => other.cloned(),
+    };
+    match value {
+        Some(Value::Int(i)) if i >= 0 => i as u64,
+        _ => 0,
+    }
+}
+
+/// A uniform draw in [0, 1) from 53 random bits (portable and exact).
+fn unit(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    use rand_chacha::rand_core::Rng as _;
+    (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard normal draw (Box–Muller, one pair of uniforms per draw).
+fn gauss(rng: &mut rand_chacha::ChaCha8Rng) -> f64 {
+    let u1 = 1.0 - unit(rng); // (0, 1]
+    let u2 = unit(rng);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// A number or an array of numbers, as a flat vector (`None` if it is neither).
+fn numbers(n: &Node) -> Option<(Vec<f64>, bool)> {
+    match &n.value {
+        Value::Int(_) | Value::Float(_) => Some((vec![n.as_f64()?], false)),
+        Value::Array(a) => a
+            .iter()
+            .map(Node::as_f64)
+            .collect::<Option<Vec<f64>>>()
+            .map(|v| (v, true)),
+        _ => None,
+    }
+}
+
+/// Validates one `[distributions]` entry and replaces the param by its sample.
+fn apply_distribution(cx: &mut Ctx, params: &mut [(Key, Node)], k: &Key, spec: &Node, seed: u64) {
+    let names: Vec<String> = params.iter().map(|(pk, _)| pk.name.clone()).collect();
+    let Some(slot) = params.iter_mut().find(|(pk, _)| pk.name == k.name) else {
+        cx.err(
+            &k.span,
+            format!(
+                "[distributions] names `{}`, which [params] does not have{}",
+                k.name,
+                hint(&k.name, names.iter().map(String::as_str))
+            ),
+        );
+        return;
+    };
+    let entries = match spec.as_table() {
+        Some(t) if t.len() == 1 => t,
+        _ => {
+            cx.err(
+                &spec.span,
+                format!(
+                    "distribution of `{}` must be one inline table such as {{ uniform = [lo, hi] }}, {{ normal = [mean, sd] }}, {{ scale_uniform = [0.7, 1.3] }}, {{ scale_normal = [1, 0.1] }} or {{ choice = [a, b] }}",
+                    k.name
+                ),
+            );
+            return;
+        }
+    };
+    let (kind, args) = (&entries[0].0, &entries[0].1);
+    if !DISTRIBUTION_KINDS.contains(&kind.name.as_str()) {
+        cx.err(
+            &kind.span,
+            format!(
+                "unknown distribution `{}`{}",
+                kind.name,
+                hint(&kind.name, DISTRIBUTION_KINDS)
+            ),
+        );
+        return;
+    }
+    let mut rng = {
+        use rand_chacha::rand_core::SeedableRng as _;
+        rand_chacha::ChaCha8Rng::seed_from_u64(crate::engine::mix_seed(
+            seed,
+            &format!("distributions.{}", k.name),
+        ))
+    };
+    let Some(list) = args.as_array() else {
+        cx.err(&args.span, format!("`{}` takes an array", kind.name));
+        return;
+    };
+    if kind.name == "choice" {
+        if list.is_empty() {
+            cx.err(&args.span, "choice needs at least one value");
+            return;
+        }
+        let i = ((unit(&mut rng) * list.len() as f64) as usize).min(list.len() - 1);
+        let mut v = list[i].clone();
+        v.span = args.span.clone();
+        slot.1 = v;
+        return;
+    }
+    if list.len() != 2 {
+        cx.err(
+            &args.span,
+            format!(
+                "`{}` takes two entries, [{}], found {}",
+                kind.name,
+                if kind.name.contains("uniform") {
+                    "lo, hi"
+                } else {
+                    "mean, sd"
+                },
+                list.len()
+            ),
+        );
+        return;
+    }
+    let base = &slot.1;
+    let Some((base_vals, base_is_array)) = numbers(base) else {
+        cx.err(
+            &k.span,
+            format!(
+                "`{}` is {} in [params]: only numbers and arrays of numbers can have a numeric distribution (use choice)",
+                k.name,
+                base.a_type_name()
+            ),
+        );
+        return;
+    };
+    if matches!(base.value, Value::Int(_)) {
+        cx.err(&k.span, format!("`{}` is an integer in [params]: a numeric distribution gives floats; use {{ choice = [...] }}", k.name));
+        return;
+    }
+    let n = base_vals.len();
+    let mut arg = |i: usize| -> Option<Vec<f64>> {
+        let node = &list[i];
+        match numbers(node) {
+            Some((v, false)) => Some(vec![v[0]; n]),
+            Some((v, true)) if v.len() == n && base_is_array => Some(v),
+            Some((v, true)) => {
+                cx.err(
+                    &node.span,
+                    format!(
+                        "this array has {} elements but `{}` {}",
+                        v.len(),
+                        k.name,
+                        if base_is_array {
+                            format!("has {n}")
+                        } else {
+                            "is a number".to_string()
+                        }
+                    ),
+                );
+                None
+            }
+            None => {
+                cx.err(
+                    &node.span,
+                    format!(
+                        "expected a number or an array of numbers, found {}",
+                        node.a_type_name()
+                    ),
+                );
+                None
+            }
+        }
+    };
+    let (Some(a), Some(b)) = (arg(0), arg(1)) else {
+        return;
+    };
+    let uniform = kind.name.ends_with("uniform");
+    for (x, y) in a.iter().zip(&b) {
+        if uniform && x > y {
+            cx.err(
+                &args.span,
+                format!(
+                    "{}: lower bound {x} is above the upper bound {y}",
+                    kind.name
+                ),
+            );
+            return;
+        }
+        if !uniform && *y < 0.0 {
+            cx.err(
+                &args.span,
+                format!("{}: standard deviation {y} is negative", kind.name),
+            );
+            return;
+        }
+    }
+    let scale = kind.name.starts_with("scale_");
+    let out: Vec<f64> = (0..n)
+        .map(|i| {
+            let r = if uniform {
+                a[i] + (b[i] - a[i]) * unit(&mut rng)
+            } else {
+                a[i] + b[i] * gauss(&mut rng)
+            };
+            if scale {
+                base_vals[i] * r
+            } else {
+                r
+            }
+        })
+        .collect();
+    let span = args.span.clone();
+    let value = if base_is_array {
+        Value::Array(
+            out.into_iter()
+                .map(|x| Node {
+                    span: span.clone(),
+                    value: Value::Float(x),
+                })
+                .collect(),
+        )
+    } else {
+        Value::Float(out[0])
+    };
+    slot.1 = Node { span, value };
 }

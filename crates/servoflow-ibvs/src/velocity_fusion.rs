@@ -98,6 +98,7 @@ pub struct VelocityFusion {
     dnew_ok: Vec<bool>,
     mu_new: f64,
     mu_f_new: f64,
+    pending_len: usize,
     // Scratch.
     pts: Vec<[f64; 2]>,
     fls: Vec<[f64; 2]>,
@@ -162,6 +163,7 @@ impl VelocityFusion {
             dnew_ok: vec![false; cap],
             mu_new: 0.0,
             mu_f_new: 0.0,
+            pending_len: 0,
             pts: vec![[0.0; 2]; cap],
             fls: vec![[0.0; 2]; cap],
             dirs: vec![[0.0; 2]; cap],
@@ -216,8 +218,9 @@ impl VelocityFusion {
         let flow = inp.signal(IN_FLOW).as_flow()?;
         let dtf = flow.interval;
         let len = flow.len.min(self.dnew.len());
-        for i in 0..self.dnew_ok.len() {
-            self.dnew_ok[i] = false;
+        self.pending_len = len;
+        for ok in &mut self.dnew_ok[..len] {
+            *ok = false;
         }
         if dtf <= 0.0 || len == 0 {
             return None;
@@ -451,7 +454,7 @@ impl Block for VelocityFusion {
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
         let nu = inp.vector(IN_TWIST);
         let flow = inp.signal(IN_FLOW).as_flow();
-        for i in 0..self.dbar.len() {
+        for i in 0..self.pending_len {
             if self.dnew_ok[i] {
                 self.dbar[i] = self.dnew[i];
                 self.dbar_ok[i] = true;

@@ -1,0 +1,360 @@
+//! `dot_tracker`: sub-pixel centroid of a dark dot in a tracking window that follows it (in the
+//! manner of ViSP's `vpDot2`), with loss detection and re-acquisition.
+//!
+//! Per new frame (a change of the image's frame number; held frames are ignored):
+//! 1. the window is the disc of radius `ρ = window_factor·R̂ + 2` px (R̂ the dot radius from the
+//!    previous area) around the previous centroid;
+//! 2. the white level `W` is the mean grey of the window's rim, and each pixel weighs `W − I`
+//!    (signed, unclipped, so zero-mean noise does not bias it); the centroid is
+//!    `Σ (W − I)·x / Σ (W − I)` over the window, in pixel-centre coordinates, and the area
+//!    `Σ (W − I)/(W − I_min)` px² gives R̂;
+//! 3. loss: no pixel darker than `threshold` (`dot_not_found`), an area below `min_area_px`
+//!    (`dot_too_small`), or a dark pixel on the image border or still on the window rim after one
+//!    doubling of the window (`dot_at_border`). While lost, every frame is searched (a 2-px grid
+//!    over the whole image) for dark pixels, and tracking resumes on their centroid
+//!    (`dot_reacquired`).
+//!
+//! Output `feature` is centred px (`f = (x − W/2, y − H/2)`, see the crate docs), held while lost.
+
+use serde::Deserialize;
+use servoflow_core::{
+    Block, BlockType, Events, Image, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+};
+
+use crate::rng::Rng;
+
+/// Parameters of [`DotTracker`].
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Image width W, px.
+    pub width: u64,
+    /// Image height H, px.
+    pub height: u64,
+    /// Grey level below which a pixel belongs to the dot (detection and loss checks).
+    pub threshold: f64,
+    /// Minimum dot area, px².
+    pub min_area_px: f64,
+    /// Window radius / dot radius.
+    pub window_factor: f64,
+    /// Largest accepted dot radius, px (larger: not a dot).
+    pub max_radius_px: f64,
+    /// σ of extra Gaussian noise added to the output feature, px (seeded; 0 = off).
+    pub noise_px: f64,
+}
+
+const EV_LOST: usize = 0;
+const EV_NOT_FOUND: usize = 1;
+const EV_SMALL: usize = 2;
+const EV_BORDER: usize = 3;
+const EV_REACQ: usize = 4;
+
+enum Measure {
+    Ok { x: f64, y: f64, radius: f64 },
+    NotFound,
+    TooSmall,
+    Border,
+}
+
+/// The dot tracker as a block.
+pub struct DotTracker {
+    p: Params,
+    w: usize,
+    h: usize,
+    tracking: bool,
+    pos: [f64; 2],
+    radius: f64,
+    feature: [f64; 2],
+    visible: bool,
+    last_frame: Option<u64>,
+    done_k: Option<u64>,
+    rng: Rng,
+    inputs: Vec<PortSpec>,
+    outputs: Vec<PortSpec>,
+}
+
+/// The block type `dot_tracker`.
+pub fn block_type() -> BlockType {
+    BlockType::new::<Params, _>(
+        "dot_tracker",
+        "Dark-dot tracker (like ViSP vpDot2): sub-pixel weighted centroid (weight = rim white level − grey) in a circular \
+         window that follows the dot; loss events (not found, too small, at the border) and a visible output; re-acquires \
+         by a coarse full-image search. Output in centred px, held while lost.",
+        vec![
+            ParamSpec::uint("width", 640, "px", "image width W"),
+            ParamSpec::uint("height", 480, "px", "image height H"),
+            ParamSpec::float("threshold", 60.0, "grey", "pixels darker than this belong to the dot"),
+            ParamSpec::float("min_area_px", 6.0, "px²", "smaller dots are lost (too small)"),
+            ParamSpec::float("window_factor", 1.8, "-", "window radius over dot radius (keep it inside the white disc)"),
+            ParamSpec::float("max_radius_px", 80.0, "px", "larger dark blobs are not a dot"),
+            ParamSpec::float("noise_px", 0.0, "px", "σ of extra Gaussian noise on the output feature (seeded)"),
+        ],
+        |p: Params| DotTracker::new(p),
+    )
+}
+
+impl DotTracker {
+    /// A tracker with the given params.
+    pub fn new(p: Params) -> Result<Self, String> {
+        if p.width < 4 || p.height < 4 {
+            return Err("width and height must be ≥ 4".into());
+        }
+        if !(p.window_factor > 1.0 && p.min_area_px >= 0.0 && p.noise_px >= 0.0) {
+            return Err("need window_factor > 1, min_area_px ≥ 0, noise_px ≥ 0".into());
+        }
+        let (w, h) = (p.width as usize, p.height as usize);
+        Ok(DotTracker {
+            w,
+            h,
+            tracking: false,
+            pos: [0.0; 2],
+            radius: 4.0,
+            feature: [0.0; 2],
+            visible: false,
+            last_frame: None,
+            done_k: None,
+            rng: Rng::new(0),
+            inputs: vec![PortSpec::typed(
+                "image",
+                Shape::Image {
+                    width: w,
+                    height: h,
+                },
+                "8-bit grey image",
+            )],
+            outputs: vec![
+                PortSpec::vector("feature", 2, "dot centroid f (centred px), held while lost"),
+                PortSpec::vector("visible", 1, "1 while the dot is tracked"),
+            ],
+            p,
+        })
+    }
+
+    /// Weighted centroid in the disc of radius `rho` around `(cx, cy)` (pixel-centre coordinates).
+    fn measure(&self, img: &Image, cx: f64, cy: f64, rho: f64) -> (Measure, bool) {
+        let (w, h) = (self.w as i64, self.h as i64);
+        let d = &img.data;
+        let x0 = ((cx - rho).floor() as i64).max(0);
+        let x1 = ((cx + rho).ceil() as i64).min(w - 1);
+        let y0 = ((cy - rho).floor() as i64).max(0);
+        let y1 = ((cy + rho).ceil() as i64).min(h - 1);
+        if x1 < x0 || y1 < y0 {
+            return (Measure::NotFound, false);
+        }
+        let rho2 = rho * rho;
+        let rim2 = (rho - 1.5).max(0.0).powi(2);
+        let thr = self.p.threshold;
+        let (mut rim_sum, mut rim_n, mut dark, mut min_i) = (0.0, 0u32, 0u32, 255.0f64);
+        let mut dark_on_rim = false;
+        let mut dark_on_edge = false;
+        for y in y0..=y1 {
+            let dy = y as f64 - cy;
+            let row = &d[(y * w) as usize..((y + 1) * w) as usize];
+            for x in x0..=x1 {
+                let dx = x as f64 - cx;
+                let r2 = dx * dx + dy * dy;
+                if r2 > rho2 {
+                    continue;
+                }
+                let i = row[x as usize] as f64;
+                if i < thr {
+                    dark += 1;
+                    if r2 >= rim2 {
+                        dark_on_rim = true;
+                    }
+                    if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
+                        dark_on_edge = true;
+                    }
+                } else if r2 >= rim2 {
+                    rim_sum += i;
+                    rim_n += 1;
+                }
+                min_i = min_i.min(i);
+            }
+        }
+        if dark == 0 {
+            return (Measure::NotFound, false);
+        }
+        if dark_on_edge {
+            return (Measure::Border, false);
+        }
+        if dark_on_rim || rim_n == 0 {
+            return (Measure::Border, true);
+        }
+        let white = rim_sum / rim_n as f64;
+        let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for y in y0..=y1 {
+            let dy = y as f64 - cy;
+            let row = &d[(y * w) as usize..((y + 1) * w) as usize];
+            for x in x0..=x1 {
+                let dx = x as f64 - cx;
+                if dx * dx + dy * dy > rho2 {
+                    continue;
+                }
+                let wgt = white - row[x as usize] as f64;
+                s += wgt;
+                sx += wgt * dx;
+                sy += wgt * dy;
+            }
+        }
+        let contrast = white - min_i;
+        if !(s > 0.0 && contrast > 0.0) {
+            return (Measure::NotFound, false);
+        }
+        let area = s / contrast;
+        if area < self.p.min_area_px {
+            return (Measure::TooSmall, false);
+        }
+        let radius = (area / std::f64::consts::PI).sqrt();
+        if radius > self.p.max_radius_px {
+            return (Measure::NotFound, false);
+        }
+        (
+            Measure::Ok {
+                x: cx + sx / s,
+                y: cy + sy / s,
+                radius,
+            },
+            false,
+        )
+    }
+
+    /// Tracks around `(cx, cy)` with window radius `rho`, doubling it once if the dot reaches the rim.
+    /// Then re-centres the window on the centroid found (once, if it moved by more than 0.05 px), so
+    /// a fast dot does not bring the texture beyond the white disc into the window.
+    fn track(&self, img: &Image, cx: f64, cy: f64, rho: f64) -> Measure {
+        let (mut m, grow) = self.measure(img, cx, cy, rho);
+        if grow {
+            let (m2, grow2) = self.measure(img, cx, cy, 2.0 * rho);
+            if grow2 {
+                return Measure::Border;
+            }
+            m = m2;
+        }
+        if let Measure::Ok { x, y, radius } = m {
+            if (x - cx).hypot(y - cy) > 0.05 {
+                let rho2 = self.p.window_factor * radius + 2.0;
+                if let (m3 @ Measure::Ok { .. }, false) = self.measure(img, x, y, rho2) {
+                    return m3;
+                }
+            }
+        }
+        m
+    }
+
+    /// Coarse search (every second pixel and row) for dark pixels: their centroid and count.
+    fn search(&self, img: &Image) -> Option<([f64; 2], f64)> {
+        let thr = self.p.threshold as u8;
+        let (mut n, mut sx, mut sy) = (0u64, 0u64, 0u64);
+        for y in (0..self.h).step_by(2) {
+            let row = &img.data[y * self.w..(y + 1) * self.w];
+            for x in (0..self.w).step_by(2) {
+                if row[x] < thr {
+                    n += 1;
+                    sx += x as u64;
+                    sy += y as u64;
+                }
+            }
+        }
+        if n == 0 {
+            return None;
+        }
+        let c = [sx as f64 / n as f64, sy as f64 / n as f64];
+        Some((c, (4 * n) as f64))
+    }
+
+    fn process(&mut self, img: &Image, ev: &mut Events) {
+        let rho = self.p.window_factor * self.radius + 2.0;
+        let result = if self.tracking {
+            self.track(img, self.pos[0], self.pos[1], rho)
+        } else {
+            match self.search(img) {
+                None => Measure::NotFound,
+                Some((c, area)) => {
+                    let r = (area / std::f64::consts::PI).sqrt();
+                    let rho0 = self.p.window_factor * r + 3.0;
+                    match self.track(img, c[0], c[1], rho0) {
+                        // Refine once more around the found centroid.
+                        Measure::Ok { x, y, radius } => {
+                            self.track(img, x, y, self.p.window_factor * radius + 2.0)
+                        }
+                        other => other,
+                    }
+                }
+            }
+        };
+        match result {
+            Measure::Ok { x, y, radius } => {
+                if !self.tracking {
+                    ev.raise(EV_REACQ);
+                }
+                self.tracking = true;
+                self.visible = true;
+                self.pos = [x, y];
+                self.radius = radius;
+                let mut f = [x - 0.5 * self.w as f64, y - 0.5 * self.h as f64];
+                if self.p.noise_px > 0.0 {
+                    f[0] += self.p.noise_px * self.rng.gauss();
+                    f[1] += self.p.noise_px * self.rng.gauss();
+                }
+                self.feature = f;
+            }
+            other => {
+                self.tracking = false;
+                self.visible = false;
+                ev.raise(match other {
+                    Measure::TooSmall => EV_SMALL,
+                    Measure::Border => EV_BORDER,
+                    _ => EV_NOT_FOUND,
+                });
+            }
+        }
+    }
+}
+
+impl Block for DotTracker {
+    fn inputs(&self) -> &[PortSpec] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        &self.outputs
+    }
+    fn feedthrough(&self, _: usize, _: usize) -> bool {
+        true
+    }
+    fn events(&self) -> &[&'static str] {
+        &[
+            "dot_lost",
+            "dot_not_found",
+            "dot_too_small",
+            "dot_at_border",
+            "dot_reacquired",
+        ]
+    }
+    fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
+        self.tracking = false;
+        self.visible = false;
+        self.radius = 4.0;
+        self.feature = [0.0; 2];
+        self.last_frame = None;
+        self.done_k = None;
+        self.rng = Rng::new(setup.seed);
+        Ok(())
+    }
+    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+        if self.done_k != Some(tick.k) {
+            self.done_k = Some(tick.k);
+            if let Some(img) = inp.signal(0).as_image() {
+                if img.data.len() == self.w * self.h && self.last_frame != Some(img.frame) {
+                    self.last_frame = Some(img.frame);
+                    self.process(img, ev);
+                }
+            }
+            if !self.visible {
+                ev.raise(EV_LOST);
+            }
+        }
+        out.set(0, &self.feature);
+        out.set_scalar(1, if self.visible { 1.0 } else { 0.0 });
+    }
+}

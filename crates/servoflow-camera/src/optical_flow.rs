@@ -1,0 +1,423 @@
+//! `optical_flow`: OpenCV pyramidal Lucas–Kanade on good features in a region of interest around
+//! the target point, output as a [`FlowSet`](servoflow_core::FlowSet) in centred px.
+//!
+//! Per new frame (a change of the image's frame number; on a held frame the output is empty,
+//! `len = 0`, so a consumer sees no new flow):
+//! 1. the crop is the square of half-size `roi_half_px + win_px/2 + 2^max_level + 2` around the
+//!    input `feature` (clipped to the image), wrapped as a `Mat` over the image buffer without copying
+//!    (`Mat::new_rows_cols_with_data` + `roi`);
+//! 2. its LK pyramid (with derivatives) is built with `try_reuse_input_image = false`, so the kept
+//!    pyramid owns its pixels (the camera redraws the image buffer in place);
+//! 3. the tracks of the previous frame are followed with `calc_optical_flow_pyr_lk` from the
+//!    **kept previous pyramid** to this one; the initial guess accounts for the shift of the crop
+//!    origin (`OPTFLOW_USE_INITIAL_FLOW`). A track is valid when LK's status is 1 and it stays
+//!    within 1.25·`roi_half_px` of the feature;
+//! 4. when fewer than `min_tracks` survive, `good_features_to_track` re-seeds up to `max_tracks`
+//!    features in the ROI (the square of half-size `roi_half_px` around the feature), each with a
+//!    new id; they become the previous points of the next frame.
+//!
+//! The output pairs are (previous, current) positions of the same slots, centred px; `interval`
+//! is the time between the two frames (s), 0 when there is no previous frame. While the input
+//! `visible` is 0 (or the feature is not finite) all tracks are dropped.
+
+use std::sync::Once;
+
+use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
+use opencv::prelude::*;
+use opencv::{imgproc, video};
+use serde::Deserialize;
+use servoflow_core::{
+    Block, BlockType, Events, FlowSet, Image, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape,
+    Tick,
+};
+
+use crate::rng::Rng;
+
+/// Parameters of [`OpticalFlow`].
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// Image width W, px.
+    pub width: u64,
+    /// Image height H, px.
+    pub height: u64,
+    /// Maximum number of tracks (the flow output's capacity).
+    pub max_tracks: u64,
+    /// Re-seed when fewer valid tracks survive.
+    pub min_tracks: u64,
+    /// Half-size of the square region of interest around the feature, px.
+    pub roi_half_px: f64,
+    /// LK window side, px (odd).
+    pub win_px: u64,
+    /// LK pyramid levels above the base.
+    pub max_level: u64,
+    /// good_features_to_track quality level (relative to the best corner).
+    pub quality: f64,
+    /// good_features_to_track minimum distance between features, px.
+    pub min_distance_px: f64,
+    /// LK iterations per level.
+    pub max_iterations: u64,
+    /// LK convergence threshold, px.
+    pub epsilon_px: f64,
+    /// LK minimum eigenvalue threshold.
+    pub min_eig: f64,
+    /// σ of extra Gaussian noise added to each current point, px (seeded; 0 = off).
+    pub noise_px: f64,
+}
+
+const IN_IMAGE: usize = 0;
+const IN_FEATURE: usize = 1;
+const IN_VISIBLE: usize = 2;
+
+const EV_RESEED: usize = 0;
+const EV_FEW: usize = 1;
+const EV_NO_TARGET: usize = 2;
+const EV_CV: usize = 3;
+
+static SINGLE_THREAD: Once = Once::new();
+
+/// The Lucas–Kanade optical flow block.
+pub struct OpticalFlow {
+    p: Params,
+    w: usize,
+    h: usize,
+    cap: usize,
+    win: Size,
+    criteria: TermCriteria,
+    prev_pyr: Vector<Mat>,
+    cur_pyr: Vector<Mat>,
+    pts_prev: Vector<Point2f>,
+    pts_next: Vector<Point2f>,
+    status: Vector<u8>,
+    err: Vector<f32>,
+    corners: Vector<Point2f>,
+    mask: core::_InputOutputArray,
+    ids: Vec<u64>,
+    alive: Vec<bool>,
+    next_id: u64,
+    prev_origin: [i32; 2],
+    have_prev: bool,
+    prev_t: f64,
+    last_frame: Option<u64>,
+    done_k: Option<u64>,
+    rng: Rng,
+    inputs: Vec<PortSpec>,
+    outputs: Vec<PortSpec>,
+}
+
+/// The block type `optical_flow`.
+pub fn block_type() -> BlockType {
+    BlockType::new::<Params, _>(
+        "optical_flow",
+        "OpenCV pyramidal Lucas–Kanade on good features to track in a square ROI around the target feature; the pyramid is \
+         built on a crop around the ROI only and the previous one is kept; re-seeds (new ids) when too few tracks survive. \
+         Output: point pairs previous → current frame with validity and ids, centred px, interval = time between the frames.",
+        vec![
+            ParamSpec::uint("width", 640, "px", "image width W"),
+            ParamSpec::uint("height", 480, "px", "image height H"),
+            ParamSpec::uint("max_tracks", 32, "-", "maximum tracks (capacity of the flow output)"),
+            ParamSpec::uint("min_tracks", 12, "-", "re-seed when fewer valid tracks survive"),
+            ParamSpec::float("roi_half_px", 30.0, "px", "half-size of the square ROI around the feature"),
+            ParamSpec::uint("win_px", 15, "px", "LK window side (odd)"),
+            ParamSpec::uint("max_level", 2, "-", "LK pyramid levels above the base"),
+            ParamSpec::float("quality", 0.01, "-", "good_features_to_track quality level"),
+            ParamSpec::float("min_distance_px", 5.0, "px", "good_features_to_track minimum distance"),
+            ParamSpec::uint("max_iterations", 30, "-", "LK iterations per level"),
+            ParamSpec::float("epsilon_px", 0.001, "px", "LK convergence threshold"),
+            ParamSpec::float("min_eig", 1e-4, "-", "LK minimum eigenvalue threshold"),
+            ParamSpec::float("noise_px", 0.0, "px", "σ of extra Gaussian noise on each current point (seeded)"),
+        ],
+        |p: Params| OpticalFlow::new(p),
+    )
+}
+
+impl OpticalFlow {
+    /// A flow block with the given params.
+    pub fn new(p: Params) -> Result<Self, String> {
+        if p.width < 16 || p.height < 16 {
+            return Err("width and height must be ≥ 16".into());
+        }
+        if p.max_tracks == 0 || p.win_px < 3 || p.win_px % 2 == 0 || p.max_level > 6 {
+            return Err("need max_tracks ≥ 1, an odd win_px ≥ 3, max_level ≤ 6".into());
+        }
+        if !(p.roi_half_px >= 4.0 && p.quality > 0.0 && p.epsilon_px > 0.0 && p.noise_px >= 0.0) {
+            return Err("need roi_half_px ≥ 4, quality > 0, epsilon_px > 0, noise_px ≥ 0".into());
+        }
+        let criteria = TermCriteria::new(
+            core::TermCriteria_COUNT + core::TermCriteria_EPS,
+            p.max_iterations as i32,
+            p.epsilon_px,
+        )
+        .map_err(|e| e.to_string())?;
+        let (w, h, cap) = (p.width as usize, p.height as usize, p.max_tracks as usize);
+        Ok(OpticalFlow {
+            w,
+            h,
+            cap,
+            win: Size::new(p.win_px as i32, p.win_px as i32),
+            criteria,
+            prev_pyr: Vector::new(),
+            cur_pyr: Vector::new(),
+            pts_prev: Vector::with_capacity(cap),
+            pts_next: Vector::with_capacity(cap),
+            status: Vector::with_capacity(cap),
+            err: Vector::with_capacity(cap),
+            corners: Vector::with_capacity(cap),
+            mask: core::no_array(),
+            ids: vec![0; cap],
+            alive: vec![false; cap],
+            next_id: 0,
+            prev_origin: [0; 2],
+            have_prev: false,
+            prev_t: 0.0,
+            last_frame: None,
+            done_k: None,
+            rng: Rng::new(0),
+            inputs: vec![
+                PortSpec::typed("image", Shape::Image { width: w, height: h }, "8-bit grey image"),
+                PortSpec::vector("feature", 2, "target feature f (centred px): the ROI centre"),
+                PortSpec::vector("visible", 1, "1 when the feature is tracked; 0 drops every track").optional(),
+            ],
+            outputs: vec![PortSpec::typed(
+                "flow",
+                Shape::Flow { capacity: cap },
+                "tracked points, previous → current frame (centred px), valid mask, ids, interval (s)",
+            )],
+            p,
+        })
+    }
+
+    fn drop_tracks(&mut self, flow: &mut FlowSet) {
+        self.have_prev = false;
+        self.pts_prev.clear();
+        self.alive.iter_mut().for_each(|a| *a = false);
+        flow.len = 0;
+        flow.interval = 0.0;
+    }
+
+    /// One new frame: track, fill `flow`, re-seed if needed.
+    fn process(
+        &mut self,
+        img: &Image,
+        f: [f64; 2],
+        t: f64,
+        flow: &mut FlowSet,
+        ev: &mut Events,
+    ) -> opencv::Result<()> {
+        let (w, h) = (self.w as i32, self.h as i32);
+        let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
+        let (x, y) = (f[0] + cx, f[1] + cy);
+        let half = self.p.roi_half_px
+            + 0.5 * self.p.win_px as f64
+            + (1u32 << self.p.max_level) as f64
+            + 2.0;
+        // A crop of fixed side (LK needs equal pyramid sizes), shifted to stay inside the image.
+        let side_x = (2 * half.ceil() as i32 + 1).min(w);
+        let side_y = (2 * half.ceil() as i32 + 1).min(h);
+        let x0 = (x.round() as i32 - side_x / 2).clamp(0, w - side_x);
+        let y0 = (y.round() as i32 - side_y / 2).clamp(0, h - side_y);
+        let (x1, y1) = (x0 + side_x, y0 + side_y);
+        let min_side = self.p.win_px as i32 + 2;
+        if !(x.is_finite() && y.is_finite())
+            || x < 0.0
+            || y < 0.0
+            || x > w as f64
+            || y > h as f64
+            || side_x < min_side
+            || side_y < min_side
+        {
+            ev.raise(EV_NO_TARGET);
+            self.drop_tracks(flow);
+            return Ok(());
+        }
+        // The whole image as a Mat over the signal's buffer (no copy), then the crop as a ROI view.
+        let full = Mat::new_rows_cols_with_data::<u8>(h, w, &img.data)?;
+        let crop = full.roi(Rect::new(x0, y0, x1 - x0, y1 - y0))?;
+        let max_level = self.p.max_level as i32;
+        video::build_optical_flow_pyramid(
+            &crop,
+            &mut self.cur_pyr,
+            self.win,
+            max_level,
+            true,
+            core::BORDER_REFLECT_101,
+            core::BORDER_CONSTANT,
+            false,
+        )?;
+        let n = self.pts_prev.len().min(self.cap);
+        let mut alive_n = 0usize;
+        flow.len = 0;
+        flow.interval = 0.0;
+        if self.have_prev && n > 0 {
+            let shift = [
+                (self.prev_origin[0] - x0) as f32,
+                (self.prev_origin[1] - y0) as f32,
+            ];
+            self.pts_next.clear();
+            for i in 0..n {
+                let q = self.pts_prev.get(i)?;
+                self.pts_next
+                    .push(Point2f::new(q.x + shift[0], q.y + shift[1]));
+            }
+            video::calc_optical_flow_pyr_lk(
+                &self.prev_pyr,
+                &self.cur_pyr,
+                &self.pts_prev,
+                &mut self.pts_next,
+                &mut self.status,
+                &mut self.err,
+                self.win,
+                max_level,
+                self.criteria,
+                video::OPTFLOW_USE_INITIAL_FLOW,
+                self.p.min_eig,
+            )?;
+            let lim = 1.25 * self.p.roi_half_px;
+            let (ox0, oy0) = (
+                self.prev_origin[0] as f64 - cx,
+                self.prev_origin[1] as f64 - cy,
+            );
+            let (ox1, oy1) = (x0 as f64 - cx, y0 as f64 - cy);
+            for i in 0..n {
+                let a = self.pts_prev.get(i)?;
+                let b = self.pts_next.get(i)?;
+                let cur = [b.x as f64 + ox1, b.y as f64 + oy1];
+                let ok = self.alive[i]
+                    && self.status.get(i)? == 1
+                    && cur[0].is_finite()
+                    && cur[1].is_finite()
+                    && (cur[0] - f[0]).abs() <= lim
+                    && (cur[1] - f[1]).abs() <= lim;
+                flow.prev[i] = [a.x as f64 + ox0, a.y as f64 + oy0];
+                flow.cur[i] = if ok && self.p.noise_px > 0.0 {
+                    [
+                        cur[0] + self.p.noise_px * self.rng.gauss(),
+                        cur[1] + self.p.noise_px * self.rng.gauss(),
+                    ]
+                } else {
+                    cur
+                };
+                flow.valid[i] = ok;
+                flow.ids[i] = self.ids[i];
+                self.alive[i] = ok;
+                alive_n += ok as usize;
+            }
+            flow.len = n;
+            flow.interval = t - self.prev_t;
+            std::mem::swap(&mut self.pts_prev, &mut self.pts_next);
+        }
+        if alive_n < self.p.min_tracks as usize {
+            if self.have_prev {
+                ev.raise(EV_FEW);
+            }
+            self.reseed(&crop, x - x0 as f64, y - y0 as f64)?;
+            ev.raise(EV_RESEED);
+        }
+        std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
+        self.prev_origin = [x0, y0];
+        self.prev_t = t;
+        self.have_prev = true;
+        Ok(())
+    }
+
+    /// New features in the ROI (crop coordinates of its centre `(rx, ry)`), each with a new id.
+    fn reseed(&mut self, crop: &impl MatTraitConst, rx: f64, ry: f64) -> opencv::Result<()> {
+        let (cw, ch) = (crop.cols(), crop.rows());
+        let r = self.p.roi_half_px;
+        let x0 = ((rx - r).floor() as i32).clamp(0, cw);
+        let x1 = ((rx + r).ceil() as i32 + 1).clamp(0, cw);
+        let y0 = ((ry - r).floor() as i32).clamp(0, ch);
+        let y1 = ((ry + r).ceil() as i32 + 1).clamp(0, ch);
+        self.pts_prev.clear();
+        self.alive.iter_mut().for_each(|a| *a = false);
+        if x1 - x0 < 8 || y1 - y0 < 8 {
+            return Ok(());
+        }
+        let roi = crop.roi(Rect::new(x0, y0, x1 - x0, y1 - y0))?;
+        imgproc::good_features_to_track(
+            &roi,
+            &mut self.corners,
+            self.cap as i32,
+            self.p.quality,
+            self.p.min_distance_px,
+            &self.mask,
+            3,
+            false,
+            0.04,
+        )?;
+        let n = self.corners.len().min(self.cap);
+        for i in 0..n {
+            let c = self.corners.get(i)?;
+            self.pts_prev
+                .push(Point2f::new(c.x + x0 as f32, c.y + y0 as f32));
+            self.ids[i] = self.next_id;
+            self.next_id += 1;
+            self.alive[i] = true;
+        }
+        Ok(())
+    }
+}
+
+impl Block for OpticalFlow {
+    fn inputs(&self) -> &[PortSpec] {
+        &self.inputs
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        &self.outputs
+    }
+    fn feedthrough(&self, _: usize, _: usize) -> bool {
+        true
+    }
+    fn events(&self) -> &[&'static str] {
+        &[
+            "lk_reseeded",
+            "lk_few_tracks",
+            "lk_no_target",
+            "lk_opencv_error",
+        ]
+    }
+    fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
+        // OpenCV's own thread pool would compete with the scheduler's threads (ablate --jobs).
+        SINGLE_THREAD.call_once(|| {
+            let _ = core::set_num_threads(1);
+        });
+        self.have_prev = false;
+        self.pts_prev.clear();
+        self.alive.iter_mut().for_each(|a| *a = false);
+        self.next_id = 0;
+        self.last_frame = None;
+        self.done_k = None;
+        self.rng = Rng::new(setup.seed);
+        Ok(())
+    }
+    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+        if self.done_k == Some(tick.k) {
+            return; // Already computed in this tick (the output is still in place).
+        }
+        self.done_k = Some(tick.k);
+        let Some(flow) = out.signal(0).as_flow_mut() else {
+            return;
+        };
+        let Some(img) = inp.signal(IN_IMAGE).as_image() else {
+            return;
+        };
+        if img.data.len() != self.w * self.h || self.last_frame == Some(img.frame) {
+            flow.len = 0; // No new frame: no new flow.
+            flow.interval = 0.0;
+            return;
+        }
+        self.last_frame = Some(img.frame);
+        let fv = inp.vector(IN_FEATURE);
+        let f = [fv[0], fv[1]];
+        let visible = !inp.is_connected(IN_VISIBLE) || inp.scalar(IN_VISIBLE) >= 0.5;
+        if !(visible && f[0].is_finite() && f[1].is_finite()) {
+            ev.raise(EV_NO_TARGET);
+            self.drop_tracks(flow);
+            return;
+        }
+        if self.process(img, f, tick.t, flow, ev).is_err() {
+            ev.raise(EV_CV);
+            self.drop_tracks(flow);
+        }
+    }
+}

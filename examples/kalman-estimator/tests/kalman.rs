@@ -1,0 +1,196 @@
+//! The example's block passes the block test kit, the example's CLI describes it, and its
+//! `kalman` variant tracks R1 far better than classical IBVS.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::path::Path;
+
+use servoflow::core::testkit::check_type;
+use servoflow::core::{Block, Events, Inputs, LoadOptions, Outputs, PortSpec, Registry, Tick};
+
+/// Counts heap allocations made by the current thread (tests run in parallel threads, so a
+/// process-wide count would see other tests' allocations).
+struct ThreadCountingAlloc;
+
+thread_local! {
+    static ALLOCS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: every method forwards to the system allocator unchanged; the only addition is a
+// thread-local counter increment, which neither allocates nor touches the returned memory.
+unsafe impl GlobalAlloc for ThreadCountingAlloc {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: ThreadCountingAlloc = ThreadCountingAlloc;
+
+fn count() -> u64 {
+    ALLOCS.with(|c| c.get())
+}
+
+fn registry() -> Registry {
+    let mut reg = servoflow::registry();
+    servoflow_example_kalman::register(&mut reg);
+    reg
+}
+
+#[test]
+fn the_block_passes_the_kit() {
+    let reg = registry();
+    for params in ["", "q = 10.0\nr = 1.0", "q = 1e5\nr = 0.01"] {
+        let r = check_type(&reg, "kalman_velocity_estimator", params, Some(&count)).unwrap();
+        assert!(r.problems.is_empty(), "{params}: {:?}", r.problems);
+        assert_eq!(r.allocations_per_tick, Some(0.0));
+        // `visible` is declared feedthrough (a lost feature switches to the held estimate), but
+        // the kit's inputs keep it ≥ 0.5, so only that pair may be reported as conservative.
+        assert!(
+            r.conservative_feedthrough
+                .iter()
+                .all(|(i, _)| i == "visible"),
+            "{:?}",
+            r.conservative_feedthrough
+        );
+    }
+}
+
+/// The same filter with its feedthrough declared wrongly (feature → velocity declared false):
+/// the kit must say so.
+struct Misdeclared(Box<dyn Block>);
+
+impl Block for Misdeclared {
+    fn inputs(&self) -> &[PortSpec] {
+        self.0.inputs()
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        self.0.outputs()
+    }
+    fn feedthrough(&self, input: usize, output: usize) -> bool {
+        input != 0 && self.0.feedthrough(input, output)
+    }
+    fn output(&mut self, t: &Tick, i: &dyn Inputs, o: &mut Outputs, e: &mut Events) {
+        self.0.output(t, i, o, e)
+    }
+    fn update(&mut self, t: &Tick, i: &dyn Inputs, e: &mut Events) {
+        self.0.update(t, i, e)
+    }
+}
+
+#[test]
+fn the_kit_catches_a_wrong_feedthrough_declaration_of_this_block() {
+    use servoflow::core::BlockType;
+    use servoflow_example_kalman::{KalmanVelocityEstimator, Params};
+    let good = servoflow_example_kalman::block_type();
+    let mut reg = Registry::new();
+    reg.register(BlockType::new::<Params, _>(
+        "misdeclared_kalman",
+        "feature → velocity wrongly declared false",
+        good.params.clone(),
+        |p| Ok(Misdeclared(Box::new(KalmanVelocityEstimator::new(p)))),
+    ));
+    let r = check_type(&reg, "misdeclared_kalman", "", Some(&count)).unwrap();
+    assert!(
+        r.problems
+            .iter()
+            .any(|p| p.contains("feedthrough(feature, velocity) is declared false")),
+        "{:?}",
+        r.problems
+    );
+}
+
+#[test]
+fn blocks_json_describes_the_new_block() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_servoflow-kalman"))
+        .args(["blocks", "kalman_velocity_estimator", "--json"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["type"], "kalman_velocity_estimator");
+    let names = |k: &str| -> Vec<String> {
+        v[k].as_array()
+            .unwrap()
+            .iter()
+            .map(|p| p["name"].as_str().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(names("inputs"), ["feature", "depth", "twist", "visible"]);
+    assert_eq!(names("outputs"), ["velocity", "image_velocity"]);
+    assert_eq!(v["inputs"][3]["optional"], true);
+    let q = v["params"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "q")
+        .unwrap();
+    assert_eq!(q["unit"], "px²/s³");
+    let ft = v["feedthrough"].as_array().unwrap();
+    assert!(ft.contains(&serde_json::json!(["feature", "velocity"])));
+    assert!(!ft.iter().any(|p| p[0] == "twist"));
+
+    // The full list through the same binary has the servoflow blocks and the new one.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_servoflow-kalman"))
+        .args(["blocks", "--json"])
+        .output()
+        .unwrap();
+    let all: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let types: Vec<&str> = all
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["type"].as_str().unwrap())
+        .collect();
+    assert!(types.contains(&"kalman_velocity_estimator"));
+    assert!(types.contains(&"disturbance_observer"));
+}
+
+fn mean_error(variant: &str, sets: &[(&str, &str)]) -> f64 {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipeline.toml");
+    let opts = LoadOptions {
+        variant: Some(variant.into()),
+        sets: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        seed: None,
+    };
+    let model = servoflow::core::load_model(&file, &opts, &registry())
+        .unwrap_or_else(|d| panic!("{variant}: {d}"));
+    let outcome = servoflow::run::run_model(model, None, &mut |_, _| {}).unwrap();
+    assert!(outcome.error.is_none(), "{variant}: {:?}", outcome.error);
+    outcome.summary["error_norm_px"]["mean"].as_f64().unwrap()
+}
+
+#[test]
+fn kalman_variant_is_clearly_below_classical_on_r1() {
+    let classical = mean_error("classical", &[]);
+    let proposed = mean_error("proposed", &[]);
+    let kalman = mean_error("kalman", &[]);
+    eprintln!(
+        "R1 mean ‖e‖ px: classical {classical:.2}, proposed {proposed:.2}, kalman {kalman:.2}"
+    );
+    assert!((classical - 56.17).abs() < 0.05, "classical {classical}");
+    assert!(
+        kalman < 0.1 * classical,
+        "kalman {kalman} vs classical {classical}"
+    );
+    assert!(kalman < 3.0, "kalman {kalman}");
+    // And at σ = 0.5 px of pixel noise (r = σ² as documented) it still is.
+    let noisy = mean_error("kalman", &[("pixel_noise", "0.5")]);
+    eprintln!("R1 σ = 0.5 px, kalman mean ‖e‖ {noisy:.2} px");
+    assert!(noisy < 3.0, "kalman with pixel noise {noisy}");
+}

@@ -1,0 +1,402 @@
+//! `servoflow bench`: the built-in benchmark suite. Every figure is measured in the same run, so
+//! ratios compare like with like on a noisy machine. The criterion benches in `benches/` measure
+//! the same items for regression tracking.
+//!
+//! Keys of `--json` (all medians over repeated runs):
+//! - `geometric_proposed_us_per_tick`, `geometric_classical_us_per_tick`: `pipelines/r1.toml`
+//!   variants, whole tick with the plant as the file configures it, recording to memory;
+//! - `geometric_control_us_per_tick`: the `proposed` tick with the plant replaced by a replay of
+//!   its recorded outputs (camera model, observers, fusion, law, recording);
+//! - `fused_proposed_us_per_tick`: the same math and plant calls hand-written in one loop
+//!   ([`crate::fused`]), and `framework_overhead_ratio` = proposed / fused;
+//! - `plant_pose_update_us_per_tick`, `plant_step_us_per_tick`: the plant block alone with
+//!   `physics = "pose_update"` and `"step"`; `geometric_proposed_step_us_per_tick`: the
+//!   proposed tick with a rapier step per tick;
+//! - `allocations_per_tick`: Rust heap allocations per steady-state tick (counting allocator of
+//!   the `servoflow` binary; OpenCV's C++ allocations are invisible to it);
+//! - `render_ms`, `dot_us`, `lk_ms`, `foe_us`, `paper_realtime_factor`: `pipelines/paper.toml`
+//!   (when it exists), per-frame medians from the engine's per-block profile;
+//! - `sweep_runs_per_s`: geometric R1 runs per second on all cores.
+
+use std::path::Path;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+use serde::Deserialize;
+use serde_json::{json, Map, Value};
+use servoflow_core::diag::Source;
+use servoflow_core::{
+    load_model_from_source, Block, BlockType, Events, Inputs, LoadOptions, Outputs, ParamSpec,
+    PortSpec, Registry, Setup, Simulation, Tick,
+};
+
+use crate::fused::{self, FusedConfig, FusedTrace};
+
+static ALLOC_COUNTER: OnceLock<fn() -> u64> = OnceLock::new();
+
+/// Installs the allocation counter the `allocations_per_tick` figure reads (the `servoflow`
+/// binary installs its counting global allocator's reader here).
+pub fn set_allocation_counter(f: fn() -> u64) {
+    let _ = ALLOC_COUNTER.set(f);
+}
+
+fn pipeline_text(name: &str) -> Result<String, String> {
+    let p = Path::new(name);
+    std::fs::read_to_string(p)
+        .map_err(|e| format!("{name}: {e} (run `servoflow bench` from the repository root)"))
+}
+
+fn build(
+    text: &str,
+    variant: Option<&str>,
+    sets: &[(&str, &str)],
+    reg: &Registry,
+) -> Result<Simulation, String> {
+    let opts = LoadOptions {
+        variant: variant.map(str::to_string),
+        sets: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect(),
+        seed: None,
+    };
+    let model = load_model_from_source(&Source::new("bench.toml", text), &opts, reg)
+        .map_err(|d| d.to_string())?;
+    Simulation::new(model)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// µs per tick of a whole run of the pipeline (median of `reps` runs; set-up not timed).
+pub fn us_per_tick(
+    text: &str,
+    variant: Option<&str>,
+    sets: &[(&str, &str)],
+    reg: &Registry,
+    reps: usize,
+) -> Result<f64, String> {
+    let mut times = Vec::new();
+    for _ in 0..reps {
+        let mut sim = build(text, variant, sets, reg)?;
+        let n = sim.ticks();
+        let t0 = Instant::now();
+        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+        times.push(t0.elapsed().as_secs_f64() * 1e6 / n as f64);
+    }
+    Ok(median(times))
+}
+
+/// µs per tick of the hand-fused R1 `proposed` loop (median of `reps`).
+pub fn fused_us_per_tick(reps: usize) -> f64 {
+    let cfg = FusedConfig::r1();
+    let mut tr = FusedTrace {
+        error_norm: Vec::with_capacity(cfg.ticks),
+        depth_estimate: Vec::with_capacity(cfg.ticks),
+        twist: Vec::with_capacity(cfg.ticks),
+    };
+    let times: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = Instant::now();
+            fused::run(&cfg, &mut tr);
+            std::hint::black_box(&tr);
+            t0.elapsed().as_secs_f64() * 1e6 / cfg.ticks as f64
+        })
+        .collect();
+    median(times)
+}
+
+/// A stand-in for `kinematic_plant` that replays recorded outputs (to time the control blocks alone).
+struct ReplayPlant {
+    rows: Vec<[f64; 21]>,
+    outputs: Vec<PortSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ReplayParams {
+    csv: String,
+}
+
+impl ReplayPlant {
+    fn load(path: &str) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().ok_or("empty recording")?.split(',').collect();
+        let mut idx = Vec::new();
+        for (port, n) in [
+            ("camera_pose", 7),
+            ("target_pose", 7),
+            ("depth", 1),
+            ("target_velocity", 3),
+            ("target_camera", 3),
+        ] {
+            for i in 0..n {
+                let name = if n == 1 {
+                    format!("plant.{port}")
+                } else {
+                    format!("plant.{port}[{i}]")
+                };
+                idx.push(
+                    header
+                        .iter()
+                        .position(|h| *h == name)
+                        .ok_or(format!("recording lacks {name}"))?,
+                );
+            }
+        }
+        let mut rows = Vec::new();
+        for l in lines {
+            let v: Vec<f64> = l
+                .split(',')
+                .map(|x| x.parse().unwrap_or(f64::NAN))
+                .collect();
+            let mut r = [0.0; 21];
+            for (j, &i) in idx.iter().enumerate() {
+                r[j] = v[i];
+            }
+            rows.push(r);
+        }
+        Ok(ReplayPlant {
+            rows,
+            outputs: vec![
+                PortSpec::vector("camera_pose", 7, "recorded"),
+                PortSpec::vector("target_pose", 7, "recorded"),
+                PortSpec::vector("depth", 1, "recorded"),
+                PortSpec::vector("target_velocity", 3, "recorded"),
+                PortSpec::vector("target_camera", 3, "recorded"),
+            ],
+        })
+    }
+}
+
+static TWIST_IN: OnceLock<Vec<PortSpec>> = OnceLock::new();
+
+impl Block for ReplayPlant {
+    fn inputs(&self) -> &[PortSpec] {
+        TWIST_IN.get_or_init(|| vec![PortSpec::vector("twist", 6, "ignored")])
+    }
+    fn outputs(&self) -> &[PortSpec] {
+        &self.outputs
+    }
+    fn feedthrough(&self, _: usize, _: usize) -> bool {
+        false
+    }
+    fn allocate(&mut self, _: &Setup) -> Result<(), String> {
+        Ok(())
+    }
+    fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+        let r = &self.rows[(tick.k as usize).min(self.rows.len() - 1)];
+        out.set(0, &r[0..7]);
+        out.set(1, &r[7..14]);
+        out.set(2, &r[14..15]);
+        out.set(3, &r[15..18]);
+        out.set(4, &r[18..21]);
+    }
+}
+
+fn replay_registry() -> Registry {
+    let mut reg = crate::registry();
+    reg.register(BlockType::new::<ReplayParams, _>(
+        "replay_plant",
+        "bench only: replays a recorded plant",
+        vec![ParamSpec::string("csv", "", "recorded signals.csv")],
+        |p| ReplayPlant::load(&p.csv),
+    ));
+    reg
+}
+
+/// Allocations per tick in the steady state of R1 `proposed` (and of `paper.toml` when present).
+fn allocations_per_tick(text: &str, reg: &Registry, count: fn() -> u64) -> Result<f64, String> {
+    let mut sim = build(text, Some("proposed"), &[], reg)?;
+    for _ in 0..100 {
+        sim.step().map_err(|e| e.to_string())?;
+    }
+    let before = count();
+    let n = sim.ticks() - 100;
+    for _ in 0..n {
+        sim.step().map_err(|e| e.to_string())?;
+    }
+    Ok((count() - before) as f64 / n as f64)
+}
+
+fn median_u32(v: &[u32]) -> f64 {
+    let mut v: Vec<u32> = v.to_vec();
+    v.sort_unstable();
+    v.get(v.len() / 2).copied().unwrap_or(0) as f64
+}
+
+/// Runs the suite and returns the figures.
+pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
+    let reps = if quick { 3 } else { 9 };
+    let reg = crate::registry();
+    let r1 = pipeline_text("pipelines/r1.toml")?;
+    let mut m = Map::new();
+    let proposed = us_per_tick(&r1, Some("proposed"), &[], &reg, reps)?;
+    let classical = us_per_tick(&r1, Some("classical"), &[], &reg, reps)?;
+    let fused_us = fused_us_per_tick(reps * 3);
+    m.insert("geometric_proposed_us_per_tick".into(), json!(proposed));
+    m.insert("geometric_classical_us_per_tick".into(), json!(classical));
+    m.insert("fused_proposed_us_per_tick".into(), json!(fused_us));
+    m.insert(
+        "framework_overhead_ratio".into(),
+        json!(proposed / fused_us),
+    );
+
+    // Control blocks alone: replay the plant's recorded outputs.
+    let dir = std::env::temp_dir().join(format!("servoflow-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let out = crate::run::run_model(
+        load_model_from_source(
+            &Source::new("r1.toml", r1.clone()),
+            &LoadOptions {
+                variant: Some("proposed".into()),
+                ..Default::default()
+            },
+            &reg,
+        )
+        .map_err(|d| d.to_string())?,
+        Some(&dir),
+        &mut |_, _| {},
+    )?;
+    drop(out);
+    let csv = dir.join("signals.csv").display().to_string();
+    let replay_text = format!("{r1}\n[variants.control]\n[variants.control.blocks.plant]\ntype = \"replay_plant\"\ncsv = \"{}\"\n", csv.replace('\\', "/"));
+    let rreg = replay_registry();
+    let control = us_per_tick(&replay_text, Some("control"), &[], &rreg, reps)?;
+    m.insert("geometric_control_us_per_tick".into(), json!(control));
+
+    // The plant alone, both physics modes.
+    let plant_only = |physics: &str| -> Result<f64, String> {
+        let text = format!(
+            "[run]\ndt = 0.01\nduration = 30.0\n[record]\nsignals = []\n[blocks.nu]\ntype = \"sine\"\namplitude = [0.01, 0.01, 0.0, 0.0, 0.0, 0.001]\nomega = 1.0\n\
+             [blocks.plant]\ntype = \"kinematic_plant\"\ntrajectory = \"sinusoid\"\noffset = [0.0, 0.0, 1.476]\namplitude = [0.3, 0.2, -0.25]\nomega = [0.4, 0.6, 0.3]\nphysics = \"{physics}\"\n\
+             [[wire]]\nfrom = \"nu.out\"\nto = \"plant.twist\"\n"
+        );
+        us_per_tick(&text, None, &[], &reg, reps)
+    };
+    m.insert(
+        "plant_pose_update_us_per_tick".into(),
+        json!(plant_only("pose_update")?),
+    );
+    m.insert("plant_step_us_per_tick".into(), json!(plant_only("step")?));
+    let stepped =
+        format!("{r1}\n[variants.stepped]\n[variants.stepped.blocks.plant]\nphysics = \"step\"\n");
+    m.insert(
+        "geometric_proposed_step_us_per_tick".into(),
+        json!(us_per_tick(&stepped, Some("stepped"), &[], &reg, reps)?),
+    );
+
+    if let Some(count) = ALLOC_COUNTER.get() {
+        m.insert(
+            "allocations_per_tick".into(),
+            json!(allocations_per_tick(&r1, &reg, *count)?),
+        );
+    }
+
+    // Image pipeline.
+    if let Ok(paper) = pipeline_text("pipelines/paper.toml") {
+        let mut sim = build(&paper, Some("proposed"), &[], &reg)?;
+        sim.enable_profiling();
+        let t0 = Instant::now();
+        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+        let wall = t0.elapsed().as_secs_f64();
+        let simulated = sim.ticks() as f64 * sim_dt(&paper);
+        m.insert("paper_realtime_factor".into(), json!(simulated / wall));
+        if let Some(p) = sim.profile() {
+            for (block, samples) in p {
+                let med = median_u32(samples);
+                match block {
+                    "camera" | "render" => {
+                        m.insert("render_ms".into(), json!(med / 1e6));
+                    }
+                    "dot" | "tracker" => {
+                        m.insert("dot_us".into(), json!(med / 1e3));
+                    }
+                    "flow" | "lk" => {
+                        m.insert("lk_ms".into(), json!(med / 1e6));
+                    }
+                    "fusion" => {
+                        m.insert("foe_us".into(), json!(med / 1e3));
+                    }
+                    _ => {}
+                }
+            }
+        }
+        if let Some(count) = ALLOC_COUNTER.get() {
+            m.insert(
+                "allocations_per_tick_paper".into(),
+                json!(allocations_per_tick(&paper, &reg, *count)?),
+            );
+        }
+    }
+
+    // Sweep throughput: independent R1 runs on all cores.
+    let runs: usize = if quick { 16 } else { 48 };
+    let t0 = Instant::now();
+    let results: Vec<Result<(), String>> = std::thread::scope(|s| {
+        let threads = std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1);
+        let per = runs.div_ceil(threads);
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                let (r1, reg) = (&r1, &reg);
+                s.spawn(move || -> Result<(), String> {
+                    for _ in 0..per {
+                        let mut sim = build(r1, Some("proposed"), &[], reg)?;
+                        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or(Err("worker panicked".into())))
+            .collect()
+    });
+    for r in results {
+        r?;
+    }
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let done = runs.div_ceil(threads) * threads;
+    m.insert(
+        "sweep_runs_per_s".into(),
+        json!(done as f64 / t0.elapsed().as_secs_f64()),
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(m)
+}
+
+fn sim_dt(text: &str) -> f64 {
+    load_model_from_source(
+        &Source::new("p.toml", text),
+        &LoadOptions::default(),
+        &crate::registry(),
+    )
+    .map(|m| m.def.run.dt)
+    .unwrap_or(f64::NAN)
+}
+
+/// The `bench` command: prints the figures as text, or one JSON object with `json`.
+pub fn main(json: bool) -> Result<(), String> {
+    let quick = std::env::var("SERVOFLOW_BENCH_QUICK").is_ok();
+    let m = measure(quick)?;
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&Value::Object(m)).unwrap_or_default()
+        );
+    } else {
+        for (k, v) in &m {
+            let x = v.as_f64().unwrap_or(f64::NAN);
+            println!("{k:<44} {x:>12.4}");
+        }
+    }
+    Ok(())
+}
