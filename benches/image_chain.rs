@@ -69,10 +69,9 @@ fn next_frame(h: &mut Harness, other: &mut Signal, n: &mut u64) {
 }
 
 fn paper_model() -> servoflow::core::Model {
-    let text = std::fs::read_to_string(
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/paper.toml"),
-    )
-    .expect("pipelines/paper.toml");
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/paper.toml"))
+            .expect("pipelines/paper.toml");
     load_model_from_source(
         &Source::new("paper.toml", text),
         &LoadOptions::default(),
@@ -163,7 +162,10 @@ fn summary() {
         next_frame(&mut lk, &mut other, &mut n);
         lk.step();
     });
-    let tracks = lk.outputs[0].as_flow().map(|fl| fl.valid_count()).unwrap_or(0);
+    let tracks = lk.outputs[0]
+        .as_flow()
+        .map(|fl| fl.valid_count())
+        .unwrap_or(0);
     let run = (0..3)
         .map(|_| {
             let m = paper_model();

@@ -122,7 +122,7 @@ fn hand_mixed_chain(iters: u64) -> Duration {
             }
             if i < 4 {
                 for (x, ci) in v.iter_mut().zip(&c) {
-                    *x = *x - 0.5 * ci;
+                    *x -= 0.5 * ci;
                 }
             }
         }

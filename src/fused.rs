@@ -144,10 +144,11 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         let t = k as f64 * dt;
         // 1. measure f_k and the patch.
         let (p_world, _) = cfg.trajectory.at(t);
-        let pc = camera.to_local(&p_world);
+        let (rt, pcam) = camera.inverse_matrix();
+        let pc = rt * (p_world - pcam);
         let f = Vector2::new(l * pc.x / pc.z, l * pc.y / pc.z);
         for (i, o) in offsets.iter().enumerate() {
-            let q = camera.to_local(&(p_world + o));
+            let q = rt * (p_world + o - pcam);
             cur[i] = [l * q.x / q.z, l * q.y / q.z];
         }
         if k == 0 {

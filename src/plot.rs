@@ -138,7 +138,7 @@ fn thin<T: Copy>(pts: &[T], max: usize) -> Vec<T> {
     }
     let k = pts.len().div_ceil(max);
     let mut out: Vec<T> = pts.iter().step_by(k).copied().collect();
-    if (pts.len() - 1) % k != 0 {
+    if !(pts.len() - 1).is_multiple_of(k) {
         out.push(pts[pts.len() - 1]);
     }
     out

@@ -646,8 +646,15 @@ fn blocks_json_describes_the_standard_blocks() {
             .map(|p| p["name"].as_str().unwrap().to_string())
             .collect()
     };
-    // (type, inputs, outputs, params, feedthrough pairs)
-    let expected: [(&str, &[&str], &[&str], &[&str], &[[&str; 2]]); 5] = [
+    /// (type, inputs, outputs, params, feedthrough pairs)
+    type Expected<'a> = (
+        &'a str,
+        &'a [&'a str],
+        &'a [&'a str],
+        &'a [&'a str],
+        &'a [[&'a str; 2]],
+    );
+    let expected: [Expected; 5] = [
         ("constant", &[], &["out"], &["value"], &[]),
         ("gain", &["in"], &["out"], &["k"], &[["in", "out"]]),
         (

@@ -501,7 +501,9 @@ impl Simulation {
         }
         if let Some(p) = st.profile.as_mut() {
             for b in 0..p.this_tick.len() {
-                if st.k % st.periods[b] == 0 && p.samples[b].len() < p.samples[b].capacity() {
+                if st.k.is_multiple_of(st.periods[b])
+                    && p.samples[b].len() < p.samples[b].capacity()
+                {
                     p.samples[b].push(p.this_tick[b].min(u32::MAX as u64) as u32);
                 }
                 p.this_tick[b] = 0;

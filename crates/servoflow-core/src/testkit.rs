@@ -274,10 +274,10 @@ fn check_feedthrough(
     h.fill_inputs(5, 1.0);
     h.output();
     let reference = h.outputs.clone();
-    let (ni, no) = (h.inputs.len(), h.outputs.len());
+    let no = h.outputs.len();
     let in_names: Vec<String> = h.block.inputs().iter().map(|p| p.name.clone()).collect();
     let out_names: Vec<String> = h.block.outputs().iter().map(|p| p.name.clone()).collect();
-    for i in 0..ni {
+    for (i, in_name) in in_names.iter().enumerate() {
         let saved = h.inputs[i].clone();
         fill(&mut h.inputs[i], 99, i as u64 + 1000, 1.7);
         h.output();
@@ -286,11 +286,11 @@ fn check_feedthrough(
                 || (h.outputs[o] != reference[o] && !matches!(h.outputs[o], Signal::Vector(_)));
             let declared = h.block.feedthrough(i, o);
             if changed && !declared {
-                report.problems.push(format!("output `{}` changes with input `{}` within the tick, but feedthrough({}, {}) is declared false", out_names[o], in_names[i], in_names[i], out_names[o]));
+                report.problems.push(format!("output `{}` changes with input `{in_name}` within the tick, but feedthrough({in_name}, {}) is declared false", out_names[o], out_names[o]));
             } else if declared && !changed {
                 report
                     .conservative_feedthrough
-                    .push((in_names[i].clone(), out_names[o].clone()));
+                    .push((in_name.clone(), out_names[o].clone()));
             }
         }
         h.inputs[i] = saved;

@@ -5,7 +5,7 @@
 //! f_FOE = λ (v_Rx/v_Rz, v_Ry/v_Rz); homogeneous form q = v_R/‖v_R‖ ∝ (f_FOE, λ); the FOE at
 //! infinity is q_z = 0.
 
-use nalgebra::{Matrix3, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 /// Which FOE estimator to run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,18 +69,67 @@ pub fn homogeneous_ls(
     if !mtm.iter().all(|x| x.is_finite()) {
         return None;
     }
-    let eig = SymmetricEigen::new(mtm);
-    let mut idx = [0usize, 1, 2];
-    idx.sort_by(|a, b| eig.eigenvalues[*a].total_cmp(&eig.eigenvalues[*b]));
-    let q = eig.eigenvectors.column(idx[0]).into_owned();
-    let s3 = eig.eigenvalues[idx[0]].max(0.0).sqrt();
-    let s2 = eig.eigenvalues[idx[1]].max(0.0).sqrt();
-    let s1 = eig.eigenvalues[idx[2]].max(0.0).sqrt();
-    if !(s2 > 1e-9 * s1) {
+    smallest_eigenvector(&mtm)
+}
+
+/// The unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite 3×3
+/// matrix, and s3/s2 = √(λ3/λ2). Closed form, no iteration count to tune: the adjugate
+/// adj(A) = Σ_i (Π_{j≠i} λ_j) v_i v_iᵀ is dominated by λ1λ2·v3v3ᵀ, so repeated products with it
+/// converge to v3 at the rate λ3/λ2 (tiny on clean flow; ≤ 0.09 when the s3/s2 ≤ 0.3 guard
+/// passes). The eigenvalues come from the characteristic polynomial with λ3 as a Rayleigh quotient.
+/// `None` when A has rank < 2 (s2 ≤ 1e-9·s1).
+pub fn smallest_eigenvector(a: &Matrix3<f64>) -> Option<(Vector3<f64>, f64)> {
+    let adj = Matrix3::new(
+        a[(1, 1)] * a[(2, 2)] - a[(1, 2)] * a[(2, 1)],
+        a[(0, 2)] * a[(2, 1)] - a[(0, 1)] * a[(2, 2)],
+        a[(0, 1)] * a[(1, 2)] - a[(0, 2)] * a[(1, 1)],
+        a[(1, 2)] * a[(2, 0)] - a[(1, 0)] * a[(2, 2)],
+        a[(0, 0)] * a[(2, 2)] - a[(0, 2)] * a[(2, 0)],
+        a[(0, 2)] * a[(1, 0)] - a[(0, 0)] * a[(1, 2)],
+        a[(1, 0)] * a[(2, 1)] - a[(1, 1)] * a[(2, 0)],
+        a[(0, 1)] * a[(2, 0)] - a[(0, 0)] * a[(2, 1)],
+        a[(0, 0)] * a[(1, 1)] - a[(0, 1)] * a[(1, 0)],
+    );
+    // Start from adj's largest column, then iterate x ← adj·x / ‖·‖.
+    let mut best = 0;
+    for j in 1..3 {
+        if adj.column(j).norm_squared() > adj.column(best).norm_squared() {
+            best = j;
+        }
+    }
+    let mut q: Vector3<f64> = adj.column(best).into_owned();
+    let n0 = q.norm();
+    if !(n0 > 0.0) || !n0.is_finite() {
         return None;
     }
-    let ratio = if s2 > 0.0 { s3 / s2 } else { f64::INFINITY };
-    Some((q.normalize(), ratio))
+    q /= n0;
+    for _ in 0..40 {
+        let next = adj * q;
+        let n = next.norm();
+        if !(n > 0.0) {
+            return None;
+        }
+        let next = next / n;
+        let done = (next - q).norm() < 1e-15;
+        q = next;
+        if done {
+            break;
+        }
+    }
+    let l3 = (q.transpose() * a * q)[0].max(0.0);
+    let c1 = a.trace();
+    let c2 = adj.trace();
+    // λ1 + λ2 = c1 − λ3, λ1λ2 = c2 − λ3 (λ1 + λ2).
+    let s = c1 - l3;
+    let p = (c2 - l3 * s).max(0.0);
+    let disc = (s * s - 4.0 * p).max(0.0).sqrt();
+    let l1 = 0.5 * (s + disc);
+    let l2 = if l1 > 0.0 { p / l1 } else { 0.0 };
+    if !(l2 > 1e-18 * l1) {
+        return None;
+    }
+    let ratio = (l3 / l2).sqrt();
+    Some((q, ratio))
 }
 
 /// Line-constrained LS (§6c): with v̂_R = a + μ n, the μ that best satisfies m_i·v̂_R = 0:
@@ -318,6 +367,28 @@ mod tests {
         let a = v_r - n * n.dot(&v_r);
         let mu = mu_from_direction(&a, &n, &q, 0.035).unwrap();
         assert!((a + mu * n - v_r).norm() < 1e-9);
+    }
+
+    #[test]
+    fn smallest_eigenvector_matches_nalgebra() {
+        let m = nalgebra::Matrix3x4::new(
+            1.0, 0.3, -0.2, 0.05, 0.4, 2.0, 0.1, -0.3, 0.01, -0.02, 0.03, 0.004,
+        );
+        let a = m * m.transpose();
+        let (q, ratio) = smallest_eigenvector(&a).unwrap();
+        let eig = nalgebra::SymmetricEigen::new(a);
+        let mut idx = [0usize, 1, 2];
+        idx.sort_by(|x, y| eig.eigenvalues[*x].total_cmp(&eig.eigenvalues[*y]));
+        let v = eig.eigenvectors.column(idx[0]).into_owned();
+        assert!(
+            (q - v).norm() < 1e-10 || (q + v).norm() < 1e-10,
+            "{q} vs {v}"
+        );
+        let want = (eig.eigenvalues[idx[0]] / eig.eigenvalues[idx[1]]).sqrt();
+        assert!(
+            (ratio - want).abs() < 1e-9 * want.max(1e-3),
+            "{ratio} vs {want}"
+        );
     }
 
     #[test]

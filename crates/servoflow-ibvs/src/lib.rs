@@ -14,6 +14,9 @@
 //! | `velocity_fusion` | v̂_P = v̂_⊥ + μ n from the FOE of de-rotated flows | eq. 11, §5–§7 |
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it is also true for NaN, which must be
+// rejected as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod constant_depth;
 pub mod depth_observer;

@@ -2,7 +2,7 @@
 //! a planar patch of points attached to the target (for the geometric FOE), with seeded Gaussian
 //! pixel noise, a latency in ticks and a visibility flag. f = λ (X/Z, Y/Z) in centred pixels.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -160,8 +160,8 @@ impl IdealCamera {
     }
 }
 
-fn project(p: &Params, cam: &Pose, x: &Vector3<f64>) -> ([f64; 2], bool) {
-    let pc = cam.to_local(x);
+fn project(p: &Params, cam: &(Matrix3<f64>, Vector3<f64>), x: &Vector3<f64>) -> ([f64; 2], bool) {
+    let pc = cam.0 * (x - cam.1);
     let f = [p.focal_px * pc.x / pc.z, p.focal_px * pc.y / pc.z];
     let inside = pc.z > 0.0
         && f[0].abs() < 0.5 * p.width
@@ -203,8 +203,9 @@ impl Block for IdealCamera {
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
         let (cv, tv) = (inp.vector(0), inp.vector(1));
         let finite = cv.iter().chain(tv).all(|x| x.is_finite());
-        let cam = Pose::from_slice(cv);
+        let cam = Pose::from_slice(cv).inverse_matrix();
         let target = Pose::from_slice(tv);
+        let target_r = target.rotation.to_rotation_matrix().into_inner();
         let mut truth = [f64::NAN; 2];
         if !finite {
             ev.raise(1);
@@ -229,8 +230,7 @@ impl Block for IdealCamera {
                     t
                 };
                 for (i, o) in self.offsets.iter().enumerate() {
-                    let (mut q, ok) =
-                        project(&self.p, &cam, &(target.translation + target.rotation * o));
+                    let (mut q, ok) = project(&self.p, &cam, &(target.translation + target_r * o));
                     if self.p.patch_noise_px > 0.0 {
                         q[0] += self.patch_noise.sample(&mut self.rng);
                         q[1] += self.patch_noise.sample(&mut self.rng);

@@ -6,6 +6,9 @@
 //! It knows nothing of estimators: it takes a twist and gives poses, ground truth and projections.
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it is also true for NaN, which must be
+// rejected as well.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod ideal_camera;
 pub mod kinematic_plant;

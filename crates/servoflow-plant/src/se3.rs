@@ -53,6 +53,15 @@ impl Pose {
         self.rotation
             .inverse_transform_vector(&(x - self.translation))
     }
+
+    /// The world-to-body transform as a matrix pair (Rᵀ, p), for mapping many points at the cost
+    /// of one quaternion-to-matrix conversion: x_body = Rᵀ (x − p).
+    pub fn inverse_matrix(&self) -> (Matrix3<f64>, Vector3<f64>) {
+        (
+            self.rotation.to_rotation_matrix().into_inner().transpose(),
+            self.translation,
+        )
+    }
 }
 
 fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
