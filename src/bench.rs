@@ -2,7 +2,8 @@
 //! ratios compare like with like on a noisy machine. The criterion benches in `benches/` measure
 //! the same items for regression tracking.
 //!
-//! Keys of `--json` (all medians over repeated runs):
+//! Keys of `--json` (per-tick times are the fastest of repeated whole runs; per-frame image
+//! figures are medians over the frames of one run):
 //! - `geometric_proposed_us_per_tick`, `geometric_classical_us_per_tick`: `pipelines/r1.toml`
 //!   variants, whole tick with the plant as the file configures it, recording to memory;
 //! - `geometric_control_us_per_tick`: the `proposed` tick with the plant replaced by a replay of
@@ -65,12 +66,9 @@ fn build(
     Simulation::new(model)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
-}
-
-/// µs per tick of a whole run of the pipeline (median of `reps` runs; set-up not timed).
+/// µs per tick of a whole run of the pipeline: the fastest of `reps` runs (set-up not timed). The
+/// minimum, not the mean, because on a shared 2-core machine a single pre-emption of a few ms
+/// shifts a 3000-tick mean by a whole µs.
 pub fn us_per_tick(
     text: &str,
     variant: Option<&str>,
@@ -86,10 +84,10 @@ pub fn us_per_tick(
         sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
         times.push(t0.elapsed().as_secs_f64() * 1e6 / n as f64);
     }
-    Ok(median(times))
+    Ok(times.into_iter().fold(f64::INFINITY, f64::min))
 }
 
-/// µs per tick of the hand-fused R1 `proposed` loop (median of `reps`).
+/// µs per tick of the hand-fused R1 `proposed` loop (fastest of `reps`, as [`us_per_tick`]).
 pub fn fused_us_per_tick(reps: usize) -> f64 {
     let cfg = FusedConfig::r1();
     let mut tr = FusedTrace {
@@ -105,7 +103,7 @@ pub fn fused_us_per_tick(reps: usize) -> f64 {
             t0.elapsed().as_secs_f64() * 1e6 / cfg.ticks as f64
         })
         .collect();
-    median(times)
+    times.into_iter().fold(f64::INFINITY, f64::min)
 }
 
 /// A stand-in for `kinematic_plant` that replays recorded outputs (to time the control blocks alone).
