@@ -137,7 +137,7 @@ impl OpticalFlow {
         if p.width < 16 || p.height < 16 {
             return Err("width and height must be ≥ 16".into());
         }
-        if p.max_tracks == 0 || p.win_px < 3 || p.win_px % 2 == 0 || p.max_level > 6 {
+        if p.max_tracks == 0 || p.win_px < 3 || p.win_px.is_multiple_of(2) || p.max_level > 6 {
             return Err("need max_tracks ≥ 1, an odd win_px ≥ 3, max_level ≤ 6".into());
         }
         if !(p.roi_half_px >= 4.0 && p.quality > 0.0 && p.epsilon_px > 0.0 && p.noise_px >= 0.0) {

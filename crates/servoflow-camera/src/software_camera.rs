@@ -260,7 +260,7 @@ impl SoftwareCamera {
         let mut hi = [f64::NEG_INFINITY; 2];
         for (a, b) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
             let q = hm * Vector3::new(a, b, 1.0);
-            if !(q.z > 1e-3) {
+            if q.z.is_nan() || q.z <= 1e-3 {
                 return None;
             }
             let f = [q.x / q.z, q.y / q.z];
@@ -281,9 +281,7 @@ impl SoftwareCamera {
         }
         let (x0, y0, x1, y1) = (x0 as usize, y0 as usize, x1 as usize, y1 as usize);
         let bw = x1 - x0;
-        let Some(hinv) = hm.try_inverse() else {
-            return None;
-        };
+        let hinv = hm.try_inverse()?;
         // Pixels per metre on the card, near P (the anti-aliasing ramp is one pixel wide).
         let s = (self.p.focal_px / hm[(2, 2)].max(1e-6)) as f32;
         let (rdot, rring) = (self.p.dot_radius as f32, self.p.ring_radius as f32);
