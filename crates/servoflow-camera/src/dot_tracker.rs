@@ -2,8 +2,9 @@
 //! manner of ViSP's `vpDot2`), with loss detection and re-acquisition.
 //!
 //! Per new frame (a change of the image's frame number; held frames are ignored):
-//! 1. the window is the disc of radius `ρ = window_factor·R̂ + 2` px (R̂ the dot radius from the
-//!    previous area) around the previous centroid;
+//! 1. the centroid of the pixels darker than `threshold` within 2ρ of the previous centroid gives a
+//!    coarse centre; the window is the disc of radius `ρ = window_factor·R̂ + 2` px around it (R̂ the
+//!    dot radius from the previous area), re-centred once on the refined centroid;
 //! 2. the white level `W` is the mean grey of the window's rim, and each pixel weighs `W − I`
 //!    (signed, unclipped, so zero-mean noise does not bias it); the centroid is
 //!    `Σ (W − I)·x / Σ (W − I)` over the window, in pixel-centre coordinates, and the area
@@ -12,7 +13,7 @@
 //!    (`dot_too_small`), or a dark pixel on the image border or still on the window rim after one
 //!    doubling of the window (`dot_at_border`). While lost, every frame is searched (a 2-px grid
 //!    over the whole image) for dark pixels, and tracking resumes on their centroid
-//!    (`dot_reacquired`).
+//!    (`dot_reacquired`, not raised for the first acquisition).
 //!
 //! Output `feature` is centred px (`f = (x − W/2, y − H/2)`, see the crate docs), held while lost.
 
@@ -62,6 +63,7 @@ pub struct DotTracker {
     w: usize,
     h: usize,
     tracking: bool,
+    ever_tracked: bool,
     pos: [f64; 2],
     radius: f64,
     feature: [f64; 2],
@@ -85,7 +87,7 @@ pub fn block_type() -> BlockType {
             ParamSpec::uint("height", 480, "px", "image height H"),
             ParamSpec::float("threshold", 60.0, "grey", "pixels darker than this belong to the dot"),
             ParamSpec::float("min_area_px", 6.0, "px²", "smaller dots are lost (too small)"),
-            ParamSpec::float("window_factor", 1.8, "-", "window radius over dot radius (keep it inside the white disc)"),
+            ParamSpec::float("window_factor", 1.6, "-", "window radius over dot radius (keep it inside the white disc)"),
             ParamSpec::float("max_radius_px", 80.0, "px", "larger dark blobs are not a dot"),
             ParamSpec::float("noise_px", 0.0, "px", "σ of extra Gaussian noise on the output feature (seeded)"),
         ],
@@ -107,6 +109,7 @@ impl DotTracker {
             w,
             h,
             tracking: false,
+            ever_tracked: false,
             pos: [0.0; 2],
             radius: 4.0,
             feature: [0.0; 2],
@@ -242,6 +245,28 @@ impl DotTracker {
         m
     }
 
+    /// Centroid of the pixels darker than `threshold` in the square of half-size `r` around `(cx, cy)`.
+    fn dark_centroid(&self, img: &Image, cx: f64, cy: f64, r: f64) -> Option<[f64; 2]> {
+        let (w, h) = (self.w as i64, self.h as i64);
+        let x0 = ((cx - r).floor() as i64).max(0);
+        let x1 = ((cx + r).ceil() as i64).min(w - 1);
+        let y0 = ((cy - r).floor() as i64).max(0);
+        let y1 = ((cy + r).ceil() as i64).min(h - 1);
+        let thr = self.p.threshold;
+        let (mut n, mut sx, mut sy) = (0u64, 0i64, 0i64);
+        for y in y0..=y1 {
+            let row = &img.data[(y * w) as usize..((y + 1) * w) as usize];
+            for x in x0..=x1 {
+                if (row[x as usize] as f64) < thr {
+                    n += 1;
+                    sx += x;
+                    sy += y;
+                }
+            }
+        }
+        (n > 0).then(|| [sx as f64 / n as f64, sy as f64 / n as f64])
+    }
+
     /// Coarse search (every second pixel and row) for dark pixels: their centroid and count.
     fn search(&self, img: &Image) -> Option<([f64; 2], f64)> {
         let thr = self.p.threshold as u8;
@@ -266,7 +291,12 @@ impl DotTracker {
     fn process(&mut self, img: &Image, ev: &mut Events) {
         let rho = self.p.window_factor * self.radius + 2.0;
         let result = if self.tracking {
-            self.track(img, self.pos[0], self.pos[1], rho)
+            // Coarse centre first (the dark pixels within 2ρ), so a dot that moved far within one
+            // frame does not bring the texture into the fine window.
+            match self.dark_centroid(img, self.pos[0], self.pos[1], 2.0 * rho) {
+                Some(c) => self.track(img, c[0], c[1], rho),
+                None => Measure::NotFound,
+            }
         } else {
             match self.search(img) {
                 None => Measure::NotFound,
@@ -285,10 +315,11 @@ impl DotTracker {
         };
         match result {
             Measure::Ok { x, y, radius } => {
-                if !self.tracking {
+                if !self.tracking && self.ever_tracked {
                     ev.raise(EV_REACQ);
                 }
                 self.tracking = true;
+                self.ever_tracked = true;
                 self.visible = true;
                 self.pos = [x, y];
                 self.radius = radius;
@@ -333,6 +364,7 @@ impl Block for DotTracker {
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.tracking = false;
+        self.ever_tracked = false;
         self.visible = false;
         self.radius = 4.0;
         self.feature = [0.0; 2];

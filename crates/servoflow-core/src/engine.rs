@@ -641,3 +641,71 @@ pub fn mix_seed(seed: u64, name: &str) -> u64 {
     z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
     z ^ (z >> 31)
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::diag::Source;
+    use crate::{load_model_from_source, LoadOptions, Registry, Simulation};
+
+    fn sim(text: &str) -> Simulation {
+        let mut reg = Registry::new();
+        crate::std_blocks::register(&mut reg);
+        let model =
+            load_model_from_source(&Source::new("t.toml", text), &LoadOptions::default(), &reg)
+                .unwrap_or_else(|d| panic!("{d}"));
+        Simulation::new(model).unwrap()
+    }
+
+    #[test]
+    fn a_slower_block_runs_every_m_ticks_and_holds_its_output() {
+        // A 25 Hz sine in a 100 Hz loop: its output changes only on ticks 0, 4, 8, ... and is held
+        // in between; the gain after it runs every tick on the held value.
+        let mut s = sim(
+            "[run]\ndt = 0.01\nduration = 0.2\n[blocks.s]\ntype = \"sine\"\nomega = 10.0\nsample_period = 0.04\n\
+             [blocks.g]\ntype = \"gain\"\nk = 2.0\n[[wire]]\nfrom = \"s.out\"\nto = \"g.in\"\n",
+        );
+        s.run(&mut |_, _| {}).unwrap();
+        let cols = s.columns().len();
+        let rows: Vec<&[f64]> = s.data().chunks(cols).collect();
+        for (k, r) in rows.iter().enumerate() {
+            let held_k = (k / 4) * 4;
+            let want = (10.0 * held_k as f64 * 0.01).sin();
+            assert!((r[1] - want).abs() < 1e-12, "tick {k}: {} vs {want}", r[1]);
+            assert!((r[2] - 2.0 * want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_sample_period_that_is_not_a_multiple_of_dt_is_an_error() {
+        let mut reg = Registry::new();
+        crate::std_blocks::register(&mut reg);
+        let text = "[run]\ndt = 0.01\nduration = 0.2\n[blocks.s]\ntype = \"sine\"\nsample_period = 0.015\n";
+        let err =
+            load_model_from_source(&Source::new("t.toml", text), &LoadOptions::default(), &reg)
+                .err()
+                .expect("rejected");
+        assert_eq!(err.0[0].line, 6, "{err}");
+        assert!(
+            err.0[0].message.contains("not an integer multiple"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_wire_delay_shifts_the_signal_by_its_ticks() {
+        let mut s = sim(
+            "[run]\ndt = 1.0\nduration = 6.0\n[blocks.s]\ntype = \"sine\"\nomega = 0.3\n[blocks.g]\ntype = \"gain\"\n\
+             [[wire]]\nfrom = \"s.out\"\nto = \"g.in\"\ndelay = 2\n",
+        );
+        s.run(&mut |_, _| {}).unwrap();
+        let rows: Vec<&[f64]> = s.data().chunks(s.columns().len()).collect();
+        for k in 0..6 {
+            let want = if k < 2 {
+                0.0
+            } else {
+                (0.3 * (k - 2) as f64).sin()
+            };
+            assert!((rows[k][2] - want).abs() < 1e-15, "tick {k}");
+        }
+    }
+}
