@@ -184,11 +184,11 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
                         ]
                     };
                     pts[i] = [pbar.x, pbar.y];
-                    norms[i] = (dbar[i][0].powi(2) + dbar[i][1].powi(2)).sqrt();
+                    norms[i] = dbar[i][0].powi(2) + dbar[i][1].powi(2);
                 }
                 let inside = f.x.abs() <= 290.0 && f.y.abs() <= 210.0;
                 norms.select_nth_unstable_by(np / 2, |a, b| a.total_cmp(b));
-                if inside && np >= 6 && norms[np / 2] >= 1e-6 {
+                if inside && np >= 6 && norms[np / 2] >= 1e-12 {
                     if let Some((q, ratio)) = homogeneous_ls(&pts, &dbar, l) {
                         if ratio <= 0.3 {
                             if let Some(m) =

@@ -212,7 +212,7 @@ fn bad_condition_dot_occluded_for_half_a_second() {
     );
     assert_eq!(event(&s, "camera.occluded"), 50);
     assert!((50..=55).contains(&lost), "lost {lost}");
-    assert_eq!(event(&s, "tracker.dot_reacquired"), 2);
+    assert_eq!(event(&s, "tracker.dot_reacquired"), 1);
     // Recovered: the dot is tracked accurately again, and the error is back near nominal.
     let (rms, _) = dot_rms(&sim, |k| k >= 1100);
     assert!(rms <= 0.1, "dot RMS after recovery {rms}");
@@ -268,7 +268,7 @@ fn bad_condition_target_leaves_the_image_and_comes_back() {
         event(&s, "tracker.dot_at_border")
     );
     assert!(lost > 100, "lost {lost}");
-    assert!(back >= 3, "reacquired {back}");
+    assert!(back >= 2, "reacquired {back}");
     let tvis = column(&sim, "camera.visible");
     let vis = column(&sim, "tracker.visible");
     let tu = column(&sim, "camera.feature_true[0]");

@@ -251,7 +251,8 @@ impl VelocityFusion {
             self.dnew_ok[i] = true;
             self.pts[m] = [pbar.x, pbar.y];
             self.fls[m] = if self.literal { d } else { dn };
-            self.norms[m] = (self.fls[m][0].powi(2) + self.fls[m][1].powi(2)).sqrt();
+            // Squared: the median guard compares ‖d̄‖² with min_flow², no square root per track.
+            self.norms[m] = self.fls[m][0].powi(2) + self.fls[m][1].powi(2);
             m += 1;
         }
         let half_w = 0.5 * self.p.width - self.p.border_margin_px;
@@ -266,7 +267,7 @@ impl VelocityFusion {
         }
         let mid = m / 2;
         self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        if !(self.norms[mid] >= self.p.min_flow_px) {
+        if !(self.norms[mid] >= self.p.min_flow_px * self.p.min_flow_px) {
             ev.raise(EV_SMALL);
             return None;
         }
