@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
-# The main job: scenario R1 with the proposed controller and with the classical IBVS baseline.
-# Installs the Debian packages the build needs (only when missing), then builds in release mode and
-# writes runs/r1-proposed/ and runs/r1-classical/ (summary.json, signals.csv, pipeline.toml, plots).
+# The main job: the paper's experiment on scenario R1 with the image chain (software camera →
+# dot tracker → Lucas–Kanade flow → FOE), every variant compared (classical, proposed, no_foe,
+# constant_depth, no_compensation, ideal), then the proposed scheme alone with its figures.
+# Installs the Debian packages the build needs (only when missing), builds in release mode, writes
+# runs/paper-ablation/ (ablation.csv, ablation.md, error_norms.png, one folder per variant) and
+# runs/paper-proposed/ (summary.json, signals.csv, pipeline.toml, error/depth/velocity/path plots).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 scripts/install-deps.sh
-cargo run --release -- run pipelines/r1.toml --out runs/r1-proposed
-cargo run --release -- run pipelines/r1.toml --variant classical --out runs/r1-classical
+cargo build --release
+target/release/servoflow ablate pipelines/paper.toml --out runs/paper-ablation
+target/release/servoflow run pipelines/paper.toml --variant proposed --out runs/paper-proposed

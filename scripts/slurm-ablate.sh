@@ -21,7 +21,7 @@ OUT=${OUT:-runs/$(basename "$PIPELINE" .toml)-mc}
 N=${SLURM_ARRAY_TASK_COUNT:-16}
 I=${SLURM_ARRAY_TASK_ID:?run this script with sbatch --array=1-N}
 SERVOFLOW=${SERVOFLOW:-target/release/servoflow}
-EXTRA=(--distributions pipelines/r1_uncertainty.toml)   # params sampled per seed; drop for none
+EXTRA=(--distributions pipelines/distributions/r1_uncertainty.toml)   # params sampled per seed; drop for none
 
 "$SERVOFLOW" ablate "$PIPELINE" --seeds "$SEEDS" "${EXTRA[@]}" \
     --shard "$I/$N" --jobs "${SLURM_CPUS_PER_TASK:-1}" --quiet --out "$OUT/shard-$I"

@@ -328,7 +328,7 @@ fn seeded_ablation_is_byte_identical_across_jobs_reruns_and_shards() {
         "--variants",
         "classical,proposed,ideal",
         "--distributions",
-        "pipelines/r1_uncertainty.toml",
+        "pipelines/distributions/r1_uncertainty.toml",
     ];
     let run = |extra: &[&str], dir: &Path| {
         let mut a: Vec<String> = common.iter().map(|x| x.to_string()).collect();
