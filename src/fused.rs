@@ -5,8 +5,7 @@
 //! (`servoflow bench`) and a second implementation the tests compare the pipelines with.
 
 use nalgebra::{Vector2, Vector3, Vector6};
-use rapier3d::glamx::{Quat, Vec3};
-use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, Pose as RPose, RigidBodyBuilder};
+use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, RigidBodyBuilder};
 use servoflow_ibvs::depth_observer::{observer_step, Params as ObsParams};
 use servoflow_ibvs::foe::{homogeneous_ls, mu_from_direction};
 use servoflow_ibvs::interaction::{
@@ -119,17 +118,7 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         RigidBodyBuilder::kinematic_position_based(),
         ColliderBuilder::cuboid(0.1, 0.1, 0.002).sensor(true),
     );
-    let to_r = |p: &Pose| {
-        let q = p.rotation.quaternion();
-        RPose::from_parts(
-            Vec3::new(
-                p.translation.x as f32,
-                p.translation.y as f32,
-                p.translation.z as f32,
-            ),
-            Quat::from_xyzw(q.i as f32, q.j as f32, q.k as f32, q.w as f32).normalize(),
-        )
-    };
+    let to_r = servoflow_plant::kinematic_plant::to_rapier;
 
     let mut camera = Pose::identity();
     let mut x = Vector3::new(0.0, 0.0, 1.0 / cfg.depth_guess);

@@ -2,40 +2,14 @@
 //! deterministic, survives NaN/±inf inputs, allocates nothing per tick, rejects unknown params.
 //! The kit itself catches a wrong feedthrough declaration and a block that allocates per tick.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use servoflow::core::testkit::check_type;
 
-/// Counts heap allocations made by the current thread (tests run in parallel threads, so a
-/// process-wide count would see other tests' allocations).
-struct ThreadCountingAlloc;
-
-thread_local! {
-    static ALLOCS: Cell<u64> = const { Cell::new(0) };
-}
-
-// SAFETY: every method forwards to the system allocator unchanged; the only addition is a
-// thread-local counter increment, which neither allocates nor touches the returned memory.
-unsafe impl GlobalAlloc for ThreadCountingAlloc {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: ThreadCountingAlloc = ThreadCountingAlloc;
+static GLOBAL: servoflow::core::alloc_count::CountingAllocator =
+    servoflow::core::alloc_count::CountingAllocator;
 
 fn count() -> u64 {
-    ALLOCS.with(|c| c.get())
+    servoflow::core::alloc_count::thread_allocations()
 }
 
 #[test]

@@ -7,11 +7,13 @@
 //!
 //! See `docs/architecture.md` for the concepts and the data flow of one tick.
 #![warn(missing_docs)]
-#![forbid(unsafe_code)]
+// No unsafe code except the counting allocator of `alloc_count` (an unsafe trait by definition).
+#![deny(unsafe_code)]
 // `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it is also true for NaN, which must be
 // rejected as well.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod alloc_count;
 pub mod block;
 pub mod diag;
 pub mod doc;

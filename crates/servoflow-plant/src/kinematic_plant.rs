@@ -99,7 +99,8 @@ fn v3(a: &[f64; 3]) -> Vector3<f64> {
     Vector3::new(a[0], a[1], a[2])
 }
 
-fn to_rapier(p: &Pose) -> RPose {
+/// The f32 rapier pose of an f64 pose (rapier only: nothing read back reaches a metric).
+pub fn to_rapier(p: &Pose) -> RPose {
     let q = p.rotation.quaternion();
     // f32 only inside rapier; the f64 pose stays authoritative.
     RPose::from_parts(
