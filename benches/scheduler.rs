@@ -116,9 +116,9 @@ fn hand_mixed_chain(iters: u64) -> Duration {
         let c = black_box([1.0f64, 2.0, 3.0]);
         let gains = black_box(&GAINS);
         let mut v = c;
-        for i in 0..5 {
+        for (i, k) in gains.iter().take(5).enumerate() {
             for x in v.iter_mut() {
-                *x *= gains[i];
+                *x *= k;
             }
             if i < 4 {
                 for (x, ci) in v.iter_mut().zip(&c) {

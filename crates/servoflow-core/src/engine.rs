@@ -699,13 +699,14 @@ mod tests {
         );
         s.run(&mut |_, _| {}).unwrap();
         let rows: Vec<&[f64]> = s.data().chunks(s.columns().len()).collect();
-        for k in 0..6 {
+        assert_eq!(rows.len(), 6);
+        for (k, row) in rows.iter().enumerate() {
             let want = if k < 2 {
                 0.0
             } else {
                 (0.3 * (k - 2) as f64).sin()
             };
-            assert!((rows[k][2] - want).abs() < 1e-15, "tick {k}");
+            assert!((row[2] - want).abs() < 1e-15, "tick {k}");
         }
     }
 }
