@@ -207,6 +207,11 @@ pub trait Block: Send {
         outputs: &mut Outputs,
         events: &mut Events,
     );
+    /// Whether [`update`](Block::update) does anything. Stateless blocks return `false` so the
+    /// scheduler skips the call (it is most of their per-tick cost).
+    fn has_update(&self) -> bool {
+        true
+    }
     /// Advances the state over this tick (see the trait's contract). Stateless blocks keep the default.
     fn update(&mut self, tick: &Tick, inputs: &dyn Inputs, events: &mut Events) {
         let _ = (tick, inputs, events);

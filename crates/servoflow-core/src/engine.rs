@@ -99,6 +99,8 @@ impl Inputs for View<'_> {
 struct State {
     blocks: Vec<Box<dyn Block>>,
     periods: Vec<u64>,
+    /// Blocks with a non-trivial `update`, in file order.
+    updating: Vec<usize>,
     dt: f64,
     signals: Vec<Signal>,
     offsets: Vec<usize>,
@@ -373,8 +375,12 @@ impl Simulation {
             .iter()
             .map(|(k, p)| (k.clone(), offsets[p.block] + p.port))
             .collect();
+        let updating = (0..blocks.len())
+            .filter(|&b| blocks[b].has_update())
+            .collect();
         let state = State {
             blocks,
+            updating,
             periods,
             dt,
             signals,
@@ -488,8 +494,9 @@ impl Simulation {
                 }
             }
         }
-        // 2. Update phase.
-        for b in 0..st.blocks.len() {
+        // 2. Update phase (blocks whose `update` does something).
+        for i in 0..st.updating.len() {
+            let b = st.updating[i];
             if st.active(b) {
                 st.update(b);
             }

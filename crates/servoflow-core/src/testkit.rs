@@ -223,6 +223,7 @@ pub fn check_type(
     let mut report = Report::default();
     check_feedthrough(bt, &values, &mut report)?;
     check_determinism(bt, &values, &mut report)?;
+    check_has_update(bt, &values, &mut report)?;
     check_nonfinite(bt, &values, &mut report)?;
     if let Some(count) = alloc_count {
         report.allocations_per_tick = Some(count_allocations(bt, &values, count)?);
@@ -313,6 +314,33 @@ fn check_determinism(
         b.step();
         if a.outputs != b.outputs {
             report.problems.push(format!("not deterministic: two instances with the same params and inputs differ at tick {k}"));
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// A block that says its `update` does nothing must behave the same when it is never called.
+fn check_has_update(
+    bt: &BlockType,
+    values: &ParamValues,
+    report: &mut Report,
+) -> Result<(), String> {
+    let mut a = build(bt, values)?;
+    if a.block.has_update() {
+        return Ok(());
+    }
+    let mut b = build(bt, values)?;
+    for k in 0..30 {
+        a.fill_inputs(k, 1.0);
+        b.fill_inputs(k, 1.0);
+        a.step();
+        b.output();
+        b.k += 1;
+        if a.outputs != b.outputs {
+            report.problems.push(format!(
+                "has_update() is false but skipping update changes the outputs at tick {k}"
+            ));
             break;
         }
     }

@@ -45,6 +45,9 @@ impl Block for ConstantDepth {
     fn outputs(&self) -> &[PortSpec] {
         &self.outputs
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, _: usize, _: usize) -> bool {
         false
     }

@@ -91,6 +91,9 @@ impl Block for IbvsLaw {
     fn outputs(&self) -> &[PortSpec] {
         &self.outputs
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, input: usize, output: usize) -> bool {
         output == 0 || input == IN_FEATURE
     }

@@ -47,6 +47,9 @@ impl Block for Constant {
     fn outputs(&self) -> &[PortSpec] {
         &self.outputs
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, _: usize, _: usize) -> bool {
         false
     }

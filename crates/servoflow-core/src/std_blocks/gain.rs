@@ -47,6 +47,9 @@ impl Block for Gain {
     fn outputs(&self) -> &[PortSpec] {
         &self.ports[1]
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, _: usize, _: usize) -> bool {
         true
     }

@@ -85,6 +85,9 @@ impl Block for Sine {
     fn outputs(&self) -> &[PortSpec] {
         &self.outputs
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, _: usize, _: usize) -> bool {
         false
     }

@@ -56,6 +56,9 @@ impl Block for Sum {
     fn outputs(&self) -> &[PortSpec] {
         &self.ports[1]
     }
+    fn has_update(&self) -> bool {
+        false
+    }
     fn feedthrough(&self, _: usize, _: usize) -> bool {
         true
     }
