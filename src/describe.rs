@@ -228,7 +228,7 @@ pub fn graph_text(model: &Model, mermaid: bool) -> String {
 pub fn blocks_markdown(reg: &Registry) -> String {
     let mut s = String::from(
         "# Block reference\n\n<!-- Generated from the registry by `servoflow::describe::blocks_markdown`; \
-         `UPDATE_DOCS=1 cargo test --test docs` rewrites it, and the test fails when it is stale. -->\n\n\
+         `UPDATE_DOCS=1 cargo test --test integration -- docs::` rewrites it, and the test fails when it is stale. -->\n\n\
          Every block shipped with servoflow: ports (with shapes; `vector[nK]` is a length inferred from the wiring, \
          shared by ports with the same K), parameters (type, default, unit), direct feedthrough (input → output \
          within one tick) and the events it counts in `summary.json`. Every block also counts `nonfinite_output` \

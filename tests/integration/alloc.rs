@@ -1,74 +1,19 @@
 //! A steady-state tick allocates nothing: signal storage, delay lines, loop scratch space and the
 //! recording buffer are all sized when the simulation is built.
 //!
-//! This is its own integration-test binary because it installs a `#[global_allocator]`, which
-//! replaces the allocator of the whole binary: in a shared test binary it would count the
-//! allocations of every other test running on other threads too. Even here the test harness runs
-//! tests on threads, so the counter only counts allocations made on the measuring thread.
+//! The test binary's global allocator (`servoflow_core::alloc_count::CountingAllocator`, installed
+//! in `main.rs`) counts per thread, so tests running in parallel on other threads do not disturb
+//! the count.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
+use servoflow_core::alloc_count::thread_allocations;
 use servoflow_core::diag::Source;
 use servoflow_core::{load_model_from_source, LoadOptions, Simulation};
 
-/// The system allocator, counting the allocations (and reallocations) made while a thread has
-/// counting switched on.
-struct Counting;
-
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    // `const` initialisation: reading it never allocates (so it is safe to use inside `alloc`).
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn note_allocation() {
-    // `try_with`: during thread teardown the thread-local may be gone; then nothing is counted.
-    if COUNTING.try_with(Cell::get).unwrap_or(false) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-// SAFETY: every method forwards its arguments unchanged to `System`, which upholds the
-// `GlobalAlloc` contract (returned blocks are valid for the requested layout or null, and
-// `dealloc`/`realloc` receive only pointers that this same allocator, i.e. `System`, handed out,
-// with the layout they were allocated with). The only extra work is a relaxed atomic increment and
-// a read of a `const`-initialised thread-local `Cell<bool>`, neither of which allocates, panics or
-// re-enters the allocator, so no allocation can recurse and no invariant of `System` is touched.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        // SAFETY: forwarded unchanged; the caller upholds `alloc`'s contract.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        note_allocation();
-        // SAFETY: as above.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        note_allocation();
-        // SAFETY: `ptr` came from `System` (every block of this allocator does), with `layout`.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: `ptr` came from `System` with `layout`.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
 /// Counts the allocations `f` makes on this thread.
 fn count_allocations(f: impl FnOnce()) -> u64 {
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
+    let before = thread_allocations();
     f();
-    COUNTING.with(|c| c.set(false));
-    ALLOCATIONS.load(Ordering::Relaxed) - before
+    thread_allocations() - before
 }
 
 /// Every standard block: sine → gain → sum ← constant, a sum + unit_delay accumulator, a

@@ -4,10 +4,6 @@
 
 use servoflow::core::testkit::check_type;
 
-#[global_allocator]
-static GLOBAL: servoflow::core::alloc_count::CountingAllocator =
-    servoflow::core::alloc_count::CountingAllocator;
-
 fn count() -> u64 {
     servoflow::core::alloc_count::thread_allocations()
 }

@@ -415,8 +415,8 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
         ),
         (&["--sweep", "dob_bandwidth=\"fast\""], "bandwidth"),
         (
-            &["--distributions", "tests/experiments.rs"],
-            "tests/experiments.rs",
+            &["--distributions", "tests/integration/experiments.rs"],
+            "tests/integration/experiments.rs",
         ),
     ];
     for (i, (extra, msg)) in cases.iter().enumerate() {

@@ -55,7 +55,7 @@ fn event(s: &Value, name: &str) -> u64 {
         .unwrap_or_else(|| panic!("no event {name}"))
 }
 
-/// Geometric reference means of R1 (equations.md §14, tests/r1.rs).
+/// Geometric reference means of R1 (equations.md §14, tests/integration/r1.rs).
 const GEO_CLASSICAL_MEAN: f64 = 56.1738;
 const GEO_PROPOSED_MEAN: f64 = 6.7581;
 

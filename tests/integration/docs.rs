@@ -1,5 +1,5 @@
 //! `docs/blocks.md` is generated from the registry; this test fails when it is stale
-//! (`UPDATE_DOCS=1 cargo test --test docs` rewrites it).
+//! (`UPDATE_DOCS=1 cargo test --test integration -- docs::` rewrites it).
 
 #[test]
 fn blocks_reference_is_in_sync_with_the_registry() {
@@ -11,6 +11,6 @@ fn blocks_reference_is_in_sync_with_the_registry() {
     let have = std::fs::read_to_string(&path).unwrap_or_default();
     assert!(
         have == want,
-        "docs/blocks.md is stale: run `UPDATE_DOCS=1 cargo test --test docs`"
+        "docs/blocks.md is stale: run `UPDATE_DOCS=1 cargo test --test integration -- docs::`"
     );
 }

@@ -1,0 +1,16 @@
+//! servoflow's integration tests, as one test binary (cargo builds and links it once):
+//! the CLI and the framework's acceptance tests, scenario R1 against the reference, the image
+//! chain, experiments, the block test kit, allocation counts and the generated docs.
+
+/// Counts allocations per thread, for the zero-allocation tests (`alloc`, `kit`).
+#[global_allocator]
+static ALLOC: servoflow_core::alloc_count::CountingAllocator =
+    servoflow_core::alloc_count::CountingAllocator;
+
+mod alloc;
+mod cli;
+mod docs;
+mod experiments;
+mod kit;
+mod paper;
+mod r1;
