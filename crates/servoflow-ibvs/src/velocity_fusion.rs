@@ -226,33 +226,53 @@ impl VelocityFusion {
             return None;
         }
         let h = self.p.bandwidth;
+        let (lambda, w_prev, literal) = (self.p.focal_px, self.w_prev, self.literal);
+        // Local slices: the loop then keeps every base pointer in a register instead of reloading
+        // it from `self` after each store.
+        let (dbar, dbar_ok, dbar_id) = (
+            &self.dbar[..len],
+            &self.dbar_ok[..len],
+            &self.dbar_id[..len],
+        );
+        let (dnew, dnew_ok) = (&mut self.dnew[..len], &mut self.dnew_ok[..len]);
+        let (pts, fls, norms) = (
+            &mut self.pts[..len],
+            &mut self.fls[..len],
+            &mut self.norms[..len],
+        );
+        let (prev, cur, valid, ids) = (
+            &flow.prev[..len],
+            &flow.cur[..len],
+            &flow.valid[..len],
+            &flow.ids[..len],
+        );
         let mut m = 0;
         for i in 0..len {
-            if !flow.valid[i] {
+            if !valid[i] {
                 continue;
             }
-            let (a, b) = (flow.prev[i], flow.cur[i]);
+            let (a, b) = (prev[i], cur[i]);
             let pbar = Vector2::new(0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]));
-            let rot = rotational_jacobian(&pbar, self.p.focal_px) * self.w_prev * dtf;
+            let rot = rotational_jacobian(&pbar, lambda) * w_prev * dtf;
             let d = [b[0] - a[0] - rot.x, b[1] - a[1] - rot.y];
             if !(d[0].is_finite() && d[1].is_finite()) {
                 continue;
             }
-            let same = self.dbar_ok[i] && self.dbar_id[i] == flow.ids[i];
-            let dn = if same {
+            let dn = if dbar_ok[i] && dbar_id[i] == ids[i] {
                 [
-                    self.dbar[i][0] + h * dtf * (d[0] - self.dbar[i][0]),
-                    self.dbar[i][1] + h * dtf * (d[1] - self.dbar[i][1]),
+                    dbar[i][0] + h * dtf * (d[0] - dbar[i][0]),
+                    dbar[i][1] + h * dtf * (d[1] - dbar[i][1]),
                 ]
             } else {
                 d
             };
-            self.dnew[i] = dn;
-            self.dnew_ok[i] = true;
-            self.pts[m] = [pbar.x, pbar.y];
-            self.fls[m] = if self.literal { d } else { dn };
+            dnew[i] = dn;
+            dnew_ok[i] = true;
+            pts[m] = [pbar.x, pbar.y];
+            let used = if literal { d } else { dn };
+            fls[m] = used;
             // Squared: the median guard compares ‖d̄‖² with min_flow², no square root per track.
-            self.norms[m] = self.fls[m][0].powi(2) + self.fls[m][1].powi(2);
+            norms[m] = used[0] * used[0] + used[1] * used[1];
             m += 1;
         }
         let half_w = 0.5 * self.p.width - self.p.border_margin_px;
