@@ -284,3 +284,36 @@ fn bad_condition_target_leaves_the_image_and_comes_back() {
     eprintln!("leaves the image: dot RMS {rms:.4} px over {n} tracked frames");
     assert!(rms <= 0.1, "{rms}");
 }
+
+#[test]
+fn bad_condition_foe_at_infinity() {
+    // A target that moves only sideways: the relative motion is nearly parallel to the image
+    // plane, v_Rz → 0, so the FOE is at infinity (§6 "degenerate cases"). With the divergence fit
+    // (default) and with homogeneous LS the run completes, μ stays finite and the depth bounded.
+    for method in ["divergence", "homogeneous_ls"] {
+        let sets = [
+            ("target_amplitude", "[0.3, 0.2, 0.0]"),
+            ("foe_method", method),
+        ];
+        let (sim, s) = run_paper("proposed", &sets);
+        assert_eq!(s["completed"], true);
+        assert!(
+            column(&sim, "fusion.mu").iter().all(|m| m.is_finite()),
+            "{method}"
+        );
+        let z = column(&sim, "plant.depth");
+        let (lo, hi) = z
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), x| (a.min(*x), b.max(*x)));
+        assert!(
+            lo > 0.85 * z[0] && hi < 1.15 * z[0],
+            "{method}: true depth {lo}–{hi} m"
+        );
+        let m = mean_err(&s);
+        assert!(m < 0.2 * 56.0, "{method}: mean error {m} px");
+        eprintln!(
+            "FOE at infinity, {method}: mean {m:.3} px, Z {lo:.3}–{hi:.3} m, events {}",
+            s["events"]
+        );
+    }
+}
