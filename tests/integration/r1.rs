@@ -520,3 +520,43 @@ fn scale_ambiguous_pairs_give_identical_features() {
         }
     }
 }
+
+#[test]
+fn pixel_noise_half_a_pixel_matches_the_reference_over_five_seeds() {
+    // equations.md §14: σ_f = 0.5 px (5 seeds): a 56.18/87.88, b 6.76/14.78, f 0.17/0.32 (mean/max).
+    // The metric is the true visual error (the law sees the noisy feature).
+    for (variant, mean_ref, max_ref) in [
+        ("classical", 56.18, 87.88),
+        ("proposed", 6.76, 14.78),
+        ("ideal", 0.17, 0.32),
+    ] {
+        let (mut mean, mut max) = (0.0, 0.0);
+        for seed in 0..5u64 {
+            let opts = LoadOptions {
+                variant: Some(variant.into()),
+                sets: vec![("pixel_noise".into(), "0.5".into())],
+                seed: Some(seed),
+            };
+            let model = load_model_from_source(
+                &Source::new("r1.toml", r1_text()),
+                &opts,
+                &servoflow::registry(),
+            )
+            .unwrap();
+            let out = run_model(model, None, &mut |_, _| {}).unwrap();
+            let (mx, mn, _) = err(&out.summary);
+            mean += mn / 5.0;
+            max += mx / 5.0;
+        }
+        // The reference is printed to 2 decimals and is itself a 5-seed estimate: 2 % on the mean,
+        // 7 % on the max (a max over 3000 noisy samples varies from seed set to seed set).
+        assert!(
+            (mean - mean_ref).abs() <= 0.02 * mean_ref + 0.005,
+            "{variant} mean {mean} vs {mean_ref}"
+        );
+        assert!(
+            (max - max_ref).abs() <= 0.07 * max_ref,
+            "{variant} max {max} vs {max_ref}"
+        );
+    }
+}
