@@ -99,6 +99,10 @@ impl Inputs for View<'_> {
 struct State {
     blocks: Vec<Box<dyn Block>>,
     periods: Vec<u64>,
+    /// Each block's sample period in seconds (base dt × period).
+    block_dt: Vec<f64>,
+    /// Time of the current tick, t_k = k·dt (s).
+    t: f64,
     /// Blocks with a non-trivial `update`, in file order.
     updating: Vec<usize>,
     dt: f64,
@@ -134,15 +138,18 @@ impl State {
     fn tick(&self, b: usize) -> Tick {
         Tick {
             k: self.k,
-            t: self.k as f64 * self.dt,
-            dt: self.dt * self.periods[b] as f64,
+            t: self.t,
+            dt: self.block_dt[b],
         }
     }
 
     fn output(&mut self, b: usize) {
-        let started = self.profile.as_ref().map(|_| std::time::Instant::now());
+        if self.profile.is_none() {
+            return self.output_inner(b);
+        }
+        let t0 = std::time::Instant::now();
         self.output_inner(b);
-        if let (Some(t0), Some(p)) = (started, self.profile.as_mut()) {
+        if let Some(p) = self.profile.as_mut() {
             p.this_tick[b] += t0.elapsed().as_nanos() as u64;
         }
     }
@@ -172,10 +179,10 @@ impl State {
             &mut Events::new(flags),
         );
         // The framework's own event, last in the block's list: a non-finite number on an output.
-        if mine
+        let finite = mine
             .iter()
-            .any(|s| s.as_vector().iter().any(|x| !x.is_finite()))
-        {
+            .all(|s| s.as_vector().iter().fold(true, |ok, x| ok & x.is_finite()));
+        if !finite {
             flags[flags.len() - 1] = true;
         }
         for &l in &self.latch_of_block[b] {
@@ -185,9 +192,12 @@ impl State {
     }
 
     fn update(&mut self, b: usize) {
-        let started = self.profile.as_ref().map(|_| std::time::Instant::now());
+        if self.profile.is_none() {
+            return self.update_inner(b);
+        }
+        let t0 = std::time::Instant::now();
         self.update_inner(b);
-        if let (Some(t0), Some(p)) = (started, self.profile.as_mut()) {
+        if let Some(p) = self.profile.as_mut() {
             p.this_tick[b] += t0.elapsed().as_nanos() as u64;
         }
     }
@@ -378,9 +388,12 @@ impl Simulation {
         let updating = (0..blocks.len())
             .filter(|&b| blocks[b].has_update())
             .collect();
+        let block_dt = periods.iter().map(|p| dt * *p as f64).collect();
         let state = State {
             blocks,
             updating,
+            block_dt,
+            t: 0.0,
             periods,
             dt,
             signals,
@@ -424,6 +437,7 @@ impl Simulation {
     /// Runs one tick (see the module doc for its phases).
     pub fn step(&mut self) -> Result<(), RunError> {
         let st = &mut self.state;
+        st.t = st.k as f64 * st.dt;
         // 1. Output phase.
         for step in &self.plan.steps {
             match step {
