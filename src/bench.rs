@@ -109,6 +109,7 @@ pub fn fused_us_per_tick(reps: usize) -> f64 {
 /// A stand-in for `kinematic_plant` that replays recorded outputs (to time the control blocks alone).
 struct ReplayPlant {
     rows: Vec<[f64; 21]>,
+    inputs: Vec<PortSpec>,
     outputs: Vec<PortSpec>,
 }
 
@@ -159,6 +160,7 @@ impl ReplayPlant {
         }
         Ok(ReplayPlant {
             rows,
+            inputs: vec![PortSpec::vector("twist", 6, "ignored")],
             outputs: vec![
                 PortSpec::vector("camera_pose", 7, "recorded"),
                 PortSpec::vector("target_pose", 7, "recorded"),
@@ -170,11 +172,9 @@ impl ReplayPlant {
     }
 }
 
-static TWIST_IN: OnceLock<Vec<PortSpec>> = OnceLock::new();
-
 impl Block for ReplayPlant {
     fn inputs(&self) -> &[PortSpec] {
-        TWIST_IN.get_or_init(|| vec![PortSpec::vector("twist", 6, "ignored")])
+        &self.inputs
     }
     fn outputs(&self) -> &[PortSpec] {
         &self.outputs

@@ -397,7 +397,7 @@ pub fn load_with_distributions(
             match vp.as_table() {
                 Some(t) => {
                     for (k, val) in t {
-                        set_param(&mut cx, &mut params, k, val.clone(), &params_span);
+                        set_param(&mut cx, &mut params, k, val.clone());
                     }
                 }
                 None => cx.err(&vp.span, "a variant's `params` must be a table"),
@@ -831,18 +831,11 @@ pub fn load_with_distributions(
     })
 }
 
-fn set_param(
-    cx: &mut Ctx,
-    params: &mut [(Key, Node)],
-    k: &Key,
-    val: Node,
-    params_span: &Range<usize>,
-) {
+fn set_param(cx: &mut Ctx, params: &mut [(Key, Node)], k: &Key, val: Node) {
     match params.iter_mut().find(|(pk, _)| pk.name == k.name) {
         Some((_, slot)) => *slot = val,
         None => {
             let names: Vec<&str> = params.iter().map(|(pk, _)| pk.name.as_str()).collect();
-            let _ = params_span;
             cx.err(
                 &k.span,
                 format!(

@@ -312,17 +312,6 @@ impl VelocityFusion {
             return Some(vrz + self.v_prev.z);
         }
         let a = vperp - self.vbar;
-        let mut mean_d = [0.0, 0.0];
-        for d in fls {
-            mean_d[0] += d[0] / m as f64;
-            mean_d[1] += d[1] / m as f64;
-        }
-        let dn = (mean_d[0].powi(2) + mean_d[1].powi(2)).sqrt();
-        let dp = if dn > 0.0 {
-            [mean_d[0] / dn, mean_d[1] / dn]
-        } else {
-            [0.0, 0.0]
-        };
         let q = match self.method {
             FoeMethod::HomogeneousLs => {
                 let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
@@ -356,6 +345,7 @@ impl VelocityFusion {
                 );
                 if r.on_border {
                     ev.raise(EV_OUTSIDE);
+                    let dp = mean_direction(fls);
                     Vector3::new(dp[0], dp[1], 0.0)
                 } else {
                     foe::direction_of_pixel(&r.foe, lambda)
@@ -367,7 +357,7 @@ impl VelocityFusion {
                     pts,
                     &self.dirs[..m],
                     &[f.x, f.y],
-                    &dp,
+                    &mean_direction(fls),
                     self.p.mf_line_half_length_px,
                     self.p.mf_coarse_px,
                     self.p.mf_fine_px,
@@ -412,14 +402,8 @@ impl Block for VelocityFusion {
         ]
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
-        if let Shape::Flow { capacity } = setup.input_shapes[IN_FLOW] {
-            if capacity > self.dbar.len() {
-                return Err(format!(
-                    "flow input has capacity {capacity} > max_tracks {}",
-                    self.dbar.len()
-                ));
-            }
-        }
+        // The wiring check already guarantees the source's capacity ≤ max_tracks (Shape::fits).
+        let _ = setup;
         self.dbar_ok.iter_mut().for_each(|x| *x = false);
         self.vbar = Vector3::zeros();
         self.v_prev = Vector3::zeros();
@@ -494,5 +478,21 @@ impl Block for VelocityFusion {
             self.v_prev = v;
             self.w_prev = Vector3::new(nu[3], nu[4], nu[5]);
         }
+    }
+}
+
+/// The unit mean direction d̂_P of the target's flows (the flow at the target point, §6), used by the
+/// matched filters only; (0, 0) when the flows cancel.
+fn mean_direction(fls: &[[f64; 2]]) -> [f64; 2] {
+    let (mut u, mut v) = (0.0, 0.0);
+    for d in fls {
+        u += d[0];
+        v += d[1];
+    }
+    let n = (u * u + v * v).sqrt();
+    if n > 0.0 {
+        [u / n, v / n]
+    } else {
+        [0.0, 0.0]
     }
 }

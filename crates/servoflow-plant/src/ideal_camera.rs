@@ -38,7 +38,6 @@ pub struct Params {
 #[derive(Clone)]
 struct Frame {
     feature: [f64; 2],
-    truth: [f64; 2],
     visible: bool,
     patch: Vec<[f64; 2]>,
     patch_ok: Vec<bool>,
@@ -188,7 +187,6 @@ impl Block for IdealCamera {
         let n = self.offsets.len();
         let blank = Frame {
             feature: [0.0; 2],
-            truth: [0.0; 2],
             visible: false,
             patch: vec![[0.0; 2]; n],
             patch_ok: vec![false; n],
@@ -206,20 +204,21 @@ impl Block for IdealCamera {
         let cam = Pose::from_slice(cv).inverse_matrix();
         let target = Pose::from_slice(tv);
         let target_r = target.rotation.to_rotation_matrix().into_inner();
-        let mut truth = [f64::NAN; 2];
-        if !finite {
-            ev.raise(1);
+        // The target point's exact projection: the `feature_true` output and, on a new tick, the
+        // measurement.
+        let projected = if finite {
+            Some(project(&self.p, &cam, &target.translation))
         } else {
-            truth = project(&self.p, &cam, &target.translation).0;
-        }
+            ev.raise(1);
+            None
+        };
+        let truth = projected.map(|p| p.0).unwrap_or([f64::NAN; 2]);
         if self.measured_k != Some(tick.k) {
             // First call in this tick: take a new measurement into the latency ring.
             let j = self.frames;
             let slot = (j % self.ring.len() as u64) as usize;
             let fr = &mut self.ring[slot];
-            if finite {
-                let (t, visible) = project(&self.p, &cam, &target.translation);
-                fr.truth = t;
+            if let Some((t, visible)) = projected {
                 fr.visible = visible;
                 fr.feature = if self.p.noise_px > 0.0 {
                     [
