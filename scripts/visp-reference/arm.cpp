@@ -88,6 +88,67 @@ int in_joint_limit(const vpColVector &q, const vpColVector &qmin, const vpColVec
   return art;
 }
 
+/// Result of one articular step.
+struct JointStep {
+  double scale;      // whole-vector speed factor of setVelocity
+  vpColVector qd;    // joint velocity integrated (after scaling and the freeze)
+  int state_in;      // limit state entering the step: 0, or +-joint (1-based; - min, + max)
+  vpColVector q_next;
+};
+
+/// vpSimulatorViper850's setVelocity(ARTICULAR_FRAME) + updateArticularPosition, run synchronously.
+class ArticularSim
+{
+public:
+  explicit ArticularSim(const ArmCase &c) : c_(c) {}
+
+  JointStep step(const vpColVector &q, const vpColVector &qdot)
+  {
+    JointStep s;
+    // setVelocity(ARTICULAR_FRAME): whole-vector scaling, skipped while in the joint-limit state (ViSP's
+    // "&& !jointLimit"); the literal spec reading always scales.
+    s.scale = 1.0;
+    if (c_.policy == LimitPolicy::Spec || !joint_limit_) {
+      double m = 0;
+      for (int j = 0; j < 6; j++)
+        m = std::max(m, std::fabs(qdot[j]));
+      if (m > c_.qdot_max)
+        s.scale = c_.qdot_max / m;
+    }
+    s.qd = qdot * s.scale;
+    s.state_in = joint_limit_ ? limit_sign_ * static_cast<int>(limit_art_) : 0;
+
+    // updateArticularPosition
+    if (joint_limit_) {
+      const unsigned j = limit_art_ - 1;
+      const double art = q[j] + c_.dt * s.qd[j];
+      if (art <= c_.qmin[j] || art >= c_.qmax[j])
+        s.qd = 0.0;
+      else
+        joint_limit_ = false;
+    }
+    s.q_next = q + c_.dt * s.qd;
+    // ViSP's isInJointLimit reads the stored joints (q, before this step); the spec reading tests the step.
+    const int jl = in_joint_limit(c_.policy == LimitPolicy::Visp ? q : s.q_next, c_.qmin, c_.qmax);
+    if (jl != 0 && !joint_limit_) {
+      const unsigned j = static_cast<unsigned>(std::abs(jl)) - 1;
+      const double lim = jl < 0 ? c_.qmin[j] : c_.qmax[j];
+      const double tau = (lim - s.q_next[j]) / s.qd[j];
+      s.q_next += tau * s.qd;
+      joint_limit_ = true;
+      limit_art_ = j + 1;
+      limit_sign_ = jl < 0 ? -1 : 1;
+    }
+    return s;
+  }
+
+private:
+  const ArmCase &c_;
+  bool joint_limit_ = false; // vpSimulatorViper850::jointLimit
+  unsigned limit_art_ = 0;   // 1-based, jointLimitArt
+  int limit_sign_ = 0;       // which side, for the log only
+};
+
 void run_arm(const ArmCase &c, const std::string &outdir)
 {
   Viper robot(c.qmin, c.qmax);
@@ -137,9 +198,7 @@ void run_arm(const ArmCase &c, const std::string &outdir)
     cols.push_back("qdot_applied" + std::to_string(j));
   CsvWriter csv(outdir + "/" + c.name + ".csv", cols);
 
-  bool joint_limit = false; // vpSimulatorViper850::jointLimit
-  unsigned limit_art = 0;   // 1-based, jointLimitArt
-  int limit_sign = 0;       // which side, for the log only
+  ArticularSim sim(c);
   int limit_rows = 0;
   double e0 = 0, elast = 0;
   for (int k = 0; k < c.iters; k++) {
@@ -156,39 +215,11 @@ void run_arm(const ArmCase &c, const std::string &outdir)
     const vpColVector e = task.getError();
     const vpColVector vc = vpMatrix(cVe) * eJe * qdot;
 
-    // setVelocity(ARTICULAR_FRAME): whole-vector scaling, skipped while in the joint-limit state (ViSP's
-    // "&& !jointLimit"); the literal spec reading always scales.
-    double scale = 1.0;
-    if (c.policy == LimitPolicy::Spec || !joint_limit) {
-      double m = 0;
-      for (int j = 0; j < 6; j++)
-        m = std::max(m, std::fabs(qdot[j]));
-      if (m > c.qdot_max)
-        scale = c.qdot_max / m;
-    }
-    vpColVector qd = qdot * scale;
-    const int logged_state = joint_limit ? limit_sign * static_cast<int>(limit_art) : 0;
-
-    // updateArticularPosition
-    if (joint_limit) {
-      const unsigned j = limit_art - 1;
-      const double art = q[j] + c.dt * qd[j];
-      if (art <= c.qmin[j] || art >= c.qmax[j])
-        qd = 0.0;
-      else
-        joint_limit = false;
-    }
-    vpColVector qn = q + c.dt * qd;
-    const int jl = in_joint_limit(c.policy == LimitPolicy::Visp ? q : qn, c.qmin, c.qmax);
-    if (jl != 0 && !joint_limit) {
-      const unsigned j = static_cast<unsigned>(std::abs(jl)) - 1;
-      const double lim = jl < 0 ? c.qmin[j] : c.qmax[j];
-      const double tau = (lim - qn[j]) / qd[j];
-      qn += tau * qd;
-      joint_limit = true;
-      limit_art = j + 1;
-      limit_sign = jl < 0 ? -1 : 1;
-    }
+    const JointStep st = sim.step(q, qdot);
+    const double scale = st.scale;
+    const vpColVector &qd = st.qd;
+    const int logged_state = st.state_in;
+    const vpColVector qn = st.q_next;
 
     std::vector<double> r = {static_cast<double>(k), k * c.dt};
     for (int j = 0; j < 6; j++)

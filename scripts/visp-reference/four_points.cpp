@@ -187,6 +187,54 @@ void run(const Case &c, const std::string &outdir)
   std::cerr << c.name << " (" << type_name(c.type) << "): row0 |e| = " << 800 * e0 << " px, final |e| = " << 800 * elast
             << " px\n";
 }
+/// Moving-target cases: current law (classical_true) and ideal compensation, 4 and 5 points.
+void add_moving_cases(std::vector<Case> &cases, const vpHomogeneousMatrix &cMo_tut, const vpHomogeneousMatrix &cdMo_tut)
+{
+  Motion cv;
+  cv.kind = MotionKind::ConstantVelocity;
+  cv.v[0] = 0.05;
+  cv.v[1] = -0.03;
+  cv.v[2] = 0.02;
+  Motion sn;
+  sn.kind = MotionKind::Sinusoid;
+  const double a[3] = {0.10, 0.05, 0.05}, w[3] = {1.0, 1.5, 0.7}, ph[3] = {0.0, M_PI / 2, 0.3};
+  for (int i = 0; i < 3; i++) {
+    sn.a[i] = a[i];
+    sn.w[i] = w[i];
+    sn.phi[i] = ph[i];
+  }
+  struct M {
+    const char *tag;
+    Motion m;
+    bool five;
+  };
+  const M motions[] = {{"fp_cv", cv, false}, {"fp_sin", sn, false}, {"fp5_sin", sn, true}};
+  for (const M &mm : motions)
+    for (bool comp : {false, true}) {
+      Case c;
+      c.name = std::string(mm.tag) + (comp ? "_ideal" : "_classical_true");
+      c.points = mm.five ? five_noncoplanar() : square4();
+      c.cMo0 = cMo_tut;
+      c.cdMo = cdMo_tut;
+      c.iters = 125;
+      c.motion = mm.m;
+      c.compensate = comp;
+      cases.push_back(c);
+    }
+  // Moving target with saturation active: sinusoid + large initial error + ideal compensation.
+  {
+    Case c;
+    c.name = "fp_sin_sat_ideal";
+    c.points = square4();
+    c.cMo0 = pose(0.5, -0.4, 2.0, 20, -25, 70);
+    c.cdMo = cdMo_tut;
+    c.lambda = 1.5;
+    c.iters = 125;
+    c.motion = sn;
+    c.compensate = true;
+    cases.push_back(c);
+  }
+}
 } // namespace
 
 int main(int argc, char **argv)
@@ -258,51 +306,7 @@ int main(int argc, char **argv)
     c.iters = 120;
     cases.push_back(c);
   }
-  // Moving targets, current law (classical_true) and ideal compensation.
-  Motion cv;
-  cv.kind = MotionKind::ConstantVelocity;
-  cv.v[0] = 0.05;
-  cv.v[1] = -0.03;
-  cv.v[2] = 0.02;
-  Motion sn;
-  sn.kind = MotionKind::Sinusoid;
-  const double a[3] = {0.10, 0.05, 0.05}, w[3] = {1.0, 1.5, 0.7}, ph[3] = {0.0, M_PI / 2, 0.3};
-  for (int i = 0; i < 3; i++) {
-    sn.a[i] = a[i];
-    sn.w[i] = w[i];
-    sn.phi[i] = ph[i];
-  }
-  struct M {
-    const char *tag;
-    Motion m;
-    bool five;
-  };
-  const M motions[] = {{"fp_cv", cv, false}, {"fp_sin", sn, false}, {"fp5_sin", sn, true}};
-  for (const M &mm : motions)
-    for (bool comp : {false, true}) {
-      Case c;
-      c.name = std::string(mm.tag) + (comp ? "_ideal" : "_classical_true");
-      c.points = mm.five ? five_noncoplanar() : square4();
-      c.cMo0 = cMo_tut;
-      c.cdMo = cdMo_tut;
-      c.iters = 125;
-      c.motion = mm.m;
-      c.compensate = comp;
-      cases.push_back(c);
-    }
-  // Moving target with saturation active: sinusoid + large initial error + ideal compensation.
-  {
-    Case c;
-    c.name = "fp_sin_sat_ideal";
-    c.points = square4();
-    c.cMo0 = pose(0.5, -0.4, 2.0, 20, -25, 70);
-    c.cdMo = cdMo_tut;
-    c.lambda = 1.5;
-    c.iters = 125;
-    c.motion = sn;
-    c.compensate = true;
-    cases.push_back(c);
-  }
+  add_moving_cases(cases, cMo_tut, cdMo_tut);
   for (const Case &c : cases)
     run(c, out);
   return 0;
