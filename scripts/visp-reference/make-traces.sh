@@ -48,6 +48,6 @@ fi
 rm -f "$out"/*_check.csv
 
 if [ "${1:-}" = "--bench" ]; then
-  "$build/bench" 200000 5
+  "$build/bench" 300000 7
 fi
 du -ch "$out"/*.csv | tail -1
