@@ -23,12 +23,11 @@ use std::path::Path;
 use std::sync::OnceLock;
 use std::time::Instant;
 
-use serde::Deserialize;
 use serde_json::{json, Map, Value};
 use servoflow_core::diag::Source;
 use servoflow_core::{
-    load_model_from_source, Block, BlockType, Events, Inputs, LoadOptions, Outputs, ParamSpec,
-    PortSpec, Registry, Setup, Simulation, Tick,
+    load_model_from_source, Block, BlockType, Events, Inputs, LoadOptions, Out, Outputs, Port,
+    Ports, Registry, Simulation, Tick,
 };
 
 use crate::fused::{self, FusedConfig, FusedTrace};
@@ -109,14 +108,16 @@ pub fn fused_us_per_tick(reps: usize) -> f64 {
 /// A stand-in for `kinematic_plant` that replays recorded outputs (to time the control blocks alone).
 struct ReplayPlant {
     rows: Vec<[f64; 21]>,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    outs: [Out; 5],
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ReplayParams {
-    csv: String,
+servoflow_core::params! {
+    /// Parameters of the bench's `replay_plant`.
+    struct ReplayParams {
+        /// recorded signals.csv
+        csv: String = String::new();
+    }
 }
 
 impl ReplayPlant {
@@ -158,50 +159,41 @@ impl ReplayPlant {
             }
             rows.push(r);
         }
-        Ok(ReplayPlant {
-            rows,
-            inputs: vec![PortSpec::vector("twist", 6, "ignored")],
-            outputs: vec![
-                PortSpec::vector("camera_pose", 7, "recorded"),
-                PortSpec::vector("target_pose", 7, "recorded"),
-                PortSpec::vector("depth", 1, "recorded"),
-                PortSpec::vector("target_velocity", 3, "recorded"),
-                PortSpec::vector("target_camera", 3, "recorded"),
-            ],
-        })
+        let mut ports = Ports::new();
+        ports.input(Port::vector("twist", 6, "ignored"));
+        let outs = [
+            ("camera_pose", 7),
+            ("target_pose", 7),
+            ("depth", 1),
+            ("target_velocity", 3),
+            ("target_camera", 3),
+        ]
+        .map(|(name, n)| ports.output(Port::vector(name, n, "recorded"), &[]));
+        Ok(ReplayPlant { rows, ports, outs })
     }
 }
 
 impl Block for ReplayPlant {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        false
-    }
-    fn allocate(&mut self, _: &Setup) -> Result<(), String> {
-        Ok(())
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
         let r = &self.rows[(tick.k as usize).min(self.rows.len() - 1)];
-        out.set(0, &r[0..7]);
-        out.set(1, &r[7..14]);
-        out.set(2, &r[14..15]);
-        out.set(3, &r[15..18]);
-        out.set(4, &r[18..21]);
+        let [cam, tgt, depth, vel, pc] = self.outs;
+        out.set(cam, &r[0..7]);
+        out.set(tgt, &r[7..14]);
+        out.set(depth, &r[14..15]);
+        out.set(vel, &r[15..18]);
+        out.set(pc, &r[18..21]);
     }
 }
 
 fn replay_registry() -> Registry {
     let mut reg = crate::registry();
-    reg.register(BlockType::new::<ReplayParams, _>(
+    reg.register(BlockType::of(
         "replay_plant",
         "bench only: replays a recorded plant",
-        vec![ParamSpec::string("csv", "", "recorded signals.csv")],
-        |p| ReplayPlant::load(&p.csv),
+        |p: ReplayParams| Ok(ReplayPlant::load(&p.csv)?),
     ));
     reg
 }

@@ -35,7 +35,7 @@ pub fn block_type_json(reg: &Registry, name: &str) -> Option<Value> {
     let params: Vec<Value> = bt
         .params
         .iter()
-        .map(|p| json!({"name": p.name, "type": p.kind.describe(), "default": p.default, "unit": p.unit, "doc": p.doc}))
+        .map(|p| json!({"name": p.name, "type": p.kind.describe(), "default": p.default, "range": p.bounds.describe(), "unit": p.unit, "doc": p.doc}))
         .collect();
     Some(
         json!({"type": bt.name, "doc": bt.doc, "inputs": inputs, "outputs": outputs, "params": params, "feedthrough": ft, "events": events}),
@@ -73,13 +73,19 @@ pub fn block_type_text(reg: &Registry, name: &str) -> Option<String> {
         if !a.is_empty() {
             s.push_str("  params:\n");
             for p in a {
+                let range = p["range"].as_str().unwrap_or("");
                 s.push_str(&format!(
-                    "    {:<22} {:<26} default {:<12} [{}] {}\n",
+                    "    {:<22} {:<26} default {:<12} [{}] {}{}\n",
                     p["name"].as_str().unwrap_or(""),
                     p["type"].as_str().unwrap_or(""),
                     p["default"].to_string(),
                     p["unit"].as_str().unwrap_or(""),
-                    p["doc"].as_str().unwrap_or("")
+                    p["doc"].as_str().unwrap_or(""),
+                    if range.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({range})")
+                    }
                 ));
             }
         }
@@ -273,13 +279,14 @@ pub fn blocks_markdown(reg: &Registry) -> String {
             }
         }
         if let Some(a) = v["params"].as_array().filter(|a| !a.is_empty()) {
-            s.push_str("\n**Parameters**\n\n| name | type | default | unit | description |\n|---|---|---|---|---|\n");
+            s.push_str("\n**Parameters**\n\n| name | type | default | range | unit | description |\n|---|---|---|---|---|---|\n");
             for p in a {
                 s.push_str(&format!(
-                    "| `{}` | {} | `{}` | {} | {} |\n",
+                    "| `{}` | {} | `{}` | {} | {} | {} |\n",
                     p["name"].as_str().unwrap_or(""),
                     p["type"].as_str().unwrap_or("").replace('|', "\\|"),
                     p["default"],
+                    p["range"].as_str().unwrap_or(""),
                     p["unit"].as_str().unwrap_or(""),
                     p["doc"].as_str().unwrap_or("").replace('|', "\\|")
                 ));

@@ -87,7 +87,7 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         z_min: 0.05,
         z_max: 20.0,
         initial_depth: cfg.depth_guess,
-        mode: "a_priori".into(),
+        mode: servoflow_ibvs::depth_observer::Mode::APriori,
     };
     let n_side = cfg.patch.1;
     let offsets: Vec<Vector3<f64>> = (0..n_side * n_side)

@@ -35,69 +35,63 @@ fn every_shipped_block_passes_the_kit() {
 }
 
 mod deliberately_wrong {
-    use servoflow::core::params::ParamSpec;
-    use servoflow::core::{Block, BlockType, Events, Inputs, Outputs, PortSpec, Registry, Tick};
+    use servoflow::core::{
+        Block, BlockType, Events, In, Inputs, Out, Outputs, Port, Ports, Registry, Tick,
+    };
 
     /// Declares no feedthrough but copies its input to its output within the tick.
-    pub struct LiesAboutFeedthrough(pub [Vec<PortSpec>; 2]);
+    pub struct LiesAboutFeedthrough(Ports, In, Out);
+    impl LiesAboutFeedthrough {
+        fn new() -> Self {
+            let mut p = Ports::new();
+            let x = p.input(Port::scalar("in", "x"));
+            let y = p.output(Port::scalar("out", "y"), &[]);
+            LiesAboutFeedthrough(p, x, y)
+        }
+    }
     impl Block for LiesAboutFeedthrough {
-        fn inputs(&self) -> &[PortSpec] {
-            &self.0[0]
-        }
-        fn outputs(&self) -> &[PortSpec] {
-            &self.0[1]
-        }
-        fn feedthrough(&self, _: usize, _: usize) -> bool {
-            false
+        fn ports(&self) -> &Ports {
+            &self.0
         }
         fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-            let x = inp.scalar(0);
-            out.set_scalar(0, x);
+            let x = inp.scalar(self.1);
+            out.set_scalar(self.2, x);
         }
     }
 
     /// Allocates a fresh vector every tick.
-    pub struct Allocates(pub [Vec<PortSpec>; 2]);
-    impl Block for Allocates {
-        fn inputs(&self) -> &[PortSpec] {
-            &self.0[0]
-        }
-        fn outputs(&self) -> &[PortSpec] {
-            &self.0[1]
-        }
-        fn feedthrough(&self, _: usize, _: usize) -> bool {
-            true
-        }
-        fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-            let v: Vec<f64> = inp.vector(0).to_vec();
-            out.set_scalar(0, v.iter().sum());
+    pub struct Allocates(Ports, In, Out);
+    impl Allocates {
+        fn new() -> Self {
+            let mut p = Ports::new();
+            let x = p.input(Port::scalar("in", "x"));
+            let y = p.output(Port::scalar("out", "y"), &[&x]);
+            Allocates(p, x, y)
         }
     }
-
-    #[derive(serde::Deserialize)]
-    #[serde(deny_unknown_fields)]
-    pub struct NoParams {}
-
-    fn ports() -> [Vec<PortSpec>; 2] {
-        [
-            vec![PortSpec::vector("in", 1, "x")],
-            vec![PortSpec::vector("out", 1, "y")],
-        ]
+    impl Block for Allocates {
+        fn ports(&self) -> &Ports {
+            &self.0
+        }
+        fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+            let v: Vec<f64> = inp.vector(self.1).to_vec();
+            out.set_scalar(self.2, v.iter().sum());
+        }
     }
 
     pub fn registry() -> Registry {
         let mut r = Registry::new();
-        r.register(BlockType::new::<NoParams, _>(
+        r.register(BlockType::with_schema(
             "lies",
             "wrong feedthrough",
-            Vec::<ParamSpec>::new(),
-            |_| Ok(LiesAboutFeedthrough(ports())),
+            Vec::new(),
+            |_| Ok(Box::new(LiesAboutFeedthrough::new())),
         ));
-        r.register(BlockType::new::<NoParams, _>(
+        r.register(BlockType::with_schema(
             "allocates",
             "allocates per tick",
-            Vec::<ParamSpec>::new(),
-            |_| Ok(Allocates(ports())),
+            Vec::new(),
+            |_| Ok(Box::new(Allocates::new())),
         ));
         r
     }

@@ -17,38 +17,42 @@
 //!
 //! Output `feature` is centred px (`f = (x − W/2, y − H/2)`, see the crate docs), held while lost.
 
-use serde::Deserialize;
+use servoflow_core::block::ImageKind;
+use servoflow_core::limits::MAX_IMAGE_SIDE;
 use servoflow_core::{
-    Block, BlockType, Events, Image, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+    Block, BlockType, Event, Events, Image, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::rng::Rng;
 
-/// Parameters of [`DotTracker`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// Image width W, px.
-    pub width: u64,
-    /// Image height H, px.
-    pub height: u64,
-    /// Grey level below which a pixel belongs to the dot (detection and loss checks).
-    pub threshold: f64,
-    /// Minimum dot area, px².
-    pub min_area_px: f64,
-    /// Window radius / dot radius.
-    pub window_factor: f64,
-    /// Largest accepted dot radius, px (larger: not a dot).
-    pub max_radius_px: f64,
-    /// σ of extra Gaussian noise added to the output feature, px (seeded; 0 = off).
-    pub noise_px: f64,
+servoflow_core::params! {
+    /// Parameters of [`DotTracker`].
+    pub struct Params {
+        /// image width W
+        width: u64 = 640, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
+        /// image height H
+        height: u64 = 480, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
+        /// pixels darker than this belong to the dot
+        threshold: f64 = 60.0, unit = "grey";
+        /// smaller dots are lost (too small)
+        min_area_px: f64 = 6.0, unit = "px²", min = 0.0;
+        /// window radius over dot radius (keep it inside the white disc)
+        window_factor: f64 = 1.6, gt = 1.0;
+        /// larger dark blobs are not a dot
+        max_radius_px: f64 = 80.0, unit = "px", gt = 0.0;
+        /// σ of extra Gaussian noise on the output feature (seeded)
+        noise_px: f64 = 0.0, unit = "px", min = 0.0;
+    }
 }
 
-const EV_LOST: usize = 0;
-const EV_NOT_FOUND: usize = 1;
-const EV_SMALL: usize = 2;
-const EV_BORDER: usize = 3;
-const EV_REACQ: usize = 4;
+/// The events of [`DotTracker`].
+struct DotEvents {
+    lost: Event,
+    not_found: Event,
+    too_small: Event,
+    at_border: Event,
+    reacquired: Event,
+}
 
 enum Measure {
     Ok { x: f64, y: f64, radius: f64 },
@@ -71,41 +75,39 @@ pub struct DotTracker {
     last_frame: Option<u64>,
     done_k: Option<u64>,
     rng: Rng,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    image: In<ImageKind>,
+    feature_out: Out,
+    visible_out: Out,
+    evs: DotEvents,
 }
 
 /// The block type `dot_tracker`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "dot_tracker",
         "Dark-dot tracker (like ViSP vpDot2): sub-pixel weighted centroid (weight = rim white level − grey) in a circular \
          window that follows the dot; loss events (not found, too small, at the border) and a visible output; re-acquires \
          by a coarse full-image search. Output in centred px, held while lost.",
-        vec![
-            ParamSpec::uint("width", 640, "px", "image width W"),
-            ParamSpec::uint("height", 480, "px", "image height H"),
-            ParamSpec::float("threshold", 60.0, "grey", "pixels darker than this belong to the dot"),
-            ParamSpec::float("min_area_px", 6.0, "px²", "smaller dots are lost (too small)"),
-            ParamSpec::float("window_factor", 1.6, "-", "window radius over dot radius (keep it inside the white disc)"),
-            ParamSpec::float("max_radius_px", 80.0, "px", "larger dark blobs are not a dot"),
-            ParamSpec::float("noise_px", 0.0, "px", "σ of extra Gaussian noise on the output feature (seeded)"),
-        ],
-        |p: Params| DotTracker::new(p),
+        |p: Params| Ok(DotTracker::new(p)),
     )
 }
 
 impl DotTracker {
     /// A tracker with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        if p.width < 4 || p.height < 4 {
-            return Err("width and height must be ≥ 4".into());
-        }
-        if !(p.window_factor > 1.0 && p.min_area_px >= 0.0 && p.noise_px >= 0.0) {
-            return Err("need window_factor > 1, min_area_px ≥ 0, noise_px ≥ 0".into());
-        }
+    pub fn new(p: Params) -> Self {
         let (w, h) = (p.width as usize, p.height as usize);
-        Ok(DotTracker {
+        let mut ports = Ports::new();
+        let image = ports.input(Port::image("image", w, h, "8-bit grey image"));
+        let feature_out = ports.output(
+            Port::vector("feature", 2, "dot centroid f (centred px), held while lost"),
+            &[&image],
+        );
+        let visible_out = ports.output(
+            Port::scalar("visible", "1 while the dot is tracked"),
+            &[&image],
+        );
+        DotTracker {
             w,
             h,
             tracking: false,
@@ -117,20 +119,19 @@ impl DotTracker {
             last_frame: None,
             done_k: None,
             rng: Rng::new(0),
-            inputs: vec![PortSpec::typed(
-                "image",
-                Shape::Image {
-                    width: w,
-                    height: h,
-                },
-                "8-bit grey image",
-            )],
-            outputs: vec![
-                PortSpec::vector("feature", 2, "dot centroid f (centred px), held while lost"),
-                PortSpec::vector("visible", 1, "1 while the dot is tracked"),
-            ],
+            evs: DotEvents {
+                lost: ports.event("dot_lost"),
+                not_found: ports.event("dot_not_found"),
+                too_small: ports.event("dot_too_small"),
+                at_border: ports.event("dot_at_border"),
+                reacquired: ports.event("dot_reacquired"),
+            },
+            image,
+            feature_out,
+            visible_out,
+            ports,
             p,
-        })
+        }
     }
 
     /// Weighted centroid in the disc of radius `rho` around `(cx, cy)` (pixel-centre coordinates).
@@ -316,7 +317,7 @@ impl DotTracker {
         match result {
             Measure::Ok { x, y, radius } => {
                 if !self.tracking && self.ever_tracked {
-                    ev.raise(EV_REACQ);
+                    ev.raise(self.evs.reacquired);
                 }
                 self.tracking = true;
                 self.ever_tracked = true;
@@ -334,9 +335,9 @@ impl DotTracker {
                 self.tracking = false;
                 self.visible = false;
                 ev.raise(match other {
-                    Measure::TooSmall => EV_SMALL,
-                    Measure::Border => EV_BORDER,
-                    _ => EV_NOT_FOUND,
+                    Measure::TooSmall => self.evs.too_small,
+                    Measure::Border => self.evs.at_border,
+                    _ => self.evs.not_found,
                 });
             }
         }
@@ -344,23 +345,8 @@ impl DotTracker {
 }
 
 impl Block for DotTracker {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        true
-    }
-    fn events(&self) -> &[&'static str] {
-        &[
-            "dot_lost",
-            "dot_not_found",
-            "dot_too_small",
-            "dot_at_border",
-            "dot_reacquired",
-        ]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.tracking = false;
@@ -376,17 +362,16 @@ impl Block for DotTracker {
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
         if self.done_k != Some(tick.k) {
             self.done_k = Some(tick.k);
-            if let Some(img) = inp.signal(0).as_image() {
-                if img.data.len() == self.w * self.h && self.last_frame != Some(img.frame) {
-                    self.last_frame = Some(img.frame);
-                    self.process(img, ev);
-                }
+            let img = inp.image(self.image);
+            if img.data.len() == self.w * self.h && self.last_frame != Some(img.frame) {
+                self.last_frame = Some(img.frame);
+                self.process(img, ev);
             }
             if !self.visible {
-                ev.raise(EV_LOST);
+                ev.raise(self.evs.lost);
             }
         }
-        out.set(0, &self.feature);
-        out.set_scalar(1, if self.visible { 1.0 } else { 0.0 });
+        out.set(self.feature_out, &self.feature);
+        out.set_scalar(self.visible_out, if self.visible { 1.0 } else { 0.0 });
     }
 }

@@ -25,54 +25,54 @@ use std::sync::Once;
 use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, video};
-use serde::Deserialize;
+use servoflow_core::block::{FlowKind, ImageKind};
+use servoflow_core::limits::{MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
-    Block, BlockType, Events, FlowSet, Image, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape,
-    Tick,
+    Block, BlockType, BuildError, Event, Events, FlowSet, Image, In, Inputs, Out, Outputs, Port,
+    Ports, Setup, Tick,
 };
 
 use crate::rng::Rng;
 
-/// Parameters of [`OpticalFlow`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// Image width W, px.
-    pub width: u64,
-    /// Image height H, px.
-    pub height: u64,
-    /// Maximum number of tracks (the flow output's capacity).
-    pub max_tracks: u64,
-    /// Re-seed when fewer valid tracks survive.
-    pub min_tracks: u64,
-    /// Half-size of the square region of interest around the feature, px.
-    pub roi_half_px: f64,
-    /// LK window side, px (odd).
-    pub win_px: u64,
-    /// LK pyramid levels above the base.
-    pub max_level: u64,
-    /// good_features_to_track quality level (relative to the best corner).
-    pub quality: f64,
-    /// good_features_to_track minimum distance between features, px.
-    pub min_distance_px: f64,
-    /// LK iterations per level.
-    pub max_iterations: u64,
-    /// LK convergence threshold, px.
-    pub epsilon_px: f64,
-    /// LK minimum eigenvalue threshold.
-    pub min_eig: f64,
-    /// σ of extra Gaussian noise added to each current point, px (seeded; 0 = off).
-    pub noise_px: f64,
+servoflow_core::params! {
+    /// Parameters of [`OpticalFlow`].
+    pub struct Params {
+        /// image width W
+        width: u64 = 640, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
+        /// image height H
+        height: u64 = 480, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
+        /// maximum tracks (capacity of the flow output)
+        max_tracks: u64 = 32, min = 1.0, max = MAX_POINTS as f64;
+        /// re-seed when fewer valid tracks survive
+        min_tracks: u64 = 12;
+        /// half-size of the square ROI around the feature
+        roi_half_px: f64 = 30.0, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
+        /// LK window side (odd)
+        win_px: u64 = 13, unit = "px", min = 3.0, max = 255.0;
+        /// LK pyramid levels above the base
+        max_level: u64 = 1, max = 6.0;
+        /// good_features_to_track quality level
+        quality: f64 = 0.01, gt = 0.0;
+        /// good_features_to_track minimum distance
+        min_distance_px: f64 = 5.0, unit = "px", min = 0.0;
+        /// LK iterations per level
+        max_iterations: u64 = 30, max = 10000.0;
+        /// LK convergence threshold
+        epsilon_px: f64 = 0.01, unit = "px", gt = 0.0;
+        /// LK minimum eigenvalue threshold
+        min_eig: f64 = 1e-4, min = 0.0;
+        /// σ of extra Gaussian noise on each current point (seeded)
+        noise_px: f64 = 0.0, unit = "px", min = 0.0;
+    }
 }
 
-const IN_IMAGE: usize = 0;
-const IN_FEATURE: usize = 1;
-const IN_VISIBLE: usize = 2;
-
-const EV_RESEED: usize = 0;
-const EV_FEW: usize = 1;
-const EV_NO_TARGET: usize = 2;
-const EV_CV: usize = 3;
+/// The events of [`OpticalFlow`].
+struct FlowEvents {
+    reseeded: Event,
+    few_tracks: Event,
+    no_target: Event,
+    opencv_error: Event,
+}
 
 static SINGLE_THREAD: Once = Once::new();
 
@@ -101,55 +101,60 @@ pub struct OpticalFlow {
     last_frame: Option<u64>,
     done_k: Option<u64>,
     rng: Rng,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    image: In<ImageKind>,
+    feature: In,
+    visible: In,
+    flow: Out<FlowKind>,
+    evs: FlowEvents,
 }
 
 /// The block type `optical_flow`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "optical_flow",
         "OpenCV pyramidal Lucas–Kanade on good features to track in a square ROI around the target feature; the pyramid is \
          built on a crop around the ROI only and the previous one is kept; re-seeds (new ids) when too few tracks survive. \
          Output: point pairs previous → current frame with validity and ids, centred px, interval = time between the frames.",
-        vec![
-            ParamSpec::uint("width", 640, "px", "image width W"),
-            ParamSpec::uint("height", 480, "px", "image height H"),
-            ParamSpec::uint("max_tracks", 32, "-", "maximum tracks (capacity of the flow output)"),
-            ParamSpec::uint("min_tracks", 12, "-", "re-seed when fewer valid tracks survive"),
-            ParamSpec::float("roi_half_px", 30.0, "px", "half-size of the square ROI around the feature"),
-            ParamSpec::uint("win_px", 13, "px", "LK window side (odd)"),
-            ParamSpec::uint("max_level", 1, "-", "LK pyramid levels above the base"),
-            ParamSpec::float("quality", 0.01, "-", "good_features_to_track quality level"),
-            ParamSpec::float("min_distance_px", 5.0, "px", "good_features_to_track minimum distance"),
-            ParamSpec::uint("max_iterations", 30, "-", "LK iterations per level"),
-            ParamSpec::float("epsilon_px", 0.01, "px", "LK convergence threshold"),
-            ParamSpec::float("min_eig", 1e-4, "-", "LK minimum eigenvalue threshold"),
-            ParamSpec::float("noise_px", 0.0, "px", "σ of extra Gaussian noise on each current point (seeded)"),
-        ],
-        |p: Params| OpticalFlow::new(p),
+        OpticalFlow::new,
     )
 }
 
 impl OpticalFlow {
     /// A flow block with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        if p.width < 16 || p.height < 16 {
-            return Err("width and height must be ≥ 16".into());
-        }
-        if p.max_tracks == 0 || p.win_px < 3 || p.win_px.is_multiple_of(2) || p.max_level > 6 {
-            return Err("need max_tracks ≥ 1, an odd win_px ≥ 3, max_level ≤ 6".into());
-        }
-        if !(p.roi_half_px >= 4.0 && p.quality > 0.0 && p.epsilon_px > 0.0 && p.noise_px >= 0.0) {
-            return Err("need roi_half_px ≥ 4, quality > 0, epsilon_px > 0, noise_px ≥ 0".into());
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        if p.win_px.is_multiple_of(2) {
+            return Err(BuildError::param("win_px", "must be odd"));
         }
         let criteria = TermCriteria::new(
             core::TermCriteria_COUNT + core::TermCriteria_EPS,
             p.max_iterations as i32,
             p.epsilon_px,
         )
-        .map_err(|e| e.to_string())?;
+        .map_err(|e| BuildError::from(e.to_string()))?;
         let (w, h, cap) = (p.width as usize, p.height as usize, p.max_tracks as usize);
+        let mut ports = Ports::new();
+        let image = ports.input(Port::image("image", w, h, "8-bit grey image"));
+        let feature = ports.input(Port::vector(
+            "feature",
+            2,
+            "target feature f (centred px): the ROI centre",
+        ));
+        let visible = ports.input(
+            Port::scalar(
+                "visible",
+                "1 when the feature is tracked; 0 drops every track",
+            )
+            .optional(),
+        );
+        let flow = ports.output(
+            Port::flow(
+                "flow",
+                cap,
+                "tracked points, previous → current frame (centred px), valid mask, ids, interval (s)",
+            ),
+            &[&image, &feature, &visible],
+        );
         Ok(OpticalFlow {
             w,
             h,
@@ -173,16 +178,17 @@ impl OpticalFlow {
             last_frame: None,
             done_k: None,
             rng: Rng::new(0),
-            inputs: vec![
-                PortSpec::typed("image", Shape::Image { width: w, height: h }, "8-bit grey image"),
-                PortSpec::vector("feature", 2, "target feature f (centred px): the ROI centre"),
-                PortSpec::vector("visible", 1, "1 when the feature is tracked; 0 drops every track").optional(),
-            ],
-            outputs: vec![PortSpec::typed(
-                "flow",
-                Shape::Flow { capacity: cap },
-                "tracked points, previous → current frame (centred px), valid mask, ids, interval (s)",
-            )],
+            evs: FlowEvents {
+                reseeded: ports.event("lk_reseeded"),
+                few_tracks: ports.event("lk_few_tracks"),
+                no_target: ports.event("lk_no_target"),
+                opencv_error: ports.event("lk_opencv_error"),
+            },
+            image,
+            feature,
+            visible,
+            flow,
+            ports,
             p,
         })
     }
@@ -226,7 +232,7 @@ impl OpticalFlow {
             || side_x < min_side
             || side_y < min_side
         {
-            ev.raise(EV_NO_TARGET);
+            ev.raise(self.evs.no_target);
             self.drop_tracks(flow);
             return Ok(());
         }
@@ -308,10 +314,10 @@ impl OpticalFlow {
         }
         if alive_n < self.p.min_tracks as usize {
             if self.have_prev {
-                ev.raise(EV_FEW);
+                ev.raise(self.evs.few_tracks);
             }
             self.reseed(&crop, x - x0 as f64, y - y0 as f64)?;
-            ev.raise(EV_RESEED);
+            ev.raise(self.evs.reseeded);
         }
         std::mem::swap(&mut self.prev_pyr, &mut self.cur_pyr);
         self.prev_origin = [x0, y0];
@@ -359,22 +365,8 @@ impl OpticalFlow {
 }
 
 impl Block for OpticalFlow {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        true
-    }
-    fn events(&self) -> &[&'static str] {
-        &[
-            "lk_reseeded",
-            "lk_few_tracks",
-            "lk_no_target",
-            "lk_opencv_error",
-        ]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         // OpenCV's own thread pool would compete with the scheduler's threads (ablate --jobs).
@@ -395,28 +387,24 @@ impl Block for OpticalFlow {
             return; // Already computed in this tick (the output is still in place).
         }
         self.done_k = Some(tick.k);
-        let Some(flow) = out.signal(0).as_flow_mut() else {
-            return;
-        };
-        let Some(img) = inp.signal(IN_IMAGE).as_image() else {
-            return;
-        };
+        let flow = out.flow(self.flow);
+        let img = inp.image(self.image);
         if img.data.len() != self.w * self.h || self.last_frame == Some(img.frame) {
             flow.len = 0; // No new frame: no new flow.
             flow.interval = 0.0;
             return;
         }
         self.last_frame = Some(img.frame);
-        let fv = inp.vector(IN_FEATURE);
+        let fv = inp.vector(self.feature);
         let f = [fv[0], fv[1]];
-        let visible = !inp.is_connected(IN_VISIBLE) || inp.scalar(IN_VISIBLE) >= 0.5;
+        let visible = !inp.is_connected(self.visible) || inp.scalar(self.visible) >= 0.5;
         if !(visible && f[0].is_finite() && f[1].is_finite()) {
-            ev.raise(EV_NO_TARGET);
+            ev.raise(self.evs.no_target);
             self.drop_tracks(flow);
             return;
         }
         if self.process(img, f, tick.t, flow, ev).is_err() {
-            ev.raise(EV_CV);
+            ev.raise(self.evs.opencv_error);
             self.drop_tracks(flow);
         }
     }

@@ -18,47 +18,52 @@
 //! previous image and its frame number are held).
 
 use nalgebra::{Matrix3, Vector3};
-use serde::Deserialize;
+use servoflow_core::block::ImageKind;
+use servoflow_core::limits::{MAX_HISTORY, MAX_IMAGE_SIDE};
 use servoflow_core::{
-    Block, BlockType, Events, Image, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+    Block, BlockType, BuildError, Event, Events, Image, In, Inputs, Out, Outputs, Port, Ports,
+    Setup, Tick,
 };
 
 use crate::geometry::card_homography;
 use crate::rng::Rng;
 
-/// Parameters of [`SoftwareCamera`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// λ, px.
-    pub focal_px: f64,
-    /// Image width W, px.
-    pub width: u64,
-    /// Image height H, px.
-    pub height: u64,
-    /// Side of the square card, m.
-    pub card_size: f64,
-    /// Radius of the black dot at P, m.
-    pub dot_radius: f64,
-    /// Radius of the white disc around the dot (no texture inside), m.
-    pub ring_radius: f64,
-    /// Texture cells per card side.
-    pub texture_cells: u64,
-    /// Background grey level (0–255 before exposure).
-    pub background: f64,
-    /// Exposure gain on every grey level.
-    pub exposure: f64,
-    /// σ of the sensor noise, grey levels.
-    pub noise: f64,
-    /// σ of the blur, px (0 = off; realised as round(2σ²) binomial passes).
-    pub blur_px: f64,
-    /// Latency, frames.
-    pub latency: u64,
-    /// Occlusion window `[t0, t1]` (s): the dot is hidden for t0 ≤ t < t1; empty = none.
-    pub occlusion: Vec<f64>,
-    /// Times (s) of frames that are dropped (the previous frame is held).
-    pub drop_frames: Vec<f64>,
+servoflow_core::params! {
+    /// Parameters of [`SoftwareCamera`].
+    pub struct Params {
+        /// focal length λ (principal point at the image centre W/2, H/2)
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// image width W
+        width: u64 = 640, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
+        /// image height H
+        height: u64 = 480, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
+        /// side of the square target card (in the target's x-y plane, centred on P)
+        card_size: f64 = 0.12, unit = "m", gt = 0.0;
+        /// radius of the black dot at P
+        dot_radius: f64 = 0.006, unit = "m", gt = 0.0;
+        /// radius of the white disc around the dot (no texture inside)
+        ring_radius: f64 = 0.016, unit = "m", gt = 0.0;
+        /// texture cells per card side (seeded grey levels, smoothed)
+        texture_cells: u64 = 12, min = 1.0, max = TEX_N as f64;
+        /// background grey level before exposure
+        background: f64 = 80.0, unit = "grey";
+        /// gain on every grey level (saturates at 255)
+        exposure: f64 = 1.0, min = 0.0;
+        /// σ of the sensor noise inside the rendered box (seeded)
+        noise: f64 = 0.0, unit = "grey", min = 0.0;
+        /// σ of the blur (round(2σ²) binomial passes); 0 = off
+        blur_px: f64 = 0.0, unit = "px", min = 0.0, max = 50.0;
+        /// the image shows the frame rendered this many frames ago
+        latency: u64 = 0, unit = "frames", max = MAX_LATENCY_FRAMES as f64;
+        /// [t0, t1]: the dot is hidden for t0 ≤ t < t1; empty = never
+        occlusion: Vec<f64> = Vec::new(), unit = "s", max_len = 2;
+        /// times of frames that are dropped (no new frame; the previous one is held)
+        drop_frames: Vec<f64> = Vec::new(), unit = "s", max_len = MAX_HISTORY as usize;
+    }
 }
+
+/// Most frames of latency: each frame of latency keeps one W×H image (at most 64 of them).
+pub const MAX_LATENCY_FRAMES: u64 = 64;
 
 const TEX_N: usize = 128;
 const WHITE: f32 = 0.94;
@@ -89,61 +94,78 @@ pub struct SoftwareCamera {
     rendered_k: Option<u64>,
     blur_passes: usize,
     rng: Rng,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    camera_pose: In,
+    target_pose: In,
+    image: Out<ImageKind>,
+    feature_true: Out,
+    visible: Out,
+    not_visible_ev: Event,
+    occluded_ev: Event,
+    dropped_ev: Event,
+    nonfinite_ev: Event,
 }
 
 /// The block type `software_camera`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "software_camera",
         "Software camera: renders an 8-bit grey W×H image of a planar card posed by the target body (black dot at the target \
          point P on a white disc, seeded smoothed-cell texture, uniform background) by inverse-mapping each pixel centre through \
          the plane homography; bilinear texture, anti-aliased dot and edge; only the card's bounding box is redrawn. Optional \
          sensor noise, blur, exposure, latency (frames), occlusion window, dropped frames. Frame period = the block's sample_period.",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ (principal point at the image centre W/2, H/2)"),
-            ParamSpec::uint("width", 640, "px", "image width W"),
-            ParamSpec::uint("height", 480, "px", "image height H"),
-            ParamSpec::float("card_size", 0.12, "m", "side of the square target card (in the target's x-y plane, centred on P)"),
-            ParamSpec::float("dot_radius", 0.006, "m", "radius of the black dot at P"),
-            ParamSpec::float("ring_radius", 0.016, "m", "radius of the white disc around the dot (no texture inside)"),
-            ParamSpec::uint("texture_cells", 12, "-", "texture cells per card side (seeded grey levels, smoothed)"),
-            ParamSpec::float("background", 80.0, "grey", "background grey level before exposure"),
-            ParamSpec::float("exposure", 1.0, "-", "gain on every grey level (saturates at 255)"),
-            ParamSpec::float("noise", 0.0, "grey", "σ of the sensor noise inside the rendered box (seeded)"),
-            ParamSpec::float("blur_px", 0.0, "px", "σ of the blur (round(2σ²) binomial passes); 0 = off"),
-            ParamSpec::uint("latency", 0, "frames", "the image shows the frame rendered this many frames ago"),
-            ParamSpec::array("occlusion", None, &[], "s", "[t0, t1]: the dot is hidden for t0 ≤ t < t1; empty = never"),
-            ParamSpec::array("drop_frames", None, &[], "s", "times of frames that are dropped (no new frame; the previous one is held)"),
-        ],
-        |p: Params| SoftwareCamera::new(p),
+        SoftwareCamera::new,
     )
 }
 
 impl SoftwareCamera {
     /// A camera with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        if !(p.focal_px > 0.0 && p.width >= 16 && p.height >= 16) {
-            return Err("focal_px must be > 0 and width, height ≥ 16".into());
-        }
-        if !(p.card_size > 0.0 && p.dot_radius > 0.0 && p.ring_radius > p.dot_radius) {
-            return Err("need card_size > 0 and ring_radius > dot_radius > 0".into());
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        if p.ring_radius <= p.dot_radius {
+            return Err(BuildError::param("ring_radius", "must be > dot_radius"));
         }
         if 2.0 * p.ring_radius > p.card_size {
-            return Err("ring_radius must fit on the card (2·ring_radius ≤ card_size)".into());
+            return Err(BuildError::param(
+                "ring_radius",
+                "must fit on the card (2·ring_radius ≤ card_size)",
+            ));
         }
         if !p.occlusion.is_empty() && p.occlusion.len() != 2 {
-            return Err("occlusion must be empty or [t0, t1]".into());
-        }
-        if p.texture_cells == 0 || p.texture_cells > TEX_N as u64 {
-            return Err(format!("texture_cells must be in 1..={TEX_N}"));
-        }
-        if !(p.exposure >= 0.0 && p.noise >= 0.0 && p.blur_px >= 0.0) {
-            return Err("exposure, noise and blur_px must be ≥ 0".into());
+            return Err(BuildError::param("occlusion", "must be empty or [t0, t1]"));
         }
         let (w, h) = (p.width as usize, p.height as usize);
         let blur_passes = (2.0 * p.blur_px * p.blur_px).round() as usize;
+        let mut ports = Ports::new();
+        let camera_pose = ports.input(Port::vector(
+            "camera_pose",
+            7,
+            "camera pose in the world [x, y, z (m), qw, qx, qy, qz]",
+        ));
+        let target_pose = ports.input(Port::vector(
+            "target_pose",
+            7,
+            "target body pose in the world [x, y, z (m), qw, qx, qy, qz]",
+        ));
+        let both: [&dyn servoflow_core::block::AnyInput; 2] = [&camera_pose, &target_pose];
+        let image = ports.output(
+            Port::image("image", w, h, "rendered 8-bit grey image"),
+            &both,
+        );
+        let feature_true = ports.output(
+            Port::vector(
+                "feature_true",
+                2,
+                "true projection λ(X/Z, Y/Z) of P in the frame shown (centred px); held on non-finite input or Z = 0",
+            ),
+            &both,
+        );
+        let visible = ports.output(
+            Port::scalar(
+                "visible",
+                "1 when P is in front of the camera, inside the image and not occluded",
+            ),
+            &both,
+        );
         Ok(SoftwareCamera {
             w,
             h,
@@ -158,19 +180,16 @@ impl SoftwareCamera {
             rendered_k: None,
             blur_passes,
             rng: Rng::new(0),
-            inputs: vec![
-                PortSpec::vector("camera_pose", 7, "camera pose in the world [x, y, z (m), qw, qx, qy, qz]"),
-                PortSpec::vector("target_pose", 7, "target body pose in the world [x, y, z (m), qw, qx, qy, qz]"),
-            ],
-            outputs: vec![
-                PortSpec::typed("image", Shape::Image { width: w, height: h }, "rendered 8-bit grey image"),
-                PortSpec::vector(
-                    "feature_true",
-                    2,
-                    "true projection λ(X/Z, Y/Z) of P in the frame shown (centred px); held on non-finite input or Z = 0",
-                ),
-                PortSpec::vector("visible", 1, "1 when P is in front of the camera, inside the image and not occluded"),
-            ],
+            camera_pose,
+            target_pose,
+            image,
+            feature_true,
+            visible,
+            not_visible_ev: ports.event("target_not_visible"),
+            occluded_ev: ports.event("occluded"),
+            dropped_ev: ports.event("frame_dropped"),
+            nonfinite_ev: ports.event("input_nonfinite"),
+            ports,
             p,
         })
     }
@@ -391,22 +410,8 @@ fn binomial_pass(buf: &mut [f32], bw: usize, bh: usize, tmp: &mut [f32]) {
 }
 
 impl Block for SoftwareCamera {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        true
-    }
-    fn events(&self) -> &[&'static str] {
-        &[
-            "target_not_visible",
-            "occluded",
-            "frame_dropped",
-            "input_nonfinite",
-        ]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.make_texture(setup.seed);
@@ -440,14 +445,14 @@ impl Block for SoftwareCamera {
         }
         self.rendered_k = Some(tick.k);
         if self.frames > 0 && self.dropped(tick.t, tick.dt) {
-            ev.raise(2);
+            ev.raise(self.dropped_ev);
             return; // Hold the previous frame (image, frame number, truth, visibility).
         }
-        let (cv, tv) = (inp.vector(0), inp.vector(1));
+        let (cv, tv) = (inp.vector(self.camera_pose), inp.vector(self.target_pose));
         let finite = cv.iter().chain(tv).all(|x| x.is_finite());
         let occluded = self.occluded(tick.t);
         if occluded {
-            ev.raise(1);
+            ev.raise(self.occluded_ev);
         }
         let (hm, truth, in_view) = if finite {
             let hm = card_homography(cv, tv, self.p.focal_px);
@@ -459,17 +464,15 @@ impl Block for SoftwareCamera {
             let f = if z.abs() > 1e-9 { f } else { self.last_truth };
             (Some(hm), f, inside)
         } else {
-            ev.raise(3);
+            ev.raise(self.nonfinite_ev);
             (None, self.last_truth, false)
         };
         self.last_truth = truth;
         let visible = in_view && !occluded;
         if !visible {
-            ev.raise(0);
+            ev.raise(self.not_visible_ev);
         }
-        let Some(img) = out.signal(0).as_image_mut() else {
-            return;
-        };
+        let img = out.image(self.image);
         let slot = if self.ring.is_empty() {
             None
         } else {
@@ -506,8 +509,8 @@ impl Block for SoftwareCamera {
         };
         bump(img);
         self.frames += 1;
-        out.set(1, &shown_truth);
-        out.set_scalar(2, if shown_visible { 1.0 } else { 0.0 });
+        out.set(self.feature_true, &shown_truth);
+        out.set_scalar(self.visible, if shown_visible { 1.0 } else { 0.0 });
     }
 }
 

@@ -73,7 +73,7 @@ struct View<'a> {
 }
 
 impl Inputs for View<'_> {
-    fn signal(&self, i: usize) -> &Signal {
+    fn signal_at(&self, i: usize) -> &Signal {
         match self.srcs[i] {
             Source::Direct(g) => {
                 if g < self.start {
@@ -90,7 +90,7 @@ impl Inputs for View<'_> {
             Source::Latch(l) => &self.latches[l].value,
         }
     }
-    fn is_connected(&self, i: usize) -> bool {
+    fn connected_at(&self, i: usize) -> bool {
         !matches!(self.srcs[i], Source::Unwired(_))
     }
 }

@@ -19,6 +19,7 @@ pub mod diag;
 pub mod doc;
 pub mod engine;
 pub mod graph;
+pub mod limits;
 pub mod metrics;
 pub mod model;
 pub mod output;
@@ -29,13 +30,19 @@ pub mod signal;
 pub mod std_blocks;
 pub mod testkit;
 
-pub use block::{Block, Events, Inputs, Outputs, PortSpec, Setup, Tick};
+#[doc(hidden)]
+pub use toml as __toml;
+
+pub use block::{
+    Block, Event, Events, FlowKind, ImageKind, In, Inputs, Out, Outputs, Port, PortSpec, Ports,
+    Setup, Tick, Vector,
+};
 pub use diag::{Diagnostic, Diagnostics};
 pub use engine::{RunError, Simulation};
 pub use model::Model;
-pub use params::{ParamKind, ParamSpec, ParamValues};
+pub use params::{FloatOrArray, ParamKind, ParamSpec, ParamType, ParamValues, Params};
 pub use pipeline::{LoadOptions, PipelineDef};
-pub use registry::{BlockType, Registry};
+pub use registry::{BlockType, BuildError, Registry};
 pub use signal::{FlowSet, Image, Shape, Signal, SignalKind};
 
 use std::path::Path;

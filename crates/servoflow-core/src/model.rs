@@ -125,7 +125,7 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
                         ),
                     );
                 }
-                Some(spec) => match spec.kind.check(v) {
+                Some(spec) => match spec.check(v) {
                     Ok(()) => given.push((k.name.clone(), v.to_toml())),
                     Err(e) => {
                         ok = false;
@@ -157,8 +157,15 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
                 }))
             }
             Err(e) => {
+                // A fault of one parameter is reported at its value (or at the block's header
+                // when the parameter took its default).
+                let span = e
+                    .param
+                    .as_deref()
+                    .and_then(|p| b.params.iter().find(|(k, _)| k.name == p))
+                    .map_or(&b.name.span, |(_, v)| &v.span);
                 err(
-                    &b.name.span,
+                    span,
                     format!("block `{}` ({}): {e}", b.name.name, b.type_name),
                 );
                 instances.push(None);

@@ -123,6 +123,106 @@ impl ParamKind {
     }
 }
 
+/// Numeric bounds and a length limit of a parameter, checked during validation so that a value
+/// out of range is reported at its own position. Array values are checked element by element.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Bounds {
+    /// Smallest allowed value (inclusive).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min: Option<f64>,
+    /// Values must be strictly greater than this.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gt: Option<f64>,
+    /// Largest allowed value (inclusive).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max: Option<f64>,
+    /// Values must be strictly less than this.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lt: Option<f64>,
+    /// Most elements an array (or rows a matrix) may hold: bounds the memory a value can ask for.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_len: Option<usize>,
+}
+
+impl Bounds {
+    /// Whether no bound is set.
+    pub fn is_empty(&self) -> bool {
+        *self == Bounds::default()
+    }
+    /// The bounds as text, e.g. `> 0, ≤ 10000` ("" when there are none).
+    pub fn describe(&self) -> String {
+        let mut parts = Vec::new();
+        if let Some(v) = self.gt {
+            parts.push(format!("> {v}"));
+        }
+        if let Some(v) = self.min {
+            parts.push(format!("≥ {v}"));
+        }
+        if let Some(v) = self.lt {
+            parts.push(format!("< {v}"));
+        }
+        if let Some(v) = self.max {
+            parts.push(format!("≤ {v}"));
+        }
+        if let Some(n) = self.max_len {
+            parts.push(format!("at most {n} elements"));
+        }
+        parts.join(", ")
+    }
+    /// Checks one number; returns what is wrong.
+    pub fn check_number(&self, x: f64) -> Result<(), String> {
+        let bad = |rule: String| Err(format!("must be {rule}, got {x}"));
+        if let Some(v) = self.gt {
+            if !(x > v) {
+                return bad(format!("> {v}"));
+            }
+        }
+        if let Some(v) = self.min {
+            if !(x >= v) {
+                return bad(format!("≥ {v}"));
+            }
+        }
+        if let Some(v) = self.lt {
+            if !(x < v) {
+                return bad(format!("< {v}"));
+            }
+        }
+        if let Some(v) = self.max {
+            if !(x <= v) {
+                return bad(format!("≤ {v}"));
+            }
+        }
+        Ok(())
+    }
+    fn check_node(&self, v: &Node) -> Result<(), String> {
+        match &v.value {
+            Value::Float(x) => self.check_number(*x),
+            Value::Int(i) => self.check_number(*i as f64),
+            Value::Array(a) => {
+                if let Some(n) = self.max_len {
+                    if a.len() > n {
+                        return Err(format!(
+                            "has {} elements; at most {n} are allowed (a fixed limit that bounds memory)",
+                            a.len()
+                        ));
+                    }
+                }
+                for (i, x) in a.iter().enumerate() {
+                    let inner = Bounds {
+                        max_len: None,
+                        ..self.clone()
+                    };
+                    inner
+                        .check_node(x)
+                        .map_err(|e| format!("element {i} {e}"))?;
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// One declared block parameter.
 #[derive(Clone, Debug, Serialize)]
 pub struct ParamSpec {
@@ -130,111 +230,402 @@ pub struct ParamSpec {
     pub name: &'static str,
     /// Type.
     pub kind: ParamKind,
-    /// Default used when the pipeline omits the key.
+    /// Default used when the pipeline omits the key; `None`: the parameter is optional and absent
+    /// by default (an optional limit, say).
     #[serde(serialize_with = "ser_default")]
-    pub default: toml::Value,
+    pub default: Option<toml::Value>,
     /// Physical unit ("" for dimensionless, "-" for none).
     pub unit: &'static str,
-    /// One line saying what the parameter is for.
+    /// What the parameter is for.
     pub doc: &'static str,
+    /// Allowed range, checked at validation.
+    #[serde(skip_serializing_if = "Bounds::is_empty")]
+    pub bounds: Bounds,
 }
 
-fn ser_default<S: serde::Serializer>(v: &toml::Value, s: S) -> Result<S::Ok, S::Error> {
+fn ser_default<S: serde::Serializer>(v: &Option<toml::Value>, s: S) -> Result<S::Ok, S::Error> {
     v.serialize(s)
 }
 
 impl ParamSpec {
-    /// Declares a float parameter.
+    /// Declares a parameter of Rust type `T` with its default, unit and doc (what [`params!`]
+    /// expands to; bounds are added with the builder methods).
+    pub fn declare<T: ParamType>(
+        name: &'static str,
+        default: &T,
+        unit: &'static str,
+        doc: &'static str,
+    ) -> Self {
+        ParamSpec {
+            name,
+            kind: T::kind(),
+            default: default.to_toml(),
+            unit,
+            doc,
+            bounds: Bounds::default(),
+        }
+    }
+    /// Smallest allowed value (inclusive).
+    pub fn min(mut self, v: f64) -> Self {
+        self.bounds.min = Some(v);
+        self
+    }
+    /// Values must be strictly greater than `v`.
+    pub fn gt(mut self, v: f64) -> Self {
+        self.bounds.gt = Some(v);
+        self
+    }
+    /// Largest allowed value (inclusive).
+    pub fn max(mut self, v: f64) -> Self {
+        self.bounds.max = Some(v);
+        self
+    }
+    /// Values must be strictly less than `v`.
+    pub fn lt(mut self, v: f64) -> Self {
+        self.bounds.lt = Some(v);
+        self
+    }
+    /// Most elements an array value may hold.
+    pub fn max_len(mut self, n: usize) -> Self {
+        self.bounds.max_len = Some(n);
+        self
+    }
+    /// Checks a value against the type and the bounds; returns what is wrong.
+    pub fn check(&self, v: &Node) -> Result<(), String> {
+        self.kind.check(v)?;
+        self.bounds.check_node(v)
+    }
+    /// Declares a float parameter (for schemas built at run time, e.g. Python blocks).
     pub fn float(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::Float,
-            default: toml::Value::Float(default),
-            unit,
-            doc,
+        Self::declare(name, &default, unit, doc)
+    }
+}
+
+/// A Rust type usable as a block parameter: its schema kind, how it reads from and prints to TOML.
+pub trait ParamType: Sized {
+    /// The schema kind.
+    fn kind() -> ParamKind;
+    /// The value as TOML (`None` for an absent optional value).
+    fn to_toml(&self) -> Option<toml::Value>;
+    /// Reads a value already checked against [`ParamType::kind`] (numbers normalised).
+    fn from_toml(v: &toml::Value) -> Result<Self, String>;
+    /// The value when the key is absent and has no default (only optional types have one).
+    fn absent() -> Option<Self> {
+        None
+    }
+}
+
+fn wrong(v: &toml::Value, want: &str) -> String {
+    format!("expected {want}, found {}", v.type_str())
+}
+
+fn number(v: &toml::Value) -> Result<f64, String> {
+    match v {
+        toml::Value::Float(x) => Ok(*x),
+        toml::Value::Integer(i) => Ok(*i as f64),
+        other => Err(wrong(other, "a number")),
+    }
+}
+
+fn numbers(v: &toml::Value) -> Result<Vec<f64>, String> {
+    match v {
+        toml::Value::Array(a) => a.iter().map(number).collect(),
+        other => Err(wrong(other, "an array of numbers")),
+    }
+}
+
+impl ParamType for f64 {
+    fn kind() -> ParamKind {
+        ParamKind::Float
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(toml::Value::Float(*self))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        number(v)
+    }
+}
+
+macro_rules! uint_param {
+    ($($t:ty),*) => {$(
+        impl ParamType for $t {
+            fn kind() -> ParamKind {
+                ParamKind::UInt
+            }
+            fn to_toml(&self) -> Option<toml::Value> {
+                Some(toml::Value::Integer(i64::try_from(*self).unwrap_or(i64::MAX)))
+            }
+            fn from_toml(v: &toml::Value) -> Result<Self, String> {
+                match v {
+                    toml::Value::Integer(i) => <$t>::try_from(*i)
+                        .map_err(|_| format!("{i} does not fit a {}", stringify!($t))),
+                    other => Err(wrong(other, "a non-negative integer")),
+                }
+            }
+        }
+    )*};
+}
+uint_param!(u64, u32, usize);
+
+impl ParamType for i64 {
+    fn kind() -> ParamKind {
+        ParamKind::Int
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(toml::Value::Integer(*self))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        v.as_integer().ok_or_else(|| wrong(v, "an integer"))
+    }
+}
+
+impl ParamType for bool {
+    fn kind() -> ParamKind {
+        ParamKind::Bool
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(toml::Value::Boolean(*self))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        v.as_bool().ok_or_else(|| wrong(v, "true or false"))
+    }
+}
+
+impl ParamType for String {
+    fn kind() -> ParamKind {
+        ParamKind::Str
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(toml::Value::String(self.clone()))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        v.as_str()
+            .map(str::to_string)
+            .ok_or_else(|| wrong(v, "a string"))
+    }
+}
+
+fn floats(v: &[f64]) -> toml::Value {
+    toml::Value::Array(v.iter().map(|x| toml::Value::Float(*x)).collect())
+}
+
+impl ParamType for Vec<f64> {
+    fn kind() -> ParamKind {
+        ParamKind::FloatArray(None)
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(floats(self))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        numbers(v)
+    }
+}
+
+impl<const N: usize> ParamType for [f64; N] {
+    fn kind() -> ParamKind {
+        ParamKind::FloatArray(Some(N))
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(floats(self))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        let n = numbers(v)?;
+        <[f64; N]>::try_from(n.as_slice())
+            .map_err(|_| format!("must have exactly {N} elements, got {}", n.len()))
+    }
+}
+
+impl ParamType for Vec<Vec<f64>> {
+    fn kind() -> ParamKind {
+        ParamKind::FloatMatrix
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        Some(toml::Value::Array(self.iter().map(|r| floats(r)).collect()))
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        match v {
+            toml::Value::Array(rows) => rows.iter().map(numbers).collect(),
+            other => Err(wrong(other, "an array of arrays of numbers")),
         }
     }
-    /// Declares a non-negative integer parameter.
-    pub fn uint(name: &'static str, default: u64, unit: &'static str, doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::UInt,
-            default: toml::Value::Integer(default as i64),
-            unit,
-            doc,
+}
+
+impl<T: ParamType> ParamType for Option<T> {
+    fn kind() -> ParamKind {
+        T::kind()
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        self.as_ref().and_then(|v| v.to_toml())
+    }
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        T::from_toml(v).map(Some)
+    }
+    fn absent() -> Option<Self> {
+        Some(None)
+    }
+}
+
+/// A parameter that is a number or an array of numbers (a number is a length-1 array).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FloatOrArray(pub Vec<f64>);
+
+impl ParamType for FloatOrArray {
+    fn kind() -> ParamKind {
+        ParamKind::FloatOrArray
+    }
+    fn to_toml(&self) -> Option<toml::Value> {
+        match self.0.as_slice() {
+            [x] => Some(toml::Value::Float(*x)),
+            v => Some(floats(v)),
         }
     }
-    /// Declares a boolean parameter.
-    pub fn bool(name: &'static str, default: bool, doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::Bool,
-            default: toml::Value::Boolean(default),
-            unit: "-",
-            doc,
+    fn from_toml(v: &toml::Value) -> Result<Self, String> {
+        match v {
+            toml::Value::Array(_) => numbers(v).map(FloatOrArray),
+            _ => number(v).map(|x| FloatOrArray(vec![x])),
         }
     }
-    /// Declares a string parameter.
-    pub fn string(name: &'static str, default: &str, doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::Str,
-            default: toml::Value::String(default.into()),
-            unit: "-",
-            doc,
+}
+
+/// A block's parameter struct: a schema, defaults and a reader from the validated values.
+/// Implemented by [`params!`](crate::params!); write it by hand only for unusual cases.
+pub trait Params: Default + Sized {
+    /// The declared parameters, in order.
+    fn schema() -> Vec<ParamSpec>;
+    /// Reads the struct from validated, defaulted values.
+    fn from_values(values: &ParamValues) -> Result<Self, String>;
+}
+
+/// Declares a block's parameter struct once: each field with its doc line, default, unit and
+/// bounds. Expands to the struct (serde, unknown keys rejected), its [`Params`] schema and its
+/// `Default`. Bounds, in this order, all optional: `unit = "…"`, `min = x` (≥), `gt = x` (>),
+/// `max = x` (≤), `lt = x` (<), `max_len = n` (array elements).
+///
+/// ```
+/// servoflow_core::params! {
+///     /// Parameters of a saturating gain.
+///     pub struct MyParams {
+///         /// the gain
+///         k: f64 = 1.0, unit = "out/in";
+///         /// output limit
+///         limit: f64 = 10.0, unit = "out", gt = 0.0;
+///         /// taps of a filter
+///         taps: Vec<f64> = vec![1.0], max_len = 64;
+///     }
+/// }
+/// use servoflow_core::params::Params;
+/// let schema = MyParams::schema();
+/// assert_eq!(schema[1].name, "limit");
+/// assert_eq!(schema[1].unit, "out");
+/// assert_eq!(schema[0].doc, "the gain");
+/// assert_eq!(MyParams::default().limit, 10.0);
+/// ```
+#[macro_export]
+macro_rules! params {
+    (
+        $(#[$m:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(#[doc = $doc:literal])+
+                $field:ident : $ty:ty = $default:expr
+                $(, unit = $unit:literal)?
+                $(, min = $min:expr)?
+                $(, gt = $gt:expr)?
+                $(, max = $max:expr)?
+                $(, lt = $lt:expr)?
+                $(, max_len = $max_len:expr)?
+            );* $(;)?
         }
-    }
-    /// Declares a choice among fixed strings; the default is the first choice.
-    pub fn choice(name: &'static str, choices: &[&'static str], doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::Choice(choices.to_vec()),
-            default: toml::Value::String(choices[0].into()),
-            unit: "-",
-            doc,
+    ) => {
+        $(#[$m])*
+        #[derive(Clone, Debug)]
+        $vis struct $name {
+            $( $(#[doc = $doc])+ pub $field: $ty, )*
         }
-    }
-    /// Declares a float array parameter (of exactly `len` elements when `Some`).
-    pub fn array(
-        name: &'static str,
-        len: Option<usize>,
-        default: &[f64],
-        unit: &'static str,
-        doc: &'static str,
-    ) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::FloatArray(len),
-            default: toml::Value::Array(default.iter().map(|x| toml::Value::Float(*x)).collect()),
-            unit,
-            doc,
+        impl ::core::default::Default for $name {
+            fn default() -> Self {
+                $name { $( $field: $default, )* }
+            }
         }
-    }
-    /// Declares a parameter that is a number or an array of numbers.
-    pub fn float_or_array(
-        name: &'static str,
-        default: f64,
-        unit: &'static str,
-        doc: &'static str,
-    ) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::FloatOrArray,
-            default: toml::Value::Float(default),
-            unit,
-            doc,
+        impl $crate::params::Params for $name {
+            fn schema() -> ::std::vec::Vec<$crate::params::ParamSpec> {
+                ::std::vec![$(
+                    $crate::params::ParamSpec::declare::<$ty>(
+                        ::core::stringify!($field),
+                        &$default,
+                        [$($unit,)? "-"][0],
+                        ::core::concat!($($doc),+).trim_ascii(),
+                    )
+                    $(.min($min))? $(.gt($gt))? $(.max($max))? $(.lt($lt))? $(.max_len($max_len))?
+                ),*]
+            }
+            fn from_values(
+                values: &$crate::params::ParamValues,
+            ) -> ::core::result::Result<Self, ::std::string::String> {
+                ::core::result::Result::Ok($name {
+                    $( $field: values.field::<$ty>(::core::stringify!($field))?, )*
+                })
+            }
         }
-    }
-    /// Declares an array-of-arrays parameter (default empty).
-    pub fn matrix(name: &'static str, unit: &'static str, doc: &'static str) -> Self {
-        ParamSpec {
-            name,
-            kind: ParamKind::FloatMatrix,
-            default: toml::Value::Array(vec![]),
-            unit,
-            doc,
+    };
+}
+
+/// Declares a choice parameter as an enum: each variant with its doc line and its TOML string.
+/// The first variant listed is not implicitly the default: [`params!`] names the default.
+///
+/// ```
+/// servoflow_core::choice! {
+///     /// How the pole is discretised.
+///     pub enum Discretisation {
+///         /// forward Euler
+///         Euler = "euler",
+///         /// zero-order hold
+///         Zoh = "zoh",
+///     }
+/// }
+/// assert_eq!(Discretisation::Zoh.name(), "zoh");
+/// assert_eq!(Discretisation::NAMES, ["euler", "zoh"]);
+/// ```
+#[macro_export]
+macro_rules! choice {
+    (
+        $(#[$m:meta])*
+        $vis:vis enum $name:ident {
+            $( $(#[doc = $doc:literal])+ $var:ident = $s:literal ),+ $(,)?
         }
-    }
+    ) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        $vis enum $name {
+            $( $(#[doc = $doc])+ $var, )+
+        }
+        impl $name {
+            /// Every choice as written in TOML, in declaration order.
+            pub const NAMES: &'static [&'static str] = &[$($s),+];
+            /// This choice as written in TOML.
+            pub fn name(&self) -> &'static str {
+                match self { $( $name::$var => $s, )+ }
+            }
+        }
+        impl $crate::params::ParamType for $name {
+            fn kind() -> $crate::params::ParamKind {
+                $crate::params::ParamKind::Choice(Self::NAMES.to_vec())
+            }
+            fn to_toml(&self) -> ::core::option::Option<$crate::__toml::Value> {
+                ::core::option::Option::Some($crate::__toml::Value::String(self.name().into()))
+            }
+            fn from_toml(
+                v: &$crate::__toml::Value,
+            ) -> ::core::result::Result<Self, ::std::string::String> {
+                match v.as_str() {
+                    $( ::core::option::Option::Some($s) => ::core::result::Result::Ok($name::$var), )+
+                    _ => ::core::result::Result::Err(::std::format!(
+                        "expected one of {:?}, found {}", Self::NAMES, v
+                    )),
+                }
+            }
+        }
+    };
 }
 
 /// A block's parameter values after validation and defaulting, ready for serde.
@@ -245,7 +636,8 @@ pub struct ParamValues {
 
 impl ParamValues {
     /// Fills the schema's defaults and normalises numbers (integers become floats where floats are
-    /// expected). `given` must already have been checked with [`ParamKind::check`].
+    /// expected). `given` must already have been checked with [`ParamSpec::check`]. An optional
+    /// parameter without a default that is not given stays absent.
     pub fn from_checked(schema: &[ParamSpec], given: &[(String, toml::Value)]) -> Self {
         let mut table = toml::map::Map::new();
         for spec in schema {
@@ -253,8 +645,10 @@ impl ParamValues {
                 .iter()
                 .find(|(k, _)| k == spec.name)
                 .map(|(_, v)| v.clone())
-                .unwrap_or_else(|| spec.default.clone());
-            table.insert(spec.name.to_string(), normalise(&spec.kind, v));
+                .or_else(|| spec.default.clone());
+            if let Some(v) = v {
+                table.insert(spec.name.to_string(), normalise(&spec.kind, v));
+            }
         }
         ParamValues { table }
     }
@@ -262,7 +656,14 @@ impl ParamValues {
     pub fn defaults(schema: &[ParamSpec]) -> Self {
         Self::from_checked(schema, &[])
     }
-    /// Deserializes into a block's params struct (use `#[serde(deny_unknown_fields)]` on it).
+    /// Reads one parameter as `T` (an absent optional parameter reads as `None`).
+    pub fn field<T: ParamType>(&self, name: &str) -> Result<T, String> {
+        match self.table.get(name) {
+            Some(v) => T::from_toml(v).map_err(|e| format!("parameter `{name}`: {e}")),
+            None => T::absent().ok_or_else(|| format!("parameter `{name}` is missing")),
+        }
+    }
+    /// Deserializes into a serde struct (for blocks that keep a serde params struct).
     pub fn parse<P: DeserializeOwned>(&self) -> Result<P, String> {
         toml::Value::Table(self.table.clone())
             .try_into::<P>()

@@ -3,14 +3,57 @@
 //! registered is visibly absent (`servoflow blocks` does not list it), never silently dropped.
 
 use std::collections::BTreeMap;
-
-use serde::de::DeserializeOwned;
+use std::fmt;
 
 use crate::block::Block;
-use crate::params::{ParamSpec, ParamValues};
+use crate::params::{ParamSpec, ParamValues, Params};
+
+/// Why a block could not be built from its parameters. When the fault lies with one parameter
+/// (`lower > upper`, `den[0] = 0`), `param` names it so the loader reports the value's position.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BuildError {
+    /// The parameter at fault, if one is.
+    pub param: Option<String>,
+    /// What is wrong and what to change.
+    pub message: String,
+}
+
+impl BuildError {
+    /// An error about parameter `name` (reported at its value's position).
+    pub fn param(name: &str, message: impl Into<String>) -> Self {
+        BuildError {
+            param: Some(name.into()),
+            message: message.into(),
+        }
+    }
+}
+
+impl From<String> for BuildError {
+    fn from(message: String) -> Self {
+        BuildError {
+            param: None,
+            message,
+        }
+    }
+}
+
+impl From<&str> for BuildError {
+    fn from(message: &str) -> Self {
+        BuildError::from(message.to_string())
+    }
+}
+
+impl fmt::Display for BuildError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.param {
+            Some(p) => write!(f, "parameter `{p}`: {}", self.message),
+            None => f.write_str(&self.message),
+        }
+    }
+}
 
 /// Builds a block instance from its validated, defaulted parameters.
-pub type BuildFn = dyn Fn(&ParamValues) -> Result<Box<dyn Block>, String> + Send + Sync;
+pub type BuildFn = dyn Fn(&ParamValues) -> Result<Box<dyn Block>, BuildError> + Send + Sync;
 
 /// A registered block type.
 pub struct BlockType {
@@ -25,47 +68,56 @@ pub struct BlockType {
 }
 
 impl BlockType {
-    /// A block type whose params deserialize into `P` (use `#[serde(deny_unknown_fields)]` on `P`)
-    /// and whose constructor turns them into a block.
+    /// A block type whose parameters are the [`Params`] struct `P` (declared with
+    /// [`params!`](crate::params!)) and whose constructor turns them into a block.
     ///
     /// ```
     /// use servoflow_core::registry::{BlockType, Registry};
-    /// use servoflow_core::params::ParamSpec;
     /// use servoflow_core::std_blocks::Gain;
-    /// #[derive(serde::Deserialize)]
-    /// #[serde(deny_unknown_fields)]
-    /// struct P { k: f64 }
+    /// servoflow_core::params! {
+    ///     /// Parameters of `my_gain`.
+    ///     pub struct P {
+    ///         /// the gain
+    ///         k: f64 = 1.0;
+    ///     }
+    /// }
     /// let mut reg = Registry::new();
-    /// reg.register(BlockType::new::<P, _>(
-    ///     "my_gain", "out = k·in",
-    ///     vec![ParamSpec::float("k", 1.0, "-", "gain")],
-    ///     |p| Ok(Gain::new(p.k)),
-    /// ));
-    /// assert!(reg.get("my_gain").is_some());
+    /// reg.register(BlockType::of("my_gain", "out = k·in", |p: P| Ok(Gain::new(p.k))));
+    /// assert_eq!(reg.get("my_gain").unwrap().params[0].name, "k");
     /// ```
-    pub fn new<P, B>(
+    pub fn of<P, B>(
+        name: &'static str,
+        doc: &'static str,
+        build: impl Fn(P) -> Result<B, BuildError> + Send + Sync + 'static,
+    ) -> Self
+    where
+        P: Params,
+        B: Block + 'static,
+    {
+        BlockType::with_schema(name, doc, P::schema(), move |values: &ParamValues| {
+            let p = P::from_values(values)?;
+            Ok(Box::new(build(p)?) as Box<dyn Block>)
+        })
+    }
+
+    /// A block type with a schema built at run time (e.g. a block declared in Python) and a
+    /// constructor from the raw validated values.
+    pub fn with_schema(
         name: &'static str,
         doc: &'static str,
         params: Vec<ParamSpec>,
-        build: impl Fn(P) -> Result<B, String> + Send + Sync + 'static,
-    ) -> Self
-    where
-        P: DeserializeOwned,
-        B: Block + 'static,
-    {
+        build: impl Fn(&ParamValues) -> Result<Box<dyn Block>, BuildError> + Send + Sync + 'static,
+    ) -> Self {
         BlockType {
             name,
             doc,
             params,
-            build: Box::new(move |values: &ParamValues| {
-                let p: P = values.parse()?;
-                Ok(Box::new(build(p)?) as Box<dyn Block>)
-            }),
+            build: Box::new(build),
         }
     }
 
     /// Builds an instance with the schema's defaults (used to describe the type's ports).
-    pub fn build_default(&self) -> Result<Box<dyn Block>, String> {
+    pub fn build_default(&self) -> Result<Box<dyn Block>, BuildError> {
         (self.build)(&ParamValues::defaults(&self.params))
     }
 }

@@ -37,10 +37,10 @@ struct VecInputs<'a> {
 }
 
 impl Inputs for VecInputs<'_> {
-    fn signal(&self, i: usize) -> &Signal {
+    fn signal_at(&self, i: usize) -> &Signal {
         &self.signals[i]
     }
-    fn is_connected(&self, i: usize) -> bool {
+    fn connected_at(&self, i: usize) -> bool {
         self.connected[i]
     }
 }
@@ -256,7 +256,7 @@ fn param_values(bt: &BlockType, params_toml: &str) -> Result<ParamValues, String
 }
 
 fn build(bt: &BlockType, values: &ParamValues) -> Result<Harness, String> {
-    Harness::new((bt.build)(values)?, 0.01, 7)
+    Harness::new((bt.build)(values).map_err(|e| e.to_string())?, 0.01, 7)
 }
 
 /// For each pair declared without feedthrough, perturbing the input must leave the output unchanged

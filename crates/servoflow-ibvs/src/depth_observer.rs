@@ -7,29 +7,40 @@
 //! sample, then x̂3 is clamped to [1/Z_max, 1/Z_min] (§10).
 
 use nalgebra::{Vector2, Vector3};
-use serde::Deserialize;
-use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Tick};
+use servoflow_core::{
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+};
 
-/// Parameters of [`DepthObserver`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// λ, px.
-    pub focal_px: f64,
-    /// Innovation gain on f_u, 1/s.
-    pub k1: f64,
-    /// Innovation gain on f_v, 1/s.
-    pub k2: f64,
-    /// 1/Z adaptation gain, 1/(px²·m²).
-    pub k3: f64,
-    /// Depth clamp, lower bound (m).
-    pub z_min: f64,
-    /// Depth clamp, upper bound (m).
-    pub z_max: f64,
-    /// Initial estimate Ẑ₀ (m).
-    pub initial_depth: f64,
-    /// "a_priori" (output Ẑ_k = 1/x̂3,k, no feedthrough) or "a_posteriori" (output 1/x̂3,k+1).
-    pub mode: String,
+servoflow_core::choice! {
+    /// Which estimate the `depth` output carries.
+    pub enum Mode {
+        /// Ẑ_k = 1/x̂3,k: no direct feedthrough (the reference)
+        APriori = "a_priori",
+        /// Ẑ = 1/x̂3,k+1, already updated with this tick's input: direct feedthrough (§8)
+        APosteriori = "a_posteriori",
+    }
+}
+
+servoflow_core::params! {
+    /// Parameters of [`DepthObserver`].
+    pub struct Params {
+        /// focal length λ
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// innovation gain on f_u
+        k1: f64 = 10.0, unit = "1/s";
+        /// innovation gain on f_v
+        k2: f64 = 10.0, unit = "1/s";
+        /// 1/Z adaptation gain
+        k3: f64 = 2e-4, unit = "1/(px²·m²)";
+        /// depth clamp, lower bound
+        z_min: f64 = 0.05, unit = "m", gt = 0.0;
+        /// depth clamp, upper bound
+        z_max: f64 = 20.0, unit = "m", gt = 0.0;
+        /// initial estimate Ẑ₀
+        initial_depth: f64 = 1.0, unit = "m", gt = 0.0;
+        /// which estimate the `depth` output carries
+        mode: Mode = Mode::APriori;
+    }
 }
 
 /// The depth observer of §3 as a block.
@@ -39,17 +50,18 @@ pub struct DepthObserver {
     initialised: bool,
     excitation: f64,
     a_posteriori: bool,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    feature: In,
+    twist: In,
+    target_velocity: In,
+    visible: In,
+    depth_out: Out,
+    state_out: Out,
+    excitation_out: Out,
+    clamped_ev: Event,
+    nonfinite_ev: Event,
+    lost_ev: Event,
 }
-
-const IN_FEATURE: usize = 0;
-const IN_TWIST: usize = 1;
-const IN_VP: usize = 2;
-const IN_VISIBLE: usize = 3;
-const EV_CLAMP: usize = 0;
-const EV_NONFINITE: usize = 1;
-const EV_LOST: usize = 2;
 
 /// One forward-Euler step of the observer (§3, "Discrete"): returns x̂_{k+1} (unclamped) and ‖c‖.
 /// `u` = (v_c − v̂_P, ω_c); `y` the measured feature (px).
@@ -79,66 +91,97 @@ pub fn observer_step(
 
 /// The block type `depth_observer`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "depth_observer",
         "Depth observer for a moving target (§3, eqs. 6–8 corrected): x̂ = (f̂, 1/Ẑ), input u = (v_c − v̂_P, ω_c), forward Euler, \
          1/Ẑ clamped to [1/z_max, 1/z_min]. Without `target_velocity` it is the static-target observer (u = ν). \
          mode = \"a_posteriori\" outputs the depth already updated with this tick's input: it then has direct feedthrough \
          and forms an algebraic loop with the disturbance observer and the law (§8), to be resolved by a fixed_point [[loop]].",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
-            ParamSpec::float("k1", 10.0, "1/s", "innovation gain on f_u"),
-            ParamSpec::float("k2", 10.0, "1/s", "innovation gain on f_v"),
-            ParamSpec::float("k3", 2e-4, "1/(px²·m²)", "1/Z adaptation gain"),
-            ParamSpec::float("z_min", 0.05, "m", "depth clamp, lower bound"),
-            ParamSpec::float("z_max", 20.0, "m", "depth clamp, upper bound"),
-            ParamSpec::float("initial_depth", 1.0, "m", "initial estimate Ẑ₀"),
-            ParamSpec::choice("mode", &["a_priori", "a_posteriori"], "which estimate the `depth` output carries"),
-        ],
-        |p: Params| DepthObserver::new(p),
+        DepthObserver::new,
     )
 }
 
 impl DepthObserver {
     /// An observer with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        if !(p.z_min > 0.0 && p.z_max > p.z_min) {
-            return Err(format!(
-                "need 0 < z_min < z_max, got z_min = {}, z_max = {}",
-                p.z_min, p.z_max
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        if p.z_max <= p.z_min {
+            return Err(BuildError::param(
+                "z_max",
+                format!("must be > z_min = {}, got {}", p.z_min, p.z_max),
             ));
         }
-        if !(p.initial_depth > 0.0) || !(p.focal_px > 0.0) {
-            return Err("initial_depth and focal_px must be > 0".into());
-        }
-        let a_posteriori = p.mode == "a_posteriori";
+        let a_posteriori = p.mode == Mode::APosteriori;
         let x = Vector3::new(0.0, 0.0, 1.0 / p.initial_depth.clamp(p.z_min, p.z_max));
+        let mut ports = Ports::new();
+        let feature = ports.input(Port::vector("feature", 2, "measured feature y = f (px)"));
+        let twist = ports.input(Port::vector(
+            "twist",
+            6,
+            "applied camera twist ν_k = (v_c, ω_c) (m/s, rad/s)",
+        ));
+        let target_velocity = ports.input(
+            Port::vector(
+                "target_velocity",
+                3,
+                "target velocity estimate v̂_P (m/s); unwired = static target",
+            )
+            .optional(),
+        );
+        let visible = ports.input(
+            Port::scalar(
+                "visible",
+                "1 when the feature is measured; 0 holds the state",
+            )
+            .optional(),
+        );
+        // a posteriori: depth and state already include this tick's step (feature, twist, v̂_P).
+        let step_inputs: &[&dyn servoflow_core::block::AnyInput] = if a_posteriori {
+            &[&feature, &twist, &target_velocity]
+        } else {
+            &[]
+        };
+        let depth_out = ports.output(Port::scalar("depth", "depth estimate Ẑ (m)"), step_inputs);
+        let state_out = ports.output(
+            Port::vector(
+                "state",
+                3,
+                "observer state x̂ = (f̂_u [px], f̂_v [px], 1/Ẑ [1/m])",
+            ),
+            step_inputs,
+        );
+        let excitation_out = ports.output(
+            Port::scalar(
+                "excitation",
+                "‖c‖ of the input over the last sample (px·m/s): persistent excitation when > 0",
+            ),
+            &[],
+        );
         Ok(DepthObserver {
             p,
             x,
             initialised: false,
             excitation: 0.0,
             a_posteriori,
-            inputs: vec![
-                PortSpec::vector("feature", 2, "measured feature y = f (px)"),
-                PortSpec::vector("twist", 6, "applied camera twist ν_k = (v_c, ω_c) (m/s, rad/s)"),
-                PortSpec::vector("target_velocity", 3, "target velocity estimate v̂_P (m/s); unwired = static target").optional(),
-                PortSpec::vector("visible", 1, "1 when the feature is measured; 0 holds the state").optional(),
-            ],
-            outputs: vec![
-                PortSpec::vector("depth", 1, "depth estimate Ẑ (m)"),
-                PortSpec::vector("state", 3, "observer state x̂ = (f̂_u [px], f̂_v [px], 1/Ẑ [1/m])"),
-                PortSpec::vector("excitation", 1, "‖c‖ of the input over the last sample (px·m/s): persistent excitation when > 0"),
-            ],
+            feature,
+            twist,
+            target_velocity,
+            visible,
+            depth_out,
+            state_out,
+            excitation_out,
+            clamped_ev: ports.event("depth_clamped"),
+            nonfinite_ev: ports.event("input_nonfinite"),
+            lost_ev: ports.event("feature_lost"),
+            ports,
         })
     }
 
     fn input(&self, inp: &dyn Inputs) -> Option<(Vector2<f64>, [f64; 6])> {
-        let f = inp.vector(IN_FEATURE);
-        let nu = inp.vector(IN_TWIST);
+        let f = inp.vector(self.feature);
+        let nu = inp.vector(self.twist);
         let mut u = [nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]];
-        if inp.is_connected(IN_VP) {
-            let vp = inp.vector(IN_VP);
+        if inp.is_connected(self.target_velocity) {
+            let vp = inp.vector(self.target_velocity);
             for i in 0..3 {
                 u[i] -= vp[i];
             }
@@ -167,23 +210,14 @@ impl DepthObserver {
         (x1, c, clamped)
     }
 
-    fn lost(inp: &dyn Inputs) -> bool {
-        inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5
+    fn lost(&self, inp: &dyn Inputs) -> bool {
+        inp.is_connected(self.visible) && inp.scalar(self.visible) < 0.5
     }
 }
 
 impl Block for DepthObserver {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, input: usize, output: usize) -> bool {
-        self.a_posteriori && output <= 1 && input != IN_VISIBLE
-    }
-    fn events(&self) -> &[&'static str] {
-        &["depth_clamped", "input_nonfinite", "feature_lost"]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, _: &Setup) -> Result<(), String> {
         self.x = Vector3::new(
@@ -196,7 +230,7 @@ impl Block for DepthObserver {
         Ok(())
     }
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        let x = if self.a_posteriori && !Self::lost(inp) {
+        let x = if self.a_posteriori && !self.lost(inp) {
             match self.input(inp) {
                 Some((y, u)) => self.next_state(&y, &u, tick.dt).0,
                 None => self.x,
@@ -204,24 +238,24 @@ impl Block for DepthObserver {
         } else {
             self.x
         };
-        out.set_scalar(0, 1.0 / x.z);
-        out.set(1, x.as_slice());
-        out.set_scalar(2, self.excitation);
+        out.set_scalar(self.depth_out, 1.0 / x.z);
+        out.set(self.state_out, x.as_slice());
+        out.set_scalar(self.excitation_out, self.excitation);
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
-        if Self::lost(inp) {
-            ev.raise(EV_LOST);
+        if self.lost(inp) {
+            ev.raise(self.lost_ev);
             // Re-initialise the feature part on re-acquisition; keep 1/Ẑ.
             self.initialised = false;
             return;
         }
         let Some((y, u)) = self.input(inp) else {
-            ev.raise(EV_NONFINITE);
+            ev.raise(self.nonfinite_ev);
             return;
         };
         let (x1, c, clamped) = self.next_state(&y, &u, tick.dt);
         if clamped {
-            ev.raise(EV_CLAMP);
+            ev.raise(self.clamped_ev);
         }
         self.x = x1;
         self.excitation = c;
@@ -242,7 +276,7 @@ mod tests {
             z_min: 0.05,
             z_max: 20.0,
             initial_depth: 1.0,
-            mode: "a_priori".into(),
+            mode: Mode::APriori,
         }
     }
 

@@ -7,23 +7,34 @@
 //! orthogonal to the target ray, low-pass filtered at h.
 
 use nalgebra::{Vector2, Vector3, Vector6};
-use serde::Deserialize;
-use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Tick};
+use servoflow_core::{
+    Block, BlockType, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+};
 
 use crate::interaction::{interaction_matrix, translational_jacobian, translational_pinv};
 
-/// Parameters of [`DisturbanceObserver`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// λ, px.
-    pub focal_px: f64,
-    /// Bandwidth h of H = hI, rad/s (time constant 1/h).
-    pub bandwidth: f64,
-    /// "euler" (pole 1 − h·dt, the reference) or "zoh" (h replaced by (1 − e^{−h·dt})/dt).
-    pub discretisation: String,
-    /// Depth floor when the depth input is not positive and finite (m).
-    pub z_min: f64,
+servoflow_core::choice! {
+    /// How the observer's pole is discretised.
+    pub enum Discretisation {
+        /// forward Euler, pole 1 − h·dt (the reference)
+        Euler = "euler",
+        /// exact zero-order hold, pole e^{−h·dt}: h replaced by (1 − e^{−h·dt})/dt
+        Zoh = "zoh",
+    }
+}
+
+servoflow_core::params! {
+    /// Parameters of [`DisturbanceObserver`].
+    pub struct Params {
+        /// focal length λ
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// DOB bandwidth h (H = hI; time constant 1/h)
+        bandwidth: f64 = 5.0, unit = "rad/s", min = 0.0;
+        /// euler: pole 1 − h·dt (reference); zoh: exact ZOH pole e^{−h·dt}
+        discretisation: Discretisation = Discretisation::Euler;
+        /// depth floor if the depth input is not positive and finite
+        z_min: f64 = 0.05, unit = "m", gt = 0.0;
+    }
 }
 
 /// The disturbance observer of §4 as a block.
@@ -34,40 +45,53 @@ pub struct DisturbanceObserver {
     initialised: bool,
     lost: bool,
     v_hold: Vector3<f64>,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    feature: In,
+    depth: In,
+    twist: In,
+    visible: In,
+    velocity: Out,
+    residual: Out,
+    lost_ev: Event,
+    nonfinite_ev: Event,
 }
-
-const IN_FEATURE: usize = 0;
-const IN_DEPTH: usize = 1;
-const IN_TWIST: usize = 2;
-const IN_VISIBLE: usize = 3;
 
 /// The block type `disturbance_observer`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "disturbance_observer",
         "Disturbance observer (§4, eqs. 9–10 sign-corrected): ẇ = J_f(f, Ẑ)ν + h(f − w), v̂_⊥ = −J_v†(f, Ẑ)·h·(f − w). \
          Estimates v_P orthogonal to the target ray, low-passed at h. When `visible` is 0 it freezes w and decays \
          v̂ with time constant 1/h (§10).",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
-            ParamSpec::float("bandwidth", 5.0, "rad/s", "DOB bandwidth h (H = hI; time constant 1/h)"),
-            ParamSpec::choice("discretisation", &["euler", "zoh"], "euler: pole 1 − h·dt (reference); zoh: exact ZOH pole e^{−h·dt}"),
-            ParamSpec::float("z_min", 0.05, "m", "depth floor if the depth input is not positive and finite"),
-        ],
-        |p: Params| {
-            if !(p.bandwidth >= 0.0) || !(p.focal_px > 0.0) {
-                return Err("bandwidth must be ≥ 0 and focal_px > 0".into());
-            }
-            Ok(DisturbanceObserver::new(p))
-        },
+        |p: Params| Ok(DisturbanceObserver::new(p)),
     )
 }
 
 impl DisturbanceObserver {
     /// A DOB with the given params.
     pub fn new(p: Params) -> Self {
+        let mut ports = Ports::new();
+        let feature = ports.input(Port::vector("feature", 2, "measured feature f (px)"));
+        let depth = ports.input(Port::scalar("depth", "depth estimate Ẑ (m)"));
+        let twist = ports.input(Port::vector(
+            "twist",
+            6,
+            "applied camera twist ν (m/s, rad/s)",
+        ));
+        let visible =
+            ports.input(Port::scalar("visible", "1 when the feature is measured").optional());
+        let velocity = ports.output(
+            Port::vector(
+                "velocity",
+                3,
+                "v̂_⊥: target velocity orthogonal to the ray (m/s, camera frame)",
+            ),
+            &[&feature, &depth, &visible],
+        );
+        let residual = ports.output(
+            Port::vector("residual", 2, "r = f − w (px)"),
+            &[&feature, &depth, &visible],
+        );
         DisturbanceObserver {
             h: p.bandwidth,
             p,
@@ -75,25 +99,20 @@ impl DisturbanceObserver {
             initialised: false,
             lost: false,
             v_hold: Vector3::zeros(),
-            inputs: vec![
-                PortSpec::vector("feature", 2, "measured feature f (px)"),
-                PortSpec::vector("depth", 1, "depth estimate Ẑ (m)"),
-                PortSpec::vector("twist", 6, "applied camera twist ν (m/s, rad/s)"),
-                PortSpec::vector("visible", 1, "1 when the feature is measured").optional(),
-            ],
-            outputs: vec![
-                PortSpec::vector(
-                    "velocity",
-                    3,
-                    "v̂_⊥: target velocity orthogonal to the ray (m/s, camera frame)",
-                ),
-                PortSpec::vector("residual", 2, "r = f − w (px)"),
-            ],
+            feature,
+            depth,
+            twist,
+            visible,
+            velocity,
+            residual,
+            lost_ev: ports.event("feature_lost"),
+            nonfinite_ev: ports.event("input_nonfinite"),
+            ports,
         }
     }
 
     fn depth(&self, inp: &dyn Inputs) -> f64 {
-        let z = inp.scalar(IN_DEPTH);
+        let z = inp.scalar(self.depth);
         if z > 0.0 && z.is_finite() {
             z
         } else {
@@ -113,8 +132,8 @@ impl DisturbanceObserver {
         }
     }
 
-    fn lost(inp: &dyn Inputs) -> bool {
-        inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5
+    fn lost(&self, inp: &dyn Inputs) -> bool {
+        inp.is_connected(self.visible) && inp.scalar(self.visible) < 0.5
     }
 }
 
@@ -123,20 +142,11 @@ fn read2(v: &[f64]) -> Vector2<f64> {
 }
 
 impl Block for DisturbanceObserver {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, input: usize, _output: usize) -> bool {
-        input == IN_FEATURE || input == IN_DEPTH || input == IN_VISIBLE
-    }
-    fn events(&self) -> &[&'static str] {
-        &["feature_lost", "input_nonfinite"]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
-        self.h = if self.p.discretisation == "zoh" && setup.dt > 0.0 {
+        self.h = if self.p.discretisation == Discretisation::Zoh && setup.dt > 0.0 {
             (1.0 - (-self.p.bandwidth * setup.dt).exp()) / setup.dt
         } else {
             self.p.bandwidth
@@ -147,28 +157,28 @@ impl Block for DisturbanceObserver {
         Ok(())
     }
     fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        let f = read2(inp.vector(IN_FEATURE));
-        if Self::lost(inp) || !f.iter().all(|x| x.is_finite()) {
-            out.set(0, self.v_hold.as_slice());
-            out.set(1, &[0.0, 0.0]);
+        let f = read2(inp.vector(self.feature));
+        if self.lost(inp) || !f.iter().all(|x| x.is_finite()) {
+            out.set(self.velocity, self.v_hold.as_slice());
+            out.set(self.residual, &[0.0, 0.0]);
             return;
         }
         let (v, r) = self.estimate(&f, self.depth(inp));
-        out.set(0, v.as_slice());
-        out.set(1, r.as_slice());
+        out.set(self.velocity, v.as_slice());
+        out.set(self.residual, r.as_slice());
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
-        let f = read2(inp.vector(IN_FEATURE));
-        let nu = Vector6::from_column_slice(inp.vector(IN_TWIST));
+        let f = read2(inp.vector(self.feature));
+        let nu = Vector6::from_column_slice(inp.vector(self.twist));
         let z = self.depth(inp);
-        if Self::lost(inp) {
-            ev.raise(0);
+        if self.lost(inp) {
+            ev.raise(self.lost_ev);
             self.lost = true;
             self.v_hold *= 1.0 - self.h * tick.dt;
             return;
         }
         if !f.iter().chain(nu.iter()).all(|x| x.is_finite()) {
-            ev.raise(1);
+            ev.raise(self.nonfinite_ev);
             return;
         }
         if self.lost || !self.initialised {
@@ -223,7 +233,7 @@ mod tests {
         let mut d = DisturbanceObserver::new(Params {
             focal_px: 800.0,
             bandwidth: 5.0,
-            discretisation: "euler".into(),
+            discretisation: Discretisation::Euler,
             z_min: 0.05,
         });
         d.initialised = true;

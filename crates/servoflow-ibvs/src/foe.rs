@@ -7,41 +7,20 @@
 
 use nalgebra::{Matrix3, Vector2, Vector3};
 
-/// Which FOE estimator to run.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FoeMethod {
-    /// Homogeneous least squares on the flow lines (§6b): q = smallest right singular vector of M.
-    HomogeneousLs,
-    /// Line-constrained least squares (§6c): the closed form of the paper's line search, gives μ.
-    LineLs,
-    /// Matched filter, two-level 2-D grid search over the window (§6a).
-    MatchedFilter2d,
-    /// Matched filter, two-level line search along the target's flow (§6a).
-    MatchedFilterLine,
-    /// Divergence (affine) fit d_i = a + b (p_i − f_P) (§6d), gives v̂_Rz = −Ẑ b/dt.
-    Divergence,
-}
-
-impl FoeMethod {
-    /// Parses the TOML name.
-    pub fn from_name(s: &str) -> Option<Self> {
-        Some(match s {
-            "homogeneous_ls" => FoeMethod::HomogeneousLs,
-            "line_ls" => FoeMethod::LineLs,
-            "matched_filter_2d" => FoeMethod::MatchedFilter2d,
-            "matched_filter_line" => FoeMethod::MatchedFilterLine,
-            "divergence" => FoeMethod::Divergence,
-            _ => return None,
-        })
+servoflow_core::choice! {
+    /// Which FOE estimator to run.
+    pub enum FoeMethod {
+        /// Homogeneous least squares on the flow lines (§6b): q = smallest right singular vector of M.
+        HomogeneousLs = "homogeneous_ls",
+        /// Line-constrained least squares (§6c): the closed form of the paper's line search, gives μ.
+        LineLs = "line_ls",
+        /// Matched filter, two-level 2-D grid search over the window (§6a).
+        MatchedFilter2d = "matched_filter_2d",
+        /// Matched filter, two-level line search along the target's flow (§6a).
+        MatchedFilterLine = "matched_filter_line",
+        /// Divergence (affine) fit d_i = a + b (p_i − f_P) (§6d), gives v̂_Rz = −Ẑ b/dt.
+        Divergence = "divergence",
     }
-    /// The TOML names, in order.
-    pub const NAMES: [&'static str; 5] = [
-        "homogeneous_ls",
-        "line_ls",
-        "matched_filter_2d",
-        "matched_filter_line",
-        "divergence",
-    ];
 }
 
 /// Row m_i = [−d_v, d_u, (d_v p_u − d_u p_v)/λ] of the homogeneous flow-line system, m_i·v_R = 0 (§6b).

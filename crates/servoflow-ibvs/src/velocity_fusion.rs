@@ -14,69 +14,150 @@
 //! it is there to reproduce that finding, not to be used.
 
 use nalgebra::{Vector2, Vector3};
-use serde::Deserialize;
+use servoflow_core::block::FlowKind;
+use servoflow_core::limits::MAX_POINTS;
 use servoflow_core::{
-    Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::foe::{self, FoeMethod};
 use crate::interaction::{ray, rotational_jacobian};
 
-/// Parameters of [`VelocityFusion`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// λ, px.
-    pub focal_px: f64,
-    /// h, rad/s: the DOB bandwidth, used as the pole of the lag-consistent filters.
-    pub bandwidth: f64,
-    /// FOE estimator.
-    pub method: String,
-    /// "lag_consistent" (reference) or "paper_literal" (unstable, §7).
-    pub fusion: String,
-    /// |μ| saturation, m/s.
-    pub vz_max: f64,
-    /// Minimum valid tracks.
-    pub min_tracks: u64,
-    /// Minimum median ‖d̄‖, px per frame.
-    pub min_flow_px: f64,
-    /// Maximum s3/s2 of the homogeneous LS.
-    pub max_singular_ratio: f64,
-    /// Minimum angle between the FOE direction and the target ray, degrees.
-    pub min_ray_angle_deg: f64,
-    /// Optional extra low-pass on μ, rad/s (0 = off).
-    pub mu_bandwidth: f64,
-    /// Image width, px (border guard and matched-filter window).
-    pub width: f64,
-    /// Image height, px.
-    pub height: f64,
-    /// Border margin m: the FOE is unavailable when |f_u| > W/2 − m or |f_v| > H/2 − m (px).
-    pub border_margin_px: f64,
-    /// Matched filter coarse step s1, px.
-    pub mf_coarse_px: f64,
-    /// Matched filter fine step s2, px.
-    pub mf_fine_px: f64,
-    /// Matched filter line half-length t_max, px.
-    pub mf_line_half_length_px: f64,
-    /// Capacity of the flow input (tracks).
-    pub max_tracks: u64,
+servoflow_core::choice! {
+    /// How the DOB's orthogonal estimate and the FOE are fused.
+    pub enum Fusion {
+        /// §7, the reference: flows and camera velocity low-passed with the DOB pole
+        LagConsistent = "lag_consistent",
+        /// the paper's literal recipe: unstable in closed loop (§7, §12.9)
+        PaperLiteral = "paper_literal",
+    }
 }
 
-const IN_VPERP: usize = 0;
-const IN_FEATURE: usize = 1;
-const IN_DEPTH: usize = 2;
-const IN_TWIST: usize = 3;
-const IN_FLOW: usize = 4;
-const IN_VISIBLE: usize = 5;
+servoflow_core::params! {
+    /// Parameters of [`VelocityFusion`].
+    pub struct Params {
+        /// focal length λ
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// h, the DOB bandwidth (pole of the lag-consistent filters)
+        bandwidth: f64 = 5.0, unit = "rad/s", min = 0.0;
+        /// FOE estimator (§6): homogeneous LS, line LS, matched filter 2-D / line, divergence fit
+        method: FoeMethod = FoeMethod::HomogeneousLs;
+        /// lag_consistent (§7, reference) or paper_literal (unstable in closed loop)
+        fusion: Fusion = Fusion::LagConsistent;
+        /// saturation |μ| ≤ v_z,max
+        vz_max: f64 = 0.5, unit = "m/s", min = 0.0;
+        /// hold μ with fewer valid tracks
+        min_tracks: u64 = 6;
+        /// hold μ when the median ‖d̄‖ is below this
+        min_flow_px: f64 = 1e-6, unit = "px", min = 0.0;
+        /// hold μ when s3/s2 of the homogeneous LS exceeds this
+        max_singular_ratio: f64 = 0.3, min = 0.0;
+        /// hold μ when the FOE direction is within this angle of the target ray
+        min_ray_angle_deg: f64 = 2.0, unit = "deg", min = 0.0, max = 90.0;
+        /// extra low-pass on μ (h_z); 0 = off
+        mu_bandwidth: f64 = 0.0, unit = "rad/s", min = 0.0;
+        /// image width W
+        width: f64 = 640.0, unit = "px", gt = 0.0;
+        /// image height H
+        height: f64 = 480.0, unit = "px", gt = 0.0;
+        /// FOE unavailable within this margin of the image border
+        border_margin_px: f64 = 30.0, unit = "px", min = 0.0;
+        /// matched filter coarse grid step s1
+        mf_coarse_px: f64 = 16.0, unit = "px", gt = 0.0;
+        /// matched filter fine grid step s2
+        mf_fine_px: f64 = 1.0, unit = "px", gt = 0.0;
+        /// matched filter line search half-length t_max
+        mf_line_half_length_px: f64 = 4000.0, unit = "px", gt = 0.0;
+        /// capacity of the flow input (tracks)
+        max_tracks: u64 = 256, max = MAX_POINTS as f64;
+    }
+}
 
-const EV_FEW: usize = 0;
-const EV_SMALL: usize = 1;
-const EV_AMBIG: usize = 2;
-const EV_AT_TARGET: usize = 3;
-const EV_OUTSIDE: usize = 4;
-const EV_BORDER: usize = 5;
-const EV_SAT: usize = 6;
-const EV_NONFINITE: usize = 7;
+/// The ports and events of [`VelocityFusion`].
+struct Io {
+    dob_velocity: In,
+    feature: In,
+    depth: In,
+    twist: In,
+    flow: In<FlowKind>,
+    visible: In,
+    velocity: Out,
+    mu: Out,
+    camera_velocity_filtered: Out,
+    few_tracks: Event,
+    small_flow: Event,
+    ambiguous: Event,
+    at_target: Event,
+    outside_window: Event,
+    near_border: Event,
+    mu_saturated: Event,
+    nonfinite: Event,
+}
+
+impl Io {
+    fn declare(ports: &mut Ports, cap: usize) -> Self {
+        let dob_velocity = ports.input(Port::vector(
+            "dob_velocity",
+            3,
+            "v̂_⊥ from the disturbance observer (m/s)",
+        ));
+        let feature = ports.input(Port::vector("feature", 2, "measured target feature f (px)"));
+        let depth = ports.input(Port::scalar(
+            "depth",
+            "depth estimate Ẑ (m), used by the divergence fit",
+        ));
+        let twist = ports.input(Port::vector(
+            "twist",
+            6,
+            "applied camera twist ν_k (m/s, rad/s); used from the next tick on",
+        ));
+        let flow = ports.input(Port::flow(
+            "flow",
+            cap,
+            "tracked target points, previous → current frame (px)",
+        ));
+        let visible =
+            ports.input(Port::scalar("visible", "1 when the feature is measured").optional());
+        let now: [&dyn servoflow_core::block::AnyInput; 5] =
+            [&dob_velocity, &feature, &depth, &flow, &visible];
+        Io {
+            velocity: ports.output(
+                Port::vector(
+                    "velocity",
+                    3,
+                    "target velocity estimate v̂_P = v̂_⊥ + μ n (m/s, camera frame)",
+                ),
+                &now,
+            ),
+            mu: ports.output(
+                Port::scalar("mu", "along-ray relative velocity μ (m/s)"),
+                &now,
+            ),
+            camera_velocity_filtered: ports.output(
+                Port::vector(
+                    "camera_velocity_filtered",
+                    3,
+                    "v̄_c, the camera velocity low-passed with the DOB pole (m/s)",
+                ),
+                &[],
+            ),
+            few_tracks: ports.event("foe_few_tracks"),
+            small_flow: ports.event("foe_small_flow"),
+            ambiguous: ports.event("foe_ambiguous"),
+            at_target: ports.event("foe_at_target"),
+            outside_window: ports.event("foe_outside_window"),
+            near_border: ports.event("foe_near_border"),
+            mu_saturated: ports.event("mu_saturated"),
+            nonfinite: ports.event("input_nonfinite"),
+            dob_velocity,
+            feature,
+            depth,
+            twist,
+            flow,
+            visible,
+        }
+    }
+}
 
 /// Lag-consistent DOB + FOE fusion (§7) as a block.
 pub struct VelocityFusion {
@@ -104,52 +185,31 @@ pub struct VelocityFusion {
     fls: Vec<[f64; 2]>,
     dirs: Vec<[f64; 2]>,
     norms: Vec<f64>,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    io: Io,
 }
 
 /// The block type `velocity_fusion`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "velocity_fusion",
         "Target velocity from DOB + focus of expansion (eq. 11, §5–§7): de-rotated flows (mid-point, previous ω), \
          lag-consistent low-pass with the DOB pole, an FOE estimator, guards (§10), then v̂_P = v̂_⊥ + μ·n(f). \
          fusion = \"paper_literal\" is the paper's literal recipe, unstable in closed loop (§7): for reproducing that finding only.",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
-            ParamSpec::float("bandwidth", 5.0, "rad/s", "h, the DOB bandwidth (pole of the lag-consistent filters)"),
-            ParamSpec::choice("method", &FoeMethod::NAMES, "FOE estimator (§6): homogeneous LS, line LS, matched filter 2-D / line, divergence fit"),
-            ParamSpec::choice("fusion", &["lag_consistent", "paper_literal"], "lag_consistent (§7, reference) or paper_literal (unstable in closed loop)"),
-            ParamSpec::float("vz_max", 0.5, "m/s", "saturation |μ| ≤ v_z,max"),
-            ParamSpec::uint("min_tracks", 6, "-", "hold μ with fewer valid tracks"),
-            ParamSpec::float("min_flow_px", 1e-6, "px", "hold μ when the median ‖d̄‖ is below this"),
-            ParamSpec::float("max_singular_ratio", 0.3, "-", "hold μ when s3/s2 of the homogeneous LS exceeds this"),
-            ParamSpec::float("min_ray_angle_deg", 2.0, "deg", "hold μ when the FOE direction is within this angle of the target ray"),
-            ParamSpec::float("mu_bandwidth", 0.0, "rad/s", "extra low-pass on μ (h_z); 0 = off"),
-            ParamSpec::float("width", 640.0, "px", "image width W"),
-            ParamSpec::float("height", 480.0, "px", "image height H"),
-            ParamSpec::float("border_margin_px", 30.0, "px", "FOE unavailable within this margin of the image border"),
-            ParamSpec::float("mf_coarse_px", 16.0, "px", "matched filter coarse grid step s1"),
-            ParamSpec::float("mf_fine_px", 1.0, "px", "matched filter fine grid step s2"),
-            ParamSpec::float("mf_line_half_length_px", 4000.0, "px", "matched filter line search half-length t_max"),
-            ParamSpec::uint("max_tracks", 256, "-", "capacity of the flow input"),
-        ],
-        |p: Params| VelocityFusion::new(p),
+        VelocityFusion::new,
     )
 }
 
 impl VelocityFusion {
     /// A fusion block with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        let method = FoeMethod::from_name(&p.method)
-            .ok_or_else(|| format!("unknown method `{}`", p.method))?;
-        if !(p.mf_coarse_px > 0.0 && p.mf_fine_px > 0.0) {
-            return Err("mf_coarse_px and mf_fine_px must be > 0".into());
-        }
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        let method = p.method;
         let cap = p.max_tracks as usize;
+        let mut ports = Ports::new();
+        let io = Io::declare(&mut ports, cap);
         Ok(VelocityFusion {
             method,
-            literal: p.fusion == "paper_literal",
+            literal: p.fusion == Fusion::PaperLiteral,
             min_sin: p.min_ray_angle_deg.to_radians().sin(),
             dbar: vec![[0.0; 2]; cap],
             dbar_id: vec![u64::MAX; cap],
@@ -168,39 +228,8 @@ impl VelocityFusion {
             fls: vec![[0.0; 2]; cap],
             dirs: vec![[0.0; 2]; cap],
             norms: vec![0.0; cap],
-            inputs: vec![
-                PortSpec::vector("dob_velocity", 3, "v̂_⊥ from the disturbance observer (m/s)"),
-                PortSpec::vector("feature", 2, "measured target feature f (px)"),
-                PortSpec::vector(
-                    "depth",
-                    1,
-                    "depth estimate Ẑ (m), used by the divergence fit",
-                ),
-                PortSpec::vector(
-                    "twist",
-                    6,
-                    "applied camera twist ν_k (m/s, rad/s); used from the next tick on",
-                ),
-                PortSpec::typed(
-                    "flow",
-                    Shape::Flow { capacity: cap },
-                    "tracked target points, previous → current frame (px)",
-                ),
-                PortSpec::vector("visible", 1, "1 when the feature is measured").optional(),
-            ],
-            outputs: vec![
-                PortSpec::vector(
-                    "velocity",
-                    3,
-                    "target velocity estimate v̂_P = v̂_⊥ + μ n (m/s, camera frame)",
-                ),
-                PortSpec::vector("mu", 1, "along-ray relative velocity μ (m/s)"),
-                PortSpec::vector(
-                    "camera_velocity_filtered",
-                    3,
-                    "v̄_c, the camera velocity low-passed with the DOB pole (m/s)",
-                ),
-            ],
+            ports,
+            io,
             p,
         })
     }
@@ -215,7 +244,7 @@ impl VelocityFusion {
         n: &Vector3<f64>,
         ev: &mut Events,
     ) -> Option<f64> {
-        let flow = inp.signal(IN_FLOW).as_flow()?;
+        let flow = inp.flow(self.io.flow);
         let dtf = flow.interval;
         let len = flow.len.min(self.dnew.len());
         self.pending_len = len;
@@ -278,28 +307,28 @@ impl VelocityFusion {
         let half_w = 0.5 * self.p.width - self.p.border_margin_px;
         let half_h = 0.5 * self.p.height - self.p.border_margin_px;
         if f.x.abs() > half_w || f.y.abs() > half_h {
-            ev.raise(EV_BORDER);
+            ev.raise(self.io.near_border);
             return None;
         }
         if m < self.p.min_tracks as usize || m < 2 {
-            ev.raise(EV_FEW);
+            ev.raise(self.io.few_tracks);
             return None;
         }
         let mid = m / 2;
         self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
         if !(self.norms[mid] >= self.p.min_flow_px * self.p.min_flow_px) {
-            ev.raise(EV_SMALL);
+            ev.raise(self.io.small_flow);
             return None;
         }
         let (pts, fls) = (&self.pts[..m], &self.fls[..m]);
         let lambda = self.p.focal_px;
         if self.literal {
             let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
-                ev.raise(EV_AMBIG);
+                ev.raise(self.io.ambiguous);
                 return None;
             };
             if ratio > self.p.max_singular_ratio {
-                ev.raise(EV_AMBIG);
+                ev.raise(self.io.ambiguous);
                 return None;
             }
             // v̂_R,xy = v̂_P,xy − v_c,xy(k−1); v̂_Rz from q ∝ v_R; v̂_Pz = v̂_Rz + v_cz(k−1).
@@ -315,11 +344,11 @@ impl VelocityFusion {
         let q = match self.method {
             FoeMethod::HomogeneousLs => {
                 let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
-                    ev.raise(EV_AMBIG);
+                    ev.raise(self.io.ambiguous);
                     return None;
                 };
                 if ratio > self.p.max_singular_ratio {
-                    ev.raise(EV_AMBIG);
+                    ev.raise(self.io.ambiguous);
                     return None;
                 }
                 q
@@ -344,7 +373,7 @@ impl VelocityFusion {
                     self.p.mf_fine_px,
                 );
                 if r.on_border {
-                    ev.raise(EV_OUTSIDE);
+                    ev.raise(self.io.outside_window);
                     let dp = mean_direction(fls);
                     Vector3::new(dp[0], dp[1], 0.0)
                 } else {
@@ -363,7 +392,7 @@ impl VelocityFusion {
                     self.p.mf_fine_px,
                 );
                 if r.on_border {
-                    ev.raise(EV_OUTSIDE);
+                    ev.raise(self.io.outside_window);
                     return None;
                 }
                 foe::direction_of_pixel(&r.foe, lambda)
@@ -372,7 +401,7 @@ impl VelocityFusion {
         match foe::mu_from_direction(&a, n, &q, self.min_sin) {
             Some(mu) => Some(mu),
             None => {
-                ev.raise(EV_AT_TARGET);
+                ev.raise(self.io.at_target);
                 None
             }
         }
@@ -380,26 +409,8 @@ impl VelocityFusion {
 }
 
 impl Block for VelocityFusion {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, input: usize, output: usize) -> bool {
-        input != IN_TWIST && output != 2
-    }
-    fn events(&self) -> &[&'static str] {
-        &[
-            "foe_few_tracks",
-            "foe_small_flow",
-            "foe_ambiguous",
-            "foe_at_target",
-            "foe_outside_window",
-            "foe_near_border",
-            "mu_saturated",
-            "input_nonfinite",
-        ]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         // The wiring check already guarantees the source's capacity ≤ max_tracks (Shape::fits).
@@ -413,15 +424,15 @@ impl Block for VelocityFusion {
         Ok(())
     }
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
-        let v = inp.vector(IN_VPERP);
+        let v = inp.vector(self.io.dob_velocity);
         let vperp = Vector3::new(v[0], v[1], v[2]);
-        let fv = inp.vector(IN_FEATURE);
+        let fv = inp.vector(self.io.feature);
         let f = Vector2::new(fv[0], fv[1]);
-        let z = inp.scalar(IN_DEPTH);
-        let lost = inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5;
+        let z = inp.scalar(self.io.depth);
+        let lost = inp.is_connected(self.io.visible) && inp.scalar(self.io.visible) < 0.5;
         let finite = vperp.iter().chain(f.iter()).all(|x| x.is_finite()) && z.is_finite();
         if !finite {
-            ev.raise(EV_NONFINITE);
+            ev.raise(self.io.nonfinite);
         }
         let n = ray(&f, self.p.focal_px);
         let raw = if lost || !finite {
@@ -435,7 +446,7 @@ impl Block for VelocityFusion {
             _ => self.mu,
         };
         if mu.abs() > vz_max {
-            ev.raise(EV_SAT);
+            ev.raise(self.io.mu_saturated);
             mu = mu.clamp(-vz_max, vz_max);
         }
         self.mu_new = mu;
@@ -452,13 +463,13 @@ impl Block for VelocityFusion {
         } else {
             vperp + mu_out * n
         };
-        out.set(0, vp.as_slice());
-        out.set_scalar(1, mu_out);
-        out.set(2, self.vbar.as_slice());
+        out.set(self.io.velocity, vp.as_slice());
+        out.set_scalar(self.io.mu, mu_out);
+        out.set(self.io.camera_velocity_filtered, self.vbar.as_slice());
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
-        let nu = inp.vector(IN_TWIST);
-        let flow = inp.signal(IN_FLOW).as_flow();
+        let nu = inp.vector(self.io.twist);
+        let flow = Some(inp.flow(self.io.flow));
         for i in 0..self.pending_len {
             if self.dnew_ok[i] {
                 self.dbar[i] = self.dnew[i];

@@ -6,33 +6,34 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use serde::Deserialize;
+use servoflow_core::block::FlowKind;
+use servoflow_core::limits::MAX_HISTORY;
 use servoflow_core::{
-    Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Shape, Tick,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::se3::Pose;
 
-/// Parameters of [`IdealCamera`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// λ, px.
-    pub focal_px: f64,
-    /// Image width W, px.
-    pub width: f64,
-    /// Image height H, px.
-    pub height: f64,
-    /// σ of the Gaussian noise on the feature, px.
-    pub noise_px: f64,
-    /// σ of the Gaussian noise on each patch point, px.
-    pub patch_noise_px: f64,
-    /// Measurement latency, ticks of the camera's sample period.
-    pub latency: u64,
-    /// Side of the square patch, m.
-    pub patch_size: f64,
-    /// Points per side of the patch (0 = no patch).
-    pub patch_points: u64,
+servoflow_core::params! {
+    /// Parameters of [`IdealCamera`].
+    pub struct Params {
+        /// focal length λ
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// image width W
+        width: f64 = 640.0, unit = "px", gt = 0.0;
+        /// image height H
+        height: f64 = 480.0, unit = "px", gt = 0.0;
+        /// σ of the Gaussian noise on the feature
+        noise_px: f64 = 0.0, unit = "px", min = 0.0;
+        /// σ of the Gaussian noise on each patch point
+        patch_noise_px: f64 = 0.0, unit = "px", min = 0.0;
+        /// measurement latency
+        latency: u64 = 0, unit = "ticks", max = MAX_HISTORY as f64;
+        /// side of the square patch around the target point (in the target's x-y plane)
+        patch_size: f64 = 0.05, unit = "m", min = 0.0;
+        /// points per side of the patch (0 = no patch; at most 100, i.e. 10 000 points)
+        patch_points: u64 = 5, max = 100.0;
+    }
 }
 
 #[derive(Clone)]
@@ -55,39 +56,34 @@ pub struct IdealCamera {
     rng: ChaCha8Rng,
     noise: Normal<f64>,
     patch_noise: Normal<f64>,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    camera_pose: In,
+    target_pose: In,
+    feature: Out,
+    feature_true: Out,
+    visible: Out,
+    patch: Out<FlowKind>,
+    lost_ev: Event,
+    nonfinite_ev: Event,
 }
 
 /// The block type `ideal_camera`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "ideal_camera",
         "Ideal pinhole camera (geometric mode): f = λ(X/Z, Y/Z) of the target point and of a patch_points² grid on a square \
          patch_size patch attached to the target; Gaussian pixel noise (seeded), latency in ticks, visibility (Z > 0 and inside W×H).",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
-            ParamSpec::float("width", 640.0, "px", "image width W"),
-            ParamSpec::float("height", 480.0, "px", "image height H"),
-            ParamSpec::float("noise_px", 0.0, "px", "σ of the Gaussian noise on the feature"),
-            ParamSpec::float("patch_noise_px", 0.0, "px", "σ of the Gaussian noise on each patch point"),
-            ParamSpec::uint("latency", 0, "ticks", "measurement latency"),
-            ParamSpec::float("patch_size", 0.05, "m", "side of the square patch around the target point (in the target's x-y plane)"),
-            ParamSpec::uint("patch_points", 5, "-", "points per side of the patch (0 = no patch)"),
-        ],
-        |p: Params| IdealCamera::new(p),
+        IdealCamera::new,
     )
 }
 
 impl IdealCamera {
     /// A camera with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        if !(p.focal_px > 0.0 && p.width > 0.0 && p.height > 0.0) {
-            return Err("focal_px, width and height must be > 0".into());
-        }
-        let noise = Normal::new(0.0, p.noise_px).map_err(|e| format!("noise_px: {e}"))?;
-        let patch_noise =
-            Normal::new(0.0, p.patch_noise_px).map_err(|e| format!("patch_noise_px: {e}"))?;
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        let noise = Normal::new(0.0, p.noise_px)
+            .map_err(|e| BuildError::param("noise_px", e.to_string()))?;
+        let patch_noise = Normal::new(0.0, p.patch_noise_px)
+            .map_err(|e| BuildError::param("patch_noise_px", e.to_string()))?;
         let n = p.patch_points as usize;
         let mut offsets = Vec::with_capacity(n * n);
         for j in 0..n {
@@ -103,6 +99,49 @@ impl IdealCamera {
             }
         }
         let cap = offsets.len();
+        let mut ports = Ports::new();
+        let camera_pose = ports.input(Port::vector(
+            "camera_pose",
+            7,
+            "camera pose in the world [x, y, z, qw, qx, qy, qz]",
+        ));
+        let target_pose = ports.input(Port::vector(
+            "target_pose",
+            7,
+            "target pose in the world [x, y, z, qw, qx, qy, qz]",
+        ));
+        let both: [&dyn servoflow_core::block::AnyInput; 2] = [&camera_pose, &target_pose];
+        let feature = ports.output(
+            Port::vector(
+                "feature",
+                2,
+                "measured feature f (px, centred), held while not visible",
+            ),
+            &both,
+        );
+        let feature_true = ports.output(
+            Port::vector(
+                "feature_true",
+                2,
+                "noise-free, latency-free projection of the target point (px)",
+            ),
+            &both,
+        );
+        let visible = ports.output(
+            Port::scalar(
+                "visible",
+                "1 when the target point is in front of the camera and inside the image",
+            ),
+            &both,
+        );
+        let patch = ports.output(
+            Port::flow(
+                "patch",
+                cap,
+                "patch points, previous → current measurement (px)",
+            ),
+            &both,
+        );
         Ok(IdealCamera {
             offsets,
             ring: Vec::new(),
@@ -113,40 +152,15 @@ impl IdealCamera {
             rng: ChaCha8Rng::seed_from_u64(0),
             noise,
             patch_noise,
-            inputs: vec![
-                PortSpec::vector(
-                    "camera_pose",
-                    7,
-                    "camera pose in the world [x, y, z, qw, qx, qy, qz]",
-                ),
-                PortSpec::vector(
-                    "target_pose",
-                    7,
-                    "target pose in the world [x, y, z, qw, qx, qy, qz]",
-                ),
-            ],
-            outputs: vec![
-                PortSpec::vector(
-                    "feature",
-                    2,
-                    "measured feature f (px, centred), held while not visible",
-                ),
-                PortSpec::vector(
-                    "feature_true",
-                    2,
-                    "noise-free, latency-free projection of the target point (px)",
-                ),
-                PortSpec::vector(
-                    "visible",
-                    1,
-                    "1 when the target point is in front of the camera and inside the image",
-                ),
-                PortSpec::typed(
-                    "patch",
-                    Shape::Flow { capacity: cap },
-                    "patch points, previous → current measurement (px)",
-                ),
-            ],
+            camera_pose,
+            target_pose,
+            feature,
+            feature_true,
+            visible,
+            patch,
+            lost_ev: ports.event("feature_lost"),
+            nonfinite_ev: ports.event("input_nonfinite"),
+            ports,
             p,
         })
     }
@@ -171,17 +185,8 @@ fn project(p: &Params, cam: &(Matrix3<f64>, Vector3<f64>), x: &Vector3<f64>) -> 
 }
 
 impl Block for IdealCamera {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        true
-    }
-    fn events(&self) -> &[&'static str] {
-        &["feature_lost", "input_nonfinite"]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         let n = self.offsets.len();
@@ -199,7 +204,7 @@ impl Block for IdealCamera {
         Ok(())
     }
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
-        let (cv, tv) = (inp.vector(0), inp.vector(1));
+        let (cv, tv) = (inp.vector(self.camera_pose), inp.vector(self.target_pose));
         let finite = cv.iter().chain(tv).all(|x| x.is_finite());
         let cam = Pose::from_slice(cv).inverse_matrix();
         let target = Pose::from_slice(tv);
@@ -209,7 +214,7 @@ impl Block for IdealCamera {
         let projected = if finite {
             Some(project(&self.p, &cam, &target.translation))
         } else {
-            ev.raise(1);
+            ev.raise(self.nonfinite_ev);
             None
         };
         let truth = projected.map(|p| p.0).unwrap_or([f64::NAN; 2]);
@@ -247,13 +252,14 @@ impl Block for IdealCamera {
         if fr.visible {
             self.last_visible = fr.feature;
         } else {
-            ev.raise(0);
+            ev.raise(self.lost_ev);
         }
-        out.set(0, &self.last_visible);
-        out.set(1, &truth);
-        out.set_scalar(2, if fr.visible { 1.0 } else { 0.0 });
+        out.set(self.feature, &self.last_visible);
+        out.set(self.feature_true, &truth);
+        out.set_scalar(self.visible, if fr.visible { 1.0 } else { 0.0 });
         let prev = self.prev_out.as_ref();
-        if let Some(flow) = out.signal(3).as_flow_mut() {
+        {
+            let flow = out.flow(self.patch);
             let n = fr.patch.len();
             flow.len = n;
             let have_prev = tick.k > 0 && prev.is_some();

@@ -16,42 +16,67 @@ use rapier3d::prelude::{
     ActiveCollisionTypes, ColliderBuilder, ColliderHandle, PhysicsWorld, Pose as RPose,
     RigidBodyBuilder, RigidBodyHandle,
 };
-use serde::Deserialize;
-use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Setup, Tick};
+use servoflow_core::{
+    Block, BlockType, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+};
 
 use crate::se3::{exp_twist, Pose};
 use crate::trajectory::Trajectory;
 
-/// Parameters of [`KinematicPlant`].
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// "sinusoid", "constant_velocity", "waypoints" or "csv".
-    pub trajectory: String,
-    /// Sinusoid / constant-velocity offset, m.
-    pub offset: [f64; 3],
-    /// Sinusoid amplitude, m.
-    pub amplitude: [f64; 3],
-    /// Sinusoid angular frequency, rad/s.
-    pub omega: [f64; 3],
-    /// Sinusoid phase, rad.
-    pub phase: [f64; 3],
-    /// Constant velocity, m/s.
-    pub velocity: [f64; 3],
-    /// Waypoints [[t, x, y, z], ...] (s, m).
-    pub waypoints: Vec<Vec<f64>>,
-    /// CSV file of timed positions (t,x,y,z).
-    pub csv: String,
-    /// Constant target angular velocity (world frame), rad/s.
-    pub target_angular_velocity: [f64; 3],
-    /// Camera position at t = 0 (world), m.
-    pub camera_position: [f64; 3],
-    /// "pose_update" or "step" (see the module doc).
-    pub physics: String,
-    /// Half-size of the target card's collider, m.
-    pub target_half_size: f64,
-    /// Radius of the camera's collider, m.
-    pub camera_radius: f64,
+servoflow_core::choice! {
+    /// The form of the target's trajectory.
+    pub enum TrajectoryKind {
+        /// P = offset + amplitude⊙sin(ω⊙t + phase)
+        Sinusoid = "sinusoid",
+        /// P = offset + velocity·t
+        ConstantVelocity = "constant_velocity",
+        /// piecewise linear through `waypoints`
+        Waypoints = "waypoints",
+        /// piecewise linear through the rows of the `csv` file
+        Csv = "csv",
+    }
+}
+
+servoflow_core::choice! {
+    /// What rapier does with the poses each tick (see the module doc).
+    pub enum Physics {
+        /// set the bodies' poses only (no contacts)
+        PoseUpdate = "pose_update",
+        /// a full rapier step with contact detection
+        Step = "step",
+    }
+}
+
+servoflow_core::params! {
+    /// Parameters of [`KinematicPlant`].
+    pub struct Params {
+        /// target trajectory form
+        trajectory: TrajectoryKind = TrajectoryKind::Sinusoid;
+        /// sinusoid offset / constant-velocity start (world)
+        offset: [f64; 3] = [0.0, 0.0, 1.0], unit = "m";
+        /// sinusoid amplitude per axis
+        amplitude: [f64; 3] = [0.0; 3], unit = "m";
+        /// sinusoid angular frequency per axis
+        omega: [f64; 3] = [0.0; 3], unit = "rad/s";
+        /// sinusoid phase per axis
+        phase: [f64; 3] = [0.0; 3], unit = "rad";
+        /// constant target velocity (world)
+        velocity: [f64; 3] = [0.0; 3], unit = "m/s";
+        /// rows [t, x, y, z] of a piecewise-linear trajectory
+        waypoints: Vec<Vec<f64>> = Vec::new(), unit = "s, m", max_len = servoflow_core::limits::MAX_HISTORY as usize;
+        /// CSV file of timed positions t,x,y,z (s, m) for trajectory = "csv"
+        csv: String = String::new();
+        /// constant target angular velocity (world frame)
+        target_angular_velocity: [f64; 3] = [0.0; 3], unit = "rad/s";
+        /// camera position at t = 0 (world; orientation identity)
+        camera_position: [f64; 3] = [0.0; 3], unit = "m";
+        /// pose_update: set poses only; step: full rapier step with contact detection
+        physics: Physics = Physics::PoseUpdate;
+        /// half-size of the target card collider
+        target_half_size: f64 = 0.1, unit = "m", gt = 0.0;
+        /// radius of the camera collider
+        camera_radius: f64 = 0.03, unit = "m", gt = 0.0;
+    }
 }
 
 /// The kinematic plant as a block.
@@ -65,33 +90,25 @@ pub struct KinematicPlant {
     camera_collider: ColliderHandle,
     target_collider: ColliderHandle,
     step_physics: bool,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    twist: In,
+    camera_pose: Out,
+    target_pose: Out,
+    depth: Out,
+    target_velocity: Out,
+    target_camera: Out,
+    contact: Event,
+    nonfinite: Event,
 }
 
 /// The block type `kinematic_plant`.
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "kinematic_plant",
         "Kinematic plant in a rapier3d world: camera body T_{k+1} = T_k·exp(dt[ν]^) (exact SE(3) exponential, §1), target body on a \
          trajectory (sinusoid P = offset + amplitude⊙sin(ω⊙t + phase), constant velocity, waypoints, CSV), optional constant target \
          angular velocity. State in f64; poses pushed to rapier each tick (physics = pose_update) or stepped (physics = step, contacts).",
-        vec![
-            ParamSpec::choice("trajectory", &["sinusoid", "constant_velocity", "waypoints", "csv"], "target trajectory form"),
-            ParamSpec::array("offset", Some(3), &[0.0, 0.0, 1.0], "m", "sinusoid offset / constant-velocity start (world)"),
-            ParamSpec::array("amplitude", Some(3), &[0.0, 0.0, 0.0], "m", "sinusoid amplitude per axis"),
-            ParamSpec::array("omega", Some(3), &[0.0, 0.0, 0.0], "rad/s", "sinusoid angular frequency per axis"),
-            ParamSpec::array("phase", Some(3), &[0.0, 0.0, 0.0], "rad", "sinusoid phase per axis"),
-            ParamSpec::array("velocity", Some(3), &[0.0, 0.0, 0.0], "m/s", "constant target velocity (world)"),
-            ParamSpec::matrix("waypoints", "s, m", "rows [t, x, y, z] of a piecewise-linear trajectory"),
-            ParamSpec::string("csv", "", "CSV file of timed positions t,x,y,z (s, m) for trajectory = \"csv\""),
-            ParamSpec::array("target_angular_velocity", Some(3), &[0.0, 0.0, 0.0], "rad/s", "constant target angular velocity (world frame)"),
-            ParamSpec::array("camera_position", Some(3), &[0.0, 0.0, 0.0], "m", "camera position at t = 0 (world; orientation identity)"),
-            ParamSpec::choice("physics", &["pose_update", "step"], "pose_update: set poses only; step: full rapier step with contact detection"),
-            ParamSpec::float("target_half_size", 0.1, "m", "half-size of the target card collider"),
-            ParamSpec::float("camera_radius", 0.03, "m", "radius of the camera collider"),
-        ],
-        |p: Params| KinematicPlant::new(p),
+        |p: Params| KinematicPlant::new(p).map_err(Into::into),
     )
 }
 
@@ -116,18 +133,18 @@ pub fn to_rapier(p: &Pose) -> RPose {
 impl KinematicPlant {
     /// A plant with the given params.
     pub fn new(p: Params) -> Result<Self, String> {
-        let trajectory = match p.trajectory.as_str() {
-            "sinusoid" => Trajectory::Sinusoid {
+        let trajectory = match p.trajectory {
+            TrajectoryKind::Sinusoid => Trajectory::Sinusoid {
                 offset: v3(&p.offset),
                 amplitude: v3(&p.amplitude),
                 omega: v3(&p.omega),
                 phase: v3(&p.phase),
             },
-            "constant_velocity" => Trajectory::ConstantVelocity {
+            TrajectoryKind::ConstantVelocity => Trajectory::ConstantVelocity {
                 offset: v3(&p.offset),
                 velocity: v3(&p.velocity),
             },
-            "waypoints" => {
+            TrajectoryKind::Waypoints => {
                 let rows: Result<Vec<[f64; 4]>, String> = p
                     .waypoints
                     .iter()
@@ -144,7 +161,7 @@ impl KinematicPlant {
                     .collect();
                 Trajectory::waypoints(&rows?)?
             }
-            _ => Trajectory::from_csv(&p.csv)?,
+            TrajectoryKind::Csv => Trajectory::from_csv(&p.csv)?,
         };
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::ZERO;
@@ -162,8 +179,53 @@ impl KinematicPlant {
                 .sensor(true)
                 .active_collision_types(types),
         );
+        let mut ports = Ports::new();
+        let twist = ports.input(Port::vector(
+            "twist",
+            6,
+            "camera body twist ν = (v [m/s], ω [rad/s]), camera frame, held over the sample",
+        ));
+        let camera_pose = ports.output(
+            Port::vector(
+                "camera_pose",
+                7,
+                "camera pose in the world [x, y, z (m), qw, qx, qy, qz]",
+            ),
+            &[],
+        );
+        let target_pose = ports.output(
+            Port::vector(
+                "target_pose",
+                7,
+                "target body pose in the world [x, y, z (m), qw, qx, qy, qz]",
+            ),
+            &[],
+        );
+        let depth = ports.output(
+            Port::scalar(
+                "depth",
+                "ground truth: depth Z of the target point in the camera frame (m)",
+            ),
+            &[],
+        );
+        let target_velocity = ports.output(
+            Port::vector(
+                "target_velocity",
+                3,
+                "ground truth: target point velocity v_P in the camera frame (m/s)",
+            ),
+            &[],
+        );
+        let target_camera = ports.output(
+            Port::vector(
+                "target_camera",
+                3,
+                "ground truth: target point P in the camera frame (m)",
+            ),
+            &[],
+        );
         Ok(KinematicPlant {
-            step_physics: p.physics == "step",
+            step_physics: p.physics == Physics::Step,
             p,
             trajectory,
             camera: Pose::identity(),
@@ -172,38 +234,15 @@ impl KinematicPlant {
             target_body,
             camera_collider,
             target_collider,
-            inputs: vec![PortSpec::vector(
-                "twist",
-                6,
-                "camera body twist ν = (v [m/s], ω [rad/s]), camera frame, held over the sample",
-            )],
-            outputs: vec![
-                PortSpec::vector(
-                    "camera_pose",
-                    7,
-                    "camera pose in the world [x, y, z (m), qw, qx, qy, qz]",
-                ),
-                PortSpec::vector(
-                    "target_pose",
-                    7,
-                    "target body pose in the world [x, y, z (m), qw, qx, qy, qz]",
-                ),
-                PortSpec::vector(
-                    "depth",
-                    1,
-                    "ground truth: depth Z of the target point in the camera frame (m)",
-                ),
-                PortSpec::vector(
-                    "target_velocity",
-                    3,
-                    "ground truth: target point velocity v_P in the camera frame (m/s)",
-                ),
-                PortSpec::vector(
-                    "target_camera",
-                    3,
-                    "ground truth: target point P in the camera frame (m)",
-                ),
-            ],
+            twist,
+            camera_pose,
+            target_pose,
+            depth,
+            target_velocity,
+            target_camera,
+            contact: ports.event("camera_target_contact"),
+            nonfinite: ports.event("input_nonfinite"),
+            ports,
         })
     }
 
@@ -226,17 +265,8 @@ impl KinematicPlant {
 }
 
 impl Block for KinematicPlant {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        false
-    }
-    fn events(&self) -> &[&'static str] {
-        &["camera_target_contact", "input_nonfinite"]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, _: &Setup) -> Result<(), String> {
         self.camera = Pose {
@@ -252,14 +282,14 @@ impl Block for KinematicPlant {
         let (target, vel) = self.target_pose(tick.t);
         let pc = self.camera.to_local(&target.translation);
         let vc = self.camera.rotation.inverse_transform_vector(&vel);
-        out.set(0, &self.camera.to_array());
-        out.set(1, &target.to_array());
-        out.set_scalar(2, pc.z);
-        out.set(3, vc.as_slice());
-        out.set(4, pc.as_slice());
+        out.set(self.camera_pose, &self.camera.to_array());
+        out.set(self.target_pose, &target.to_array());
+        out.set_scalar(self.depth, pc.z);
+        out.set(self.target_velocity, vc.as_slice());
+        out.set(self.target_camera, pc.as_slice());
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
-        let nu = inp.vector(0);
+        let nu = inp.vector(self.twist);
         if nu.iter().all(|x| x.is_finite()) {
             let step = exp_twist(
                 &Vector3::new(nu[0], nu[1], nu[2]),
@@ -269,7 +299,7 @@ impl Block for KinematicPlant {
             self.camera = self.camera.compose(&step);
         } else {
             // A non-finite command is not applied: the camera holds its pose.
-            ev.raise(1);
+            ev.raise(self.nonfinite);
         }
         let (target, _) = self.target_pose(tick.t + tick.dt);
         let (cam_r, tgt_r) = (to_rapier(&self.camera), to_rapier(&target));
@@ -283,7 +313,7 @@ impl Block for KinematicPlant {
                 .intersection_pair(self.camera_collider, self.target_collider)
                 == Some(true)
             {
-                ev.raise(0);
+                ev.raise(self.contact);
             }
         } else {
             self.world.bodies[self.camera_body].set_position(cam_r, false);

@@ -19,9 +19,8 @@
 pub struct ExtendingGuide;
 
 use nalgebra::{Matrix2, Vector2, Vector3, Vector6};
-use serde::Deserialize;
 use servoflow::core::{
-    Block, BlockType, Events, Inputs, Outputs, ParamSpec, PortSpec, Registry, Setup, Tick,
+    Block, BlockType, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Registry, Setup, Tick,
 };
 use servoflow_ibvs::interaction::{interaction_matrix, translational_pinv};
 
@@ -30,100 +29,35 @@ pub fn register(reg: &mut Registry) {
     reg.register(block_type());
 }
 
-/// Parameters of [`KalmanVelocityEstimator`] (the TOML keys of a `kalman_velocity_estimator` block).
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// Focal length λ, px.
-    pub focal_px: f64,
-    /// Process noise q: power spectral density of the white image-plane acceleration that drives
-    /// the target-induced feature velocity, px²/s³ ((px/s²)² per Hz).
-    pub q: f64,
-    /// Measurement noise r: variance of the measured feature position, px² (σ² for σ px of noise;
-    /// must be > 0).
-    pub r: f64,
-    /// Standard deviation of the initial target-induced feature velocity, px/s.
-    pub initial_velocity_std: f64,
-    /// Depth floor used when the depth input is not positive and finite, m.
-    pub z_min: f64,
-    /// Time constant of the decay of the held estimate while the feature is lost, s.
-    pub lost_time_constant: f64,
+servoflow::core::params! {
+    /// Parameters of [`KalmanVelocityEstimator`] (the TOML keys of a `kalman_velocity_estimator` block).
+    pub struct Params {
+        /// focal length λ
+        focal_px: f64 = 800.0, unit = "px", gt = 0.0;
+        /// process noise: PSD of the white image-plane acceleration driving d ((px/s²)² per Hz)
+        q: f64 = 1000.0, unit = "px²/s³", min = 0.0;
+        /// measurement noise: variance of the measured feature (σ² for σ px)
+        r: f64 = 0.25, unit = "px²", gt = 0.0;
+        /// standard deviation of the initial target-induced feature velocity
+        initial_velocity_std: f64 = 100.0, unit = "px/s", min = 0.0;
+        /// depth floor if the depth input is not positive and finite
+        z_min: f64 = 0.05, unit = "m", gt = 0.0;
+        /// decay time constant of the held estimate while the feature is lost
+        lost_time_constant: f64 = 1.0, unit = "s", gt = 0.0;
+    }
 }
 
 /// The block type `kalman_velocity_estimator` (its schema, doc and constructor).
 pub fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "kalman_velocity_estimator",
         "Kalman target-velocity estimator (constant-velocity model of the target-induced feature motion, \
          in the spirit of ViSP's servoViper850Point2DCamVelocityKalman): state (p, d) per image axis, \
          p_{k+1} = p_k + dt (J_f(f_k, Ẑ_k) ν_k + d_k), d_{k+1} = d_k + w_k, measured f_k = p_k + n_k; \
          v̂_P = −J_v†(f, Ẑ) d̂ (min-norm, ⊥ the ray, as the DOB's v̂_⊥). A drop-in for `disturbance_observer`.",
-        vec![
-            ParamSpec::float("focal_px", 800.0, "px", "focal length λ"),
-            ParamSpec::float(
-                "q",
-                1000.0,
-                "px²/s³",
-                "process noise: PSD of the white image-plane acceleration driving d",
-            ),
-            ParamSpec::float(
-                "r",
-                0.25,
-                "px²",
-                "measurement noise: variance of the measured feature (σ² for σ px), > 0",
-            ),
-            ParamSpec::float(
-                "initial_velocity_std",
-                100.0,
-                "px/s",
-                "standard deviation of the initial target-induced feature velocity",
-            ),
-            ParamSpec::float(
-                "z_min",
-                0.05,
-                "m",
-                "depth floor if the depth input is not positive and finite",
-            ),
-            ParamSpec::float(
-                "lost_time_constant",
-                1.0,
-                "s",
-                "decay time constant of the held estimate while the feature is lost",
-            ),
-        ],
-        |p: Params| {
-            let finite = [
-                p.focal_px,
-                p.q,
-                p.r,
-                p.initial_velocity_std,
-                p.z_min,
-                p.lost_time_constant,
-            ]
-            .iter()
-            .all(|x| x.is_finite());
-            if !finite
-                || p.focal_px <= 0.0
-                || p.q < 0.0
-                || p.r <= 0.0
-                || p.initial_velocity_std < 0.0
-                || p.z_min <= 0.0
-                || p.lost_time_constant <= 0.0
-            {
-                return Err("focal_px, r, z_min and lost_time_constant must be > 0; \
-                            q and initial_velocity_std ≥ 0"
-                    .into());
-            }
-            Ok(KalmanVelocityEstimator::new(p))
-        },
+        |p: Params| Ok(KalmanVelocityEstimator::new(p)),
     )
 }
-
-const IN_FEATURE: usize = 0;
-const IN_DEPTH: usize = 1;
-const IN_TWIST: usize = 2;
-const IN_VISIBLE: usize = 3;
-const OUT_VELOCITY: usize = 0;
 
 /// A Kalman filter on the feature motion that the camera motion does not explain, giving the
 /// target velocity orthogonal to the projection ray. Drop-in for `disturbance_observer`.
@@ -191,13 +125,48 @@ pub struct KalmanVelocityEstimator {
     lost: bool,
     v_hold: Vector3<f64>,
     d_hold: Vector2<f64>,
-    inputs: Vec<PortSpec>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    feature: In,
+    depth: In,
+    twist: In,
+    visible: In,
+    velocity: Out,
+    image_velocity: Out,
+    lost_ev: Event,
+    nonfinite_ev: Event,
 }
 
 impl KalmanVelocityEstimator {
     /// A filter with the given params (state set in [`Block::allocate`] and on the first sample).
     pub fn new(p: Params) -> Self {
+        let mut ports = Ports::new();
+        let feature = ports.input(Port::vector("feature", 2, "measured feature f (px)"));
+        let depth = ports.input(Port::scalar("depth", "depth estimate Ẑ (m)"));
+        let twist = ports.input(Port::vector(
+            "twist",
+            6,
+            "applied camera twist ν (m/s, rad/s)",
+        ));
+        let visible =
+            ports.input(Port::scalar("visible", "1 when the feature is measured").optional());
+        // The innovation uses this tick's feature, J_v† (velocity only) this tick's depth, and a
+        // lost feature switches to the held estimate; the twist only enters the prediction.
+        let velocity = ports.output(
+            Port::vector(
+                "velocity",
+                3,
+                "v̂_P: target velocity orthogonal to the ray (m/s, camera frame)",
+            ),
+            &[&feature, &depth, &visible],
+        );
+        let image_velocity = ports.output(
+            Port::vector(
+                "image_velocity",
+                2,
+                "d̂: target-induced feature velocity (px/s)",
+            ),
+            &[&feature, &visible],
+        );
         KalmanVelocityEstimator {
             p,
             pos: Vector2::zeros(),
@@ -208,29 +177,20 @@ impl KalmanVelocityEstimator {
             lost: false,
             v_hold: Vector3::zeros(),
             d_hold: Vector2::zeros(),
-            inputs: vec![
-                PortSpec::vector("feature", 2, "measured feature f (px)"),
-                PortSpec::vector("depth", 1, "depth estimate Ẑ (m)"),
-                PortSpec::vector("twist", 6, "applied camera twist ν (m/s, rad/s)"),
-                PortSpec::vector("visible", 1, "1 when the feature is measured").optional(),
-            ],
-            outputs: vec![
-                PortSpec::vector(
-                    "velocity",
-                    3,
-                    "v̂_P: target velocity orthogonal to the ray (m/s, camera frame)",
-                ),
-                PortSpec::vector(
-                    "image_velocity",
-                    2,
-                    "d̂: target-induced feature velocity (px/s)",
-                ),
-            ],
+            feature,
+            depth,
+            twist,
+            visible,
+            velocity,
+            image_velocity,
+            lost_ev: ports.event("feature_lost"),
+            nonfinite_ev: ports.event("input_nonfinite"),
+            ports,
         }
     }
 
     fn depth(&self, inp: &dyn Inputs) -> f64 {
-        let z = inp.scalar(IN_DEPTH);
+        let z = inp.scalar(self.depth);
         if z > 0.0 && z.is_finite() {
             z
         } else {
@@ -238,8 +198,8 @@ impl KalmanVelocityEstimator {
         }
     }
 
-    fn lost(inp: &dyn Inputs) -> bool {
-        inp.is_connected(IN_VISIBLE) && inp.scalar(IN_VISIBLE) < 0.5
+    fn lost(&self, inp: &dyn Inputs) -> bool {
+        inp.is_connected(self.visible) && inp.scalar(self.visible) < 0.5
     }
 
     /// Posterior velocity d̂_k for the measurement f (uses the stored gain; no state change).
@@ -285,44 +245,29 @@ fn read2(v: &[f64]) -> Vector2<f64> {
 }
 
 impl Block for KalmanVelocityEstimator {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.inputs
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
-    }
-    fn feedthrough(&self, input: usize, output: usize) -> bool {
-        // The innovation uses this tick's feature, J_v† (velocity only) this tick's depth, and a
-        // lost feature switches to the held estimate; the twist only enters the prediction.
-        match input {
-            IN_FEATURE | IN_VISIBLE => true,
-            IN_DEPTH => output == OUT_VELOCITY,
-            _ => false,
-        }
-    }
-    fn events(&self) -> &[&'static str] {
-        &["feature_lost", "input_nonfinite"]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, _setup: &Setup) -> Result<(), String> {
         self.reset();
         Ok(())
     }
     fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        let f = read2(inp.vector(IN_FEATURE));
-        if !self.initialised || Self::lost(inp) || self.lost || !f.iter().all(|x| x.is_finite()) {
-            out.set(0, self.v_hold.as_slice());
-            out.set(1, self.d_hold.as_slice());
+        let f = read2(inp.vector(self.feature));
+        if !self.initialised || self.lost(inp) || self.lost || !f.iter().all(|x| x.is_finite()) {
+            out.set(self.velocity, self.v_hold.as_slice());
+            out.set(self.image_velocity, self.d_hold.as_slice());
             return;
         }
         let d = self.posterior_velocity(&f);
         let v = self.to_velocity(&f, self.depth(inp), &d);
-        out.set(0, v.as_slice());
-        out.set(1, d.as_slice());
+        out.set(self.velocity, v.as_slice());
+        out.set(self.image_velocity, d.as_slice());
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
         let dt = tick.dt;
-        if Self::lost(inp) {
-            ev.raise(0);
+        if self.lost(inp) {
+            ev.raise(self.lost_ev);
             self.lost = true;
             let decay = (-dt / self.p.lost_time_constant).exp();
             self.v_hold *= decay;
@@ -331,10 +276,10 @@ impl Block for KalmanVelocityEstimator {
             self.predict_cov(dt);
             return;
         }
-        let f = read2(inp.vector(IN_FEATURE));
-        let nu = Vector6::from_column_slice(inp.vector(IN_TWIST));
+        let f = read2(inp.vector(self.feature));
+        let nu = Vector6::from_column_slice(inp.vector(self.twist));
         if !f.iter().chain(nu.iter()).all(|x| x.is_finite()) {
-            ev.raise(1);
+            ev.raise(self.nonfinite_ev);
             return;
         }
         let z = self.depth(inp);

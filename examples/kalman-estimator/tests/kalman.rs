@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use servoflow::core::testkit::check_type;
-use servoflow::core::{Block, Events, Inputs, LoadOptions, Outputs, PortSpec, Registry, Tick};
+use servoflow::core::{Block, Events, Inputs, LoadOptions, Outputs, Port, Ports, Registry, Tick};
 
 #[global_allocator]
 static GLOBAL: servoflow::core::alloc_count::CountingAllocator =
@@ -39,19 +39,26 @@ fn the_block_passes_the_kit() {
     }
 }
 
-/// The same filter with its feedthrough declared wrongly (feature → velocity declared false):
-/// the kit must say so.
-struct Misdeclared(Box<dyn Block>);
+/// The same filter with its feedthrough declared wrongly (no output depends on `feature`): the
+/// kit must say so.
+struct Misdeclared(Box<dyn Block>, Ports);
+
+impl Misdeclared {
+    fn new(inner: Box<dyn Block>) -> Self {
+        let mut p = Ports::new();
+        let _feature = p.input(Port::vector("feature", 2, "f"));
+        let depth = p.input(Port::scalar("depth", "Ẑ"));
+        let _twist = p.input(Port::vector("twist", 6, "ν"));
+        let visible = p.input(Port::scalar("visible", "1 when measured").optional());
+        p.output(Port::vector("velocity", 3, "v̂_P"), &[&depth, &visible]);
+        p.output(Port::vector("image_velocity", 2, "d̂"), &[&visible]);
+        Misdeclared(inner, p)
+    }
+}
 
 impl Block for Misdeclared {
-    fn inputs(&self) -> &[PortSpec] {
-        self.0.inputs()
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        self.0.outputs()
-    }
-    fn feedthrough(&self, input: usize, output: usize) -> bool {
-        input != 0 && self.0.feedthrough(input, output)
+    fn ports(&self) -> &Ports {
+        &self.1
     }
     fn output(&mut self, t: &Tick, i: &dyn Inputs, o: &mut Outputs, e: &mut Events) {
         self.0.output(t, i, o, e)
@@ -67,11 +74,16 @@ fn the_kit_catches_a_wrong_feedthrough_declaration_of_this_block() {
     use servoflow_example_kalman::{KalmanVelocityEstimator, Params};
     let good = servoflow_example_kalman::block_type();
     let mut reg = Registry::new();
-    reg.register(BlockType::new::<Params, _>(
+    reg.register(BlockType::with_schema(
         "misdeclared_kalman",
         "feature → velocity wrongly declared false",
         good.params.clone(),
-        |p| Ok(Misdeclared(Box::new(KalmanVelocityEstimator::new(p)))),
+        |v| {
+            let p = <Params as servoflow::core::Params>::from_values(v)?;
+            Ok(Box::new(Misdeclared::new(Box::new(
+                KalmanVelocityEstimator::new(p),
+            ))))
+        },
     ));
     let r = check_type(&reg, "misdeclared_kalman", "", Some(&count)).unwrap();
     assert!(

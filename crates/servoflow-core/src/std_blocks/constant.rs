@@ -1,59 +1,49 @@
 //! `constant`: out = value.
 
-use serde::Deserialize;
-
-use crate::block::{Block, Events, Inputs, Outputs, PortSpec, Tick};
-use crate::params::{float_or_array, ParamSpec};
+use crate::block::{Block, Events, Inputs, Out, Outputs, Port, Ports, Tick};
+use crate::params::FloatOrArray;
 use crate::registry::BlockType;
+
+crate::params! {
+    /// Parameters of [`Constant`].
+    pub struct ConstantParams {
+        /// the value (a number or an array of numbers)
+        value: FloatOrArray = FloatOrArray(vec![0.0]), unit = "any", max_len = crate::limits::MAX_VECTOR_LEN;
+    }
+}
 
 /// Outputs a fixed vector (a number is a length-1 vector).
 pub struct Constant {
     value: Vec<f64>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    y: Out,
 }
 
 impl Constant {
     /// A constant source of `value`.
     pub fn new(value: Vec<f64>) -> Self {
-        let outputs = vec![PortSpec::vector("out", value.len(), "the constant value")];
-        Constant { value, outputs }
+        let mut ports = Ports::new();
+        let y = ports.output(Port::vector("out", value.len(), "the constant value"), &[]);
+        Constant { value, ports, y }
     }
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Params {
-    value: toml::Value,
-}
-
 pub(crate) fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "constant",
         "Constant source: out = value.",
-        vec![ParamSpec::float_or_array(
-            "value",
-            0.0,
-            "any",
-            "the value (a number or an array of numbers)",
-        )],
-        |p| Ok(Constant::new(float_or_array(&p.value))),
+        |p: ConstantParams| Ok(Constant::new(p.value.0)),
     )
 }
 
 impl Block for Constant {
-    fn inputs(&self) -> &[PortSpec] {
-        &[]
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn has_update(&self) -> bool {
         false
     }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        false
-    }
     fn output(&mut self, _: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        out.set(0, &self.value);
+        out.set(self.y, &self.value);
     }
 }

@@ -1,10 +1,22 @@
 //! `sine`: out = offset + amplitude · sin(omega · t + phase).
 
-use serde::Deserialize;
+use crate::block::{Block, Events, Inputs, Out, Outputs, Port, Ports, Tick};
+use crate::params::FloatOrArray;
+use crate::registry::{BlockType, BuildError};
 
-use crate::block::{Block, Events, Inputs, Outputs, PortSpec, Tick};
-use crate::params::{float_or_array, ParamSpec};
-use crate::registry::BlockType;
+crate::params! {
+    /// Parameters of [`Sine`]; arrays give a vector output, numbers are broadcast.
+    pub struct SineParams {
+        /// amplitude (number or array)
+        amplitude: FloatOrArray = FloatOrArray(vec![1.0]), unit = "any", max_len = crate::limits::MAX_VECTOR_LEN;
+        /// angular frequency (number or array)
+        omega: FloatOrArray = FloatOrArray(vec![1.0]), unit = "rad/s", max_len = crate::limits::MAX_VECTOR_LEN;
+        /// phase at t = 0 (number or array)
+        phase: FloatOrArray = FloatOrArray(vec![0.0]), unit = "rad", max_len = crate::limits::MAX_VECTOR_LEN;
+        /// constant offset (number or array)
+        offset: FloatOrArray = FloatOrArray(vec![0.0]), unit = "any", max_len = crate::limits::MAX_VECTOR_LEN;
+    }
+}
 
 /// A sinusoid source; array params give a vector output (scalars are broadcast).
 pub struct Sine {
@@ -12,16 +24,32 @@ pub struct Sine {
     omega: Vec<f64>,
     phase: Vec<f64>,
     offset: Vec<f64>,
-    outputs: Vec<PortSpec>,
+    ports: Ports,
+    y: Out,
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Params {
-    amplitude: toml::Value,
-    omega: toml::Value,
-    phase: toml::Value,
-    offset: toml::Value,
+/// Broadcasts each named vector to the longest length; a length other than 1 or that one is an
+/// error at that parameter.
+pub(crate) fn broadcast<const N: usize>(
+    parts: [(&str, Vec<f64>); N],
+) -> Result<(usize, [Vec<f64>; N]), BuildError> {
+    let n = parts.iter().map(|(_, v)| v.len()).max().unwrap_or(1);
+    let mut out: [Vec<f64>; N] = std::array::from_fn(|_| Vec::new());
+    for (slot, (name, v)) in out.iter_mut().zip(parts) {
+        *slot = match v.len() {
+            1 => vec![v[0]; n],
+            m if m == n => v,
+            m => {
+                return Err(BuildError::param(
+                    name,
+                    format!(
+                        "has {m} elements but another parameter has {n}: use one number or {n}"
+                    ),
+                ))
+            }
+        };
+    }
+    Ok((n, out))
 }
 
 impl Sine {
@@ -31,68 +59,46 @@ impl Sine {
         omega: Vec<f64>,
         phase: Vec<f64>,
         offset: Vec<f64>,
-    ) -> Result<Self, String> {
-        let n = [amplitude.len(), omega.len(), phase.len(), offset.len()]
-            .into_iter()
-            .max()
-            .unwrap_or(1);
-        let b = |v: Vec<f64>, name: &str| -> Result<Vec<f64>, String> {
-            match v.len() {
-                1 => Ok(vec![v[0]; n]),
-                m if m == n => Ok(v),
-                m => Err(format!("`{name}` has {m} elements but another parameter has {n}: use one number or {n}")),
-            }
-        };
+    ) -> Result<Self, BuildError> {
+        let (n, [amplitude, omega, phase, offset]) = broadcast([
+            ("amplitude", amplitude),
+            ("omega", omega),
+            ("phase", phase),
+            ("offset", offset),
+        ])?;
+        let mut ports = Ports::new();
+        let y = ports.output(
+            Port::vector("out", n, "offset + amplitude·sin(omega·t + phase)"),
+            &[],
+        );
         Ok(Sine {
-            amplitude: b(amplitude, "amplitude")?,
-            omega: b(omega, "omega")?,
-            phase: b(phase, "phase")?,
-            offset: b(offset, "offset")?,
-            outputs: vec![PortSpec::vector(
-                "out",
-                n,
-                "offset + amplitude·sin(omega·t + phase)",
-            )],
+            amplitude,
+            omega,
+            phase,
+            offset,
+            ports,
+            y,
         })
     }
 }
 
 pub(crate) fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "sine",
         "Sinusoid source: out = offset + amplitude·sin(omega·t + phase), t = k·dt.",
-        vec![
-            ParamSpec::float_or_array("amplitude", 1.0, "any", "amplitude (number or array)"),
-            ParamSpec::float_or_array("omega", 1.0, "rad/s", "angular frequency (number or array)"),
-            ParamSpec::float_or_array("phase", 0.0, "rad", "phase at t = 0 (number or array)"),
-            ParamSpec::float_or_array("offset", 0.0, "any", "constant offset (number or array)"),
-        ],
-        |p| {
-            Sine::new(
-                float_or_array(&p.amplitude),
-                float_or_array(&p.omega),
-                float_or_array(&p.phase),
-                float_or_array(&p.offset),
-            )
-        },
+        |p: SineParams| Sine::new(p.amplitude.0, p.omega.0, p.phase.0, p.offset.0),
     )
 }
 
 impl Block for Sine {
-    fn inputs(&self) -> &[PortSpec] {
-        &[]
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.outputs
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn has_update(&self) -> bool {
         false
     }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        false
-    }
     fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        for (i, o) in out.vector(0).iter_mut().enumerate() {
+        for (i, o) in out.vector(self.y).iter_mut().enumerate() {
             *o =
                 self.offset[i] + self.amplitude[i] * (self.omega[i] * tick.t + self.phase[i]).sin();
         }

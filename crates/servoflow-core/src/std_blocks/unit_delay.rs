@@ -1,75 +1,67 @@
 //! `unit_delay`: out_k = in_{k−1}, out_0 = initial.
 
-use serde::Deserialize;
-
-use crate::block::{Block, Events, Inputs, Outputs, PortSpec, Setup, Tick};
-use crate::params::{float_or_array, ParamSpec};
+use crate::block::{Block, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick};
+use crate::params::FloatOrArray;
 use crate::registry::BlockType;
+
+crate::params! {
+    /// Parameters of [`UnitDelay`].
+    pub struct UnitDelayParams {
+        /// output at k = 0 (a number is broadcast)
+        initial: FloatOrArray = FloatOrArray(vec![0.0]), unit = "as in", max_len = crate::limits::MAX_VECTOR_LEN;
+    }
+}
 
 /// One-sample delay (z⁻¹). No feedthrough, so it breaks any loop it sits in.
 pub struct UnitDelay {
     initial: Vec<f64>,
     state: Vec<f64>,
-    ports: [Vec<PortSpec>; 2],
+    ports: Ports,
+    x: In,
+    y: Out,
 }
 
 impl UnitDelay {
     /// A delay starting at `initial` (length 1 is broadcast to the wired length).
     pub fn new(initial: Vec<f64>) -> Self {
+        let mut ports = Ports::new();
         let (pi, po) = if initial.len() > 1 {
             (
-                PortSpec::vector("in", initial.len(), "x_k"),
-                PortSpec::vector("out", initial.len(), "x_{k-1}"),
+                Port::vector("in", initial.len(), "x_k"),
+                Port::vector("out", initial.len(), "x_{k-1}"),
             )
         } else {
             (
-                PortSpec::inferred("in", 1, "x_k"),
-                PortSpec::inferred("out", 1, "x_{k-1}"),
+                Port::inferred("in", 1, "x_k"),
+                Port::inferred("out", 1, "x_{k-1}"),
             )
         };
+        let x = ports.input(pi);
+        let y = ports.output(po, &[]);
         UnitDelay {
             initial,
             state: Vec::new(),
-            ports: [vec![pi], vec![po]],
+            ports,
+            x,
+            y,
         }
     }
 }
 
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct Params {
-    initial: toml::Value,
-}
-
 pub(crate) fn block_type() -> BlockType {
-    BlockType::new::<Params, _>(
+    BlockType::of(
         "unit_delay",
         "Unit delay z⁻¹: out_k = in_{k-1}, out_0 = initial. No feedthrough.",
-        vec![ParamSpec::float_or_array(
-            "initial",
-            0.0,
-            "as in",
-            "output at k = 0 (a number is broadcast)",
-        )],
-        |p| Ok(UnitDelay::new(float_or_array(&p.initial))),
+        |p: UnitDelayParams| Ok(UnitDelay::new(p.initial.0)),
     )
 }
 
 impl Block for UnitDelay {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.ports[0]
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.ports[1]
-    }
-    fn feedthrough(&self, _: usize, _: usize) -> bool {
-        false
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
-        let n = match setup.output_shapes[0] {
-            crate::signal::Shape::Vector(Some(n)) => n,
-            _ => 1,
-        };
+        let n = setup.output_len(self.y).max(1);
         self.state = if self.initial.len() == n {
             self.initial.clone()
         } else {
@@ -78,9 +70,9 @@ impl Block for UnitDelay {
         Ok(())
     }
     fn output(&mut self, _: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        out.set(0, &self.state);
+        out.set(self.y, &self.state);
     }
     fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
-        self.state.copy_from_slice(inp.vector(0));
+        self.state.copy_from_slice(inp.vector(self.x));
     }
 }
