@@ -1,6 +1,7 @@
 //! Building a pipeline: instantiate each block from its type and params, resolve port shapes,
 //! check the wiring, and analyse the loops. The result, a [`Model`], is ready to allocate and run.
 
+use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
 use crate::block::{Block, PortSpec};
@@ -167,7 +168,12 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     }
 
     // 2. Resolve wires.
-    let find_block = |name: &str| def.blocks.iter().position(|b| b.name.name == name);
+    // Name → index, first declaration wins (a hash map keeps resolution linear in the wire count).
+    let mut block_index: HashMap<&str, usize> = HashMap::with_capacity(def.blocks.len());
+    for (bi, b) in def.blocks.iter().enumerate() {
+        block_index.entry(b.name.name.as_str()).or_insert(bi);
+    }
+    let find_block = |name: &str| block_index.get(name).copied();
     let mut wires: Vec<Wire> = Vec::new();
     let mut wired: Vec<Vec<Option<usize>>> = instances
         .iter()
@@ -269,34 +275,7 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     }
 
     // 4. Shapes: propagate vector lengths along wires and within groups until nothing changes.
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for w in &wires {
-            let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
-                continue;
-            };
-            let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
-            if let (Shape::Vector(x), Shape::Vector(y)) = (sa, sb) {
-                match (x, y) {
-                    (Some(n), None) => {
-                        set_len(instances[w.to_block].as_mut().unwrap(), false, w.to_port, n);
-                        changed = true;
-                    }
-                    (None, Some(n)) => {
-                        set_len(
-                            instances[w.from_block].as_mut().unwrap(),
-                            true,
-                            w.from_port,
-                            n,
-                        );
-                        changed = true;
-                    }
-                    _ => {}
-                }
-            }
-        }
-    }
+    propagate_shapes(&mut instances, &wires);
     for w in &wires {
         let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
             continue;
@@ -359,9 +338,13 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
 
     // 6. Metrics and record.
     let mut errors = Vec::new();
+    let mut instance_index: HashMap<&str, usize> = HashMap::with_capacity(instances.len());
+    for (bi, i) in instances.iter().enumerate() {
+        instance_index.entry(i.name.as_str()).or_insert(bi);
+    }
     let find_output =
         |r: &PortRef, span: &Range<usize>, errors: &mut Vec<Diagnostic>| -> Option<PortId> {
-            let Some(bi) = instances.iter().position(|i| i.name == r.block) else {
+            let Some(bi) = instance_index.get(r.block.as_str()).copied() else {
                 errors.push(src.diag(
                     span.start,
                     format!(
@@ -457,6 +440,57 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         metrics,
         record,
     })
+}
+
+/// Fills unknown vector lengths from the other end of each wire (and within port groups) until
+/// nothing changes. Equivalent to sweeping all wires in file order until a sweep changes nothing,
+/// but a wire is only looked at again once one of its blocks changed: a worklist ordered as the
+/// sweeps would visit it, so the result is the same and the cost is near-linear in the wire count
+/// (the plain sweep was quadratic on a chain wired in reverse order).
+fn propagate_shapes(instances: &mut [Option<Instance>], wires: &[Wire]) {
+    let mut wires_of: Vec<Vec<usize>> = vec![Vec::new(); instances.len()];
+    for (wi, w) in wires.iter().enumerate() {
+        wires_of[w.from_block].push(wi);
+        if w.to_block != w.from_block {
+            wires_of[w.to_block].push(wi);
+        }
+    }
+    // The wires still to visit in the current sweep (after the current position) and the next.
+    let mut current: BTreeSet<usize> = (0..wires.len()).collect();
+    let mut next: BTreeSet<usize> = BTreeSet::new();
+    while !current.is_empty() {
+        while let Some(wi) = current.pop_first() {
+            let w = &wires[wi];
+            let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
+                continue;
+            };
+            let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
+            let changed_block = match (sa, sb) {
+                (Shape::Vector(Some(n)), Shape::Vector(None)) => {
+                    set_len(instances[w.to_block].as_mut().unwrap(), false, w.to_port, n);
+                    w.to_block
+                }
+                (Shape::Vector(None), Shape::Vector(Some(n))) => {
+                    set_len(
+                        instances[w.from_block].as_mut().unwrap(),
+                        true,
+                        w.from_port,
+                        n,
+                    );
+                    w.from_block
+                }
+                _ => continue,
+            };
+            for &other in &wires_of[changed_block] {
+                if other > wi {
+                    current.insert(other);
+                } else {
+                    next.insert(other);
+                }
+            }
+        }
+        std::mem::swap(&mut current, &mut next);
+    }
 }
 
 fn set_len(inst: &mut Instance, output: bool, port: usize, n: usize) {

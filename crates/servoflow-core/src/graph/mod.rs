@@ -7,14 +7,20 @@
 //! algebraic loop: it runs only under a declared policy (`delay` turns one of its wires into a unit
 //! delay; `fixed_point` iterates its blocks within the tick).
 
-use std::collections::{BTreeSet, HashMap, VecDeque};
+use std::collections::{BTreeSet, HashMap, HashSet, VecDeque};
 
-use petgraph::algo::tarjan_scc;
 use petgraph::graph::{DiGraph, NodeIndex};
 
 use crate::diag::{Diagnostic, Diagnostics};
 use crate::model::{Instance, Wire};
 use crate::pipeline::{LoopPolicy, PipelineDef};
+
+mod scc;
+use scc::tarjan_scc;
+
+/// Edge visits the shortest-cycle search of an unresolved loop may spend on further start nodes
+/// once it has found a cycle (see `PortGraph::minimal_cycle`).
+const CYCLE_SEARCH_BUDGET: usize = 2_000_000;
 
 /// One step of a tick's output phase.
 #[derive(Clone, Debug, PartialEq)]
@@ -117,16 +123,41 @@ impl PortGraph {
     }
 
     /// The shortest cycle within a component, as the wires it crosses, in order.
+    ///
+    /// A breadth-first search from each node of the component (in component order) back to
+    /// itself, keeping the first strictly shortest. Each search stops at the depth of the best
+    /// cycle so far, a component that is one simple cycle (as many edges as nodes) is walked once,
+    /// and once [`CYCLE_SEARCH_BUDGET`] edge visits are spent the remaining start nodes are not
+    /// tried (the cycle reported is then a short one rather than the shortest): together this
+    /// keeps the report near-linear in the component size.
     fn minimal_cycle(&self, comp: &[NodeIndex]) -> Vec<usize> {
-        let set: BTreeSet<NodeIndex> = comp.iter().copied().collect();
+        let set: HashSet<NodeIndex> = comp.iter().copied().collect();
+        let edges_inside: usize = comp
+            .iter()
+            .map(|n| self.g.neighbors(*n).filter(|m| set.contains(m)).count())
+            .sum();
+        let starts = if edges_inside == comp.len() {
+            &comp[..comp.len().min(1)]
+        } else {
+            comp
+        };
         let mut best: Option<Vec<NodeIndex>> = None;
-        for &start in comp {
-            // BFS from start back to start, inside the component.
+        let mut visits = 0usize;
+        for &start in starts {
+            if visits > CYCLE_SEARCH_BUDGET && best.is_some() {
+                break;
+            }
+            // Only a cycle of fewer nodes than the best so far can replace it.
+            let max_depth = best.as_ref().map(|b| b.len().saturating_sub(2));
             let mut prev: HashMap<NodeIndex, NodeIndex> = HashMap::new();
-            let mut q = VecDeque::from([start]);
+            let mut q = VecDeque::from([(start, 0usize)]);
             let mut found = None;
-            'bfs: while let Some(n) = q.pop_front() {
+            'bfs: while let Some((n, depth)) = q.pop_front() {
+                if max_depth.is_some_and(|d| depth > d) {
+                    break;
+                }
                 for m in self.g.neighbors(n) {
+                    visits += 1;
                     if !set.contains(&m) {
                         continue;
                     }
@@ -136,7 +167,7 @@ impl PortGraph {
                     }
                     if let std::collections::hash_map::Entry::Vacant(e) = prev.entry(m) {
                         e.insert(n);
-                        q.push_back(m);
+                        q.push_back((m, depth + 1));
                     }
                 }
             }
@@ -189,11 +220,6 @@ pub fn plan(
     let mut errors: Vec<Diagnostic> = Vec::new();
     let names = |set: &BTreeSet<usize>| -> Vec<String> {
         set.iter().map(|b| instances[*b].name.clone()).collect()
-    };
-    let wire_text = |wires: &[Wire], wi: usize| -> String {
-        let w = &def.wires[wires[wi].def];
-        let (l, _) = src.line_col(w.span.start);
-        format!("{} (line {l})", w.label())
     };
 
     let initial = PortGraph::new(instances, wires).loops();
@@ -279,7 +305,16 @@ pub fn plan(
                     .unwrap_or(0);
                 let block_list = names(&set);
                 let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
-                let path: Vec<String> = cycle.iter().map(|w| wire_text(wires, *w)).collect();
+                let starts: Vec<usize> = cycle
+                    .iter()
+                    .map(|w| def.wires[wires[*w].def].span.start)
+                    .collect();
+                let lines = line_numbers(&src.text, &starts);
+                let path: Vec<String> = cycle
+                    .iter()
+                    .zip(&lines)
+                    .map(|(w, l)| format!("{} (line {l})", def.wires[wires[*w].def].label()))
+                    .collect();
                 let delay_wire = cycle
                     .last()
                     .map(|w| def.wires[wires[*w].def].label())
@@ -341,6 +376,7 @@ pub fn plan(
             None => g.add_node(vec![b]),
         };
     }
+    let mut block_edges: HashSet<(NodeIndex, NodeIndex)> = HashSet::new();
     for w in wires.iter() {
         if w.delay > 0 {
             continue;
@@ -348,7 +384,7 @@ pub fn plan(
         let dst = &instances[w.to_block].block;
         let ft = (0..dst.outputs().len()).any(|o| dst.feedthrough(w.to_port, o));
         let (a, b) = (node_of[w.from_block], node_of[w.to_block]);
-        if ft && a != b && g.find_edge(a, b).is_none() {
+        if ft && a != b && block_edges.insert((a, b)) {
             g.add_edge(a, b, ());
         }
     }
@@ -412,6 +448,23 @@ pub fn plan(
     Ok(plan)
 }
 
+/// The 1-based line of each byte offset in `text`, in one pass over the text (a cycle through
+/// thousands of wires would otherwise rescan the file once per wire).
+fn line_numbers(text: &str, offsets: &[usize]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..offsets.len()).collect();
+    order.sort_by_key(|&i| offsets[i]);
+    let mut lines = vec![1; offsets.len()];
+    let (mut line, mut pos) = (1usize, 0usize);
+    let bytes = text.as_bytes();
+    for i in order {
+        let end = offsets[i].min(bytes.len());
+        line += bytes[pos..end].iter().filter(|b| **b == b'\n').count();
+        pos = end;
+        lines[i] = line;
+    }
+    lines
+}
+
 fn not_a_loop_message(
     name: &str,
     blocks: &[String],
@@ -457,4 +510,19 @@ fn not_a_loop_message(
         ));
     }
     msg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::line_numbers;
+    use crate::diag::Source;
+
+    #[test]
+    fn line_numbers_agree_with_line_col_in_any_order() {
+        let text = "a = 1\n\nbb = 2\nccc = 3\n";
+        let src = Source::new("f.toml", text);
+        let offsets = [15, 0, 7, 6, 22, 5, 100];
+        let want: Vec<usize> = offsets.iter().map(|o| src.line_col(*o).0).collect();
+        assert_eq!(line_numbers(text, &offsets), want);
+    }
 }
