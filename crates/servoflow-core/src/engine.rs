@@ -15,8 +15,12 @@ use crate::metrics::MetricsAcc;
 use crate::model::{Model, PortId};
 use crate::signal::{Shape, Signal};
 
+/// Re-exported from [`crate::seed`], where it lives (below the pipeline loader, which also uses it).
+pub use crate::seed::mix_seed;
+
 #[derive(Clone, Copy, Debug)]
-enum Source {
+/// Where a block input reads its value from each tick.
+enum InputSource {
     Direct(usize),
     Delay(usize),
     Unwired(usize),
@@ -65,7 +69,7 @@ struct View<'a> {
     hi: &'a [Signal],
     start: usize,
     end: usize,
-    srcs: &'a [Source],
+    srcs: &'a [InputSource],
     delays: &'a [DelayLine],
     zeros: &'a [Signal],
     latches: &'a [Latch],
@@ -75,23 +79,23 @@ struct View<'a> {
 impl Inputs for View<'_> {
     fn signal(&self, i: usize) -> &Signal {
         match self.srcs[i] {
-            Source::Direct(g) => {
+            InputSource::Direct(g) => {
                 if g < self.start {
                     &self.lo[g]
                 } else {
                     &self.hi[g - self.end]
                 }
             }
-            Source::Delay(d) => {
+            InputSource::Delay(d) => {
                 let line = &self.delays[d];
                 &line.ring[(self.k % line.ring.len() as u64) as usize]
             }
-            Source::Unwired(z) => &self.zeros[z],
-            Source::Latch(l) => &self.latches[l].value,
+            InputSource::Unwired(z) => &self.zeros[z],
+            InputSource::Latch(l) => &self.latches[l].value,
         }
     }
     fn is_connected(&self, i: usize) -> bool {
-        !matches!(self.srcs[i], Source::Unwired(_))
+        !matches!(self.srcs[i], InputSource::Unwired(_))
     }
 }
 
@@ -108,7 +112,7 @@ struct State {
     dt: f64,
     signals: Vec<Signal>,
     offsets: Vec<usize>,
-    sources: Vec<Vec<Source>>,
+    sources: Vec<Vec<InputSource>>,
     delays: Vec<DelayLine>,
     zeros: Vec<Signal>,
     latches: Vec<Latch>,
@@ -262,9 +266,9 @@ impl Simulation {
             }
             offsets.push(signals.len());
         }
-        let mut sources: Vec<Vec<Source>> = instances
+        let mut sources: Vec<Vec<InputSource>> = instances
             .iter()
-            .map(|i| vec![Source::Unwired(0); i.input_shapes.len()])
+            .map(|i| vec![InputSource::Unwired(0); i.input_shapes.len()])
             .collect();
         let mut zeros = Vec::new();
         let mut delays = Vec::new();
@@ -283,23 +287,23 @@ impl Simulation {
                     src: g,
                     ring: (0..w.delay).map(|_| shape.allocate()).collect(),
                 });
-                Source::Delay(delays.len() - 1)
+                InputSource::Delay(delays.len() - 1)
             } else if w.from_block == w.to_block {
                 latches.push(Latch {
                     src: g,
                     value: signals[g].clone(),
                 });
                 latch_of_block[w.from_block].push(latches.len() - 1);
-                Source::Latch(latches.len() - 1)
+                InputSource::Latch(latches.len() - 1)
             } else {
-                Source::Direct(g)
+                InputSource::Direct(g)
             };
         }
         for (b, inst) in instances.iter().enumerate() {
             for (i, s) in inst.input_shapes.iter().enumerate() {
                 if !connected[b][i] {
                     zeros.push(s.allocate());
-                    sources[b][i] = Source::Unwired(zeros.len() - 1);
+                    sources[b][i] = InputSource::Unwired(zeros.len() - 1);
                 }
             }
         }
@@ -646,21 +650,6 @@ impl Simulation {
             },
         })
     }
-}
-
-/// Mixes the run seed with a block's instance name (FNV-1a then SplitMix64), so each block's random
-/// stream depends on the seed and its name only, not on the order of blocks in the file.
-pub fn mix_seed(seed: u64, name: &str) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in name.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    let mut z = seed ^ h;
-    z = z.wrapping_add(0x9e3779b97f4a7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
-    z ^ (z >> 31)
 }
 
 #[cfg(test)]

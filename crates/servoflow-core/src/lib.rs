@@ -25,6 +25,7 @@ pub mod output;
 pub mod params;
 pub mod pipeline;
 pub mod registry;
+pub mod seed;
 pub mod signal;
 pub mod std_blocks;
 pub mod testkit;

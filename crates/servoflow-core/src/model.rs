@@ -30,22 +30,8 @@ pub struct Instance {
     pub output_shapes: Vec<Shape>,
 }
 
-/// A resolved wire between two instances, by index.
-#[derive(Clone, Debug)]
-pub struct Wire {
-    /// Source block index.
-    pub from_block: usize,
-    /// Source output index.
-    pub from_port: usize,
-    /// Destination block index.
-    pub to_block: usize,
-    /// Destination input index.
-    pub to_port: usize,
-    /// Ticks of delay (a `delay` loop policy adds one).
-    pub delay: u64,
-    /// Index of the wire in [`PipelineDef::wires`].
-    pub def: usize,
-}
+/// A resolved wire between two instances (defined with the scheduler's topology).
+pub use crate::graph::Wire;
 
 /// A port by index.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -334,7 +320,11 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .collect();
 
     // 5. Loops and order.
-    let plan = graph::plan(&def, &instances, &mut wires)?;
+    let topology: Vec<graph::BlockTopology> = instances
+        .iter()
+        .map(|i| graph::BlockTopology::of(&i.name, i.block.as_ref()))
+        .collect();
+    let plan = graph::plan(&def, &topology, &mut wires)?;
 
     // 6. Metrics and record.
     let mut errors = Vec::new();

@@ -1265,7 +1265,7 @@ fn apply_distribution(cx: &mut Ctx, params: &mut [(Key, Node)], k: &Key, spec: &
     }
     let mut rng = {
         use rand_chacha::rand_core::SeedableRng as _;
-        rand_chacha::ChaCha8Rng::seed_from_u64(crate::engine::mix_seed(
+        rand_chacha::ChaCha8Rng::seed_from_u64(crate::seed::mix_seed(
             seed,
             &format!("distributions.{}", k.name),
         ))

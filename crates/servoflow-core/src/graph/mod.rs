@@ -11,8 +11,8 @@ use std::collections::{BTreeSet, HashMap, HashSet, VecDeque};
 
 use petgraph::graph::{DiGraph, NodeIndex};
 
+use crate::block::Block;
 use crate::diag::{Diagnostic, Diagnostics};
-use crate::model::{Instance, Wire};
 use crate::pipeline::{LoopPolicy, PipelineDef};
 
 mod scc;
@@ -21,6 +21,59 @@ use scc::tarjan_scc;
 /// Edge visits the shortest-cycle search of an unresolved loop may spend on further start nodes
 /// once it has found a cycle (see `PortGraph::minimal_cycle`).
 const CYCLE_SEARCH_BUDGET: usize = 2_000_000;
+
+/// A resolved wire between two instances, by index.
+#[derive(Clone, Debug)]
+pub struct Wire {
+    /// Source block index.
+    pub from_block: usize,
+    /// Source output index.
+    pub from_port: usize,
+    /// Destination block index.
+    pub to_block: usize,
+    /// Destination input index.
+    pub to_port: usize,
+    /// Ticks of delay (a `delay` loop policy adds one).
+    pub delay: u64,
+    /// Index of the wire in [`PipelineDef::wires`].
+    pub def: usize,
+}
+
+/// What the scheduler needs to know of one block: its name, port counts and which inputs feed
+/// which outputs within the tick. Plain data, so that planning knows nothing of the model.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct BlockTopology {
+    /// Instance name (messages).
+    pub name: String,
+    /// Number of inputs.
+    pub inputs: usize,
+    /// Number of outputs.
+    pub outputs: usize,
+    /// Direct feedthrough (input, output) pairs, sorted.
+    pub feedthrough: Vec<(usize, usize)>,
+}
+
+impl BlockTopology {
+    /// The topology a block declares through `inputs()`, `outputs()` and `feedthrough(i, o)`.
+    pub fn of(name: &str, block: &dyn Block) -> Self {
+        let (inputs, outputs) = (block.inputs().len(), block.outputs().len());
+        let feedthrough = (0..inputs)
+            .flat_map(|i| (0..outputs).map(move |o| (i, o)))
+            .filter(|&(i, o)| block.feedthrough(i, o))
+            .collect();
+        BlockTopology {
+            name: name.to_string(),
+            inputs,
+            outputs,
+            feedthrough,
+        }
+    }
+
+    /// Whether input `i` feeds some output within the tick.
+    fn feeds_through(&self, i: usize) -> bool {
+        self.feedthrough.iter().any(|&(fi, _)| fi == i)
+    }
+}
 
 /// One step of a tick's output phase.
 #[derive(Clone, Debug, PartialEq)]
@@ -76,24 +129,20 @@ struct PortGraph {
 }
 
 impl PortGraph {
-    fn new(instances: &[Instance], wires: &[Wire]) -> Self {
+    fn new(instances: &[BlockTopology], wires: &[Wire]) -> Self {
         let mut g = DiGraph::new();
         let mut idx: HashMap<PortNode, NodeIndex> = HashMap::new();
         for (b, inst) in instances.iter().enumerate() {
-            for i in 0..inst.block.inputs().len() {
+            for i in 0..inst.inputs {
                 idx.insert(PortNode::In(b, i), g.add_node(PortNode::In(b, i)));
             }
-            for o in 0..inst.block.outputs().len() {
+            for o in 0..inst.outputs {
                 idx.insert(PortNode::Out(b, o), g.add_node(PortNode::Out(b, o)));
             }
         }
         for (b, inst) in instances.iter().enumerate() {
-            for i in 0..inst.block.inputs().len() {
-                for o in 0..inst.block.outputs().len() {
-                    if inst.block.feedthrough(i, o) {
-                        g.add_edge(idx[&PortNode::In(b, i)], idx[&PortNode::Out(b, o)], None);
-                    }
-                }
+            for &(i, o) in &inst.feedthrough {
+                g.add_edge(idx[&PortNode::In(b, i)], idx[&PortNode::Out(b, o)], None);
             }
         }
         for (wi, w) in wires.iter().enumerate() {
@@ -213,7 +262,7 @@ fn block_of(n: PortNode) -> usize {
 /// `wires`. Every problem is reported with the file position of the wire or `[[loop]]` entry.
 pub fn plan(
     def: &PipelineDef,
-    instances: &[Instance],
+    instances: &[BlockTopology],
     wires: &mut [Wire],
 ) -> Result<Plan, Diagnostics> {
     let src = &def.source;
@@ -381,8 +430,7 @@ pub fn plan(
         if w.delay > 0 {
             continue;
         }
-        let dst = &instances[w.to_block].block;
-        let ft = (0..dst.outputs().len()).any(|o| dst.feedthrough(w.to_port, o));
+        let ft = instances[w.to_block].feeds_through(w.to_port);
         let (a, b) = (node_of[w.from_block], node_of[w.to_block]);
         if ft && a != b && block_edges.insert((a, b)) {
             g.add_edge(a, b, ());
@@ -431,11 +479,7 @@ pub fn plan(
                 None => plan.steps.push(Step::Block(blocks[0])),
             }
         } else {
-            let passes = blocks
-                .iter()
-                .map(|b| instances[*b].block.outputs().len())
-                .sum::<usize>()
-                + 1;
+            let passes = blocks.iter().map(|b| instances[*b].outputs).sum::<usize>() + 1;
             plan.steps.push(Step::Passes { blocks, passes });
         }
         for s in succ[c].clone() {
@@ -469,7 +513,7 @@ fn not_a_loop_message(
     name: &str,
     blocks: &[String],
     loops: &[(BTreeSet<usize>, Vec<NodeIndex>)],
-    instances: &[Instance],
+    instances: &[BlockTopology],
 ) -> String {
     let mut msg = format!(
         "loop `{name}` names blocks [{}], which do not form an algebraic loop",
