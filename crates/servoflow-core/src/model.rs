@@ -79,6 +79,42 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     let mut errors: Vec<Diagnostic> = Vec::new();
     let mut err = |span: &Range<usize>, msg: String| errors.push(src.diag(span.start, msg));
 
+    let mut instances = instantiate(&def, registry, &mut err);
+    let (mut wires, wired) = resolve_wires(&def, &instances, &mut err);
+    check_shapes(&def, &mut instances, &wires, &wired, &mut err);
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    let instances: Vec<Instance> = instances
+        .into_iter()
+        .map(|i| i.expect("no errors"))
+        .collect();
+
+    // 5. Loops and order.
+    let topology: Vec<graph::BlockTopology> = instances
+        .iter()
+        .map(|i| graph::BlockTopology::of(&i.name, i.block.as_ref()))
+        .collect();
+    let plan = graph::plan(&def, &topology, &mut wires)?;
+
+    let (metrics, record) = metrics_and_record(&def, &instances)?;
+    Ok(Model {
+        def,
+        instances,
+        wires,
+        plan,
+        metrics,
+        record,
+    })
+}
+
+/// Step 1: each block instantiated from the registry with its checked params (`None` where it
+/// failed, with the error reported).
+fn instantiate(
+    def: &PipelineDef,
+    registry: &Registry,
+    err: &mut dyn FnMut(&Range<usize>, String),
+) -> Vec<Option<Instance>> {
     // 1. Instantiate.
     let mut instances: Vec<Option<Instance>> = Vec::new();
     for b in &def.blocks {
@@ -153,6 +189,17 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         }
     }
 
+    instances
+}
+
+/// Step 2: wires resolved to block and port indices, and for each input the wire that feeds it.
+#[allow(clippy::type_complexity)]
+fn resolve_wires(
+    def: &PipelineDef,
+    instances: &[Option<Instance>],
+    mut err: &mut dyn FnMut(&Range<usize>, String),
+) -> (Vec<Wire>, Vec<Vec<Option<usize>>>) {
+    let src = &def.source;
     // 2. Resolve wires.
     // Name → index, first declaration wins (a hash map keeps resolution linear in the wire count).
     let mut block_index: HashMap<&str, usize> = HashMap::with_capacity(def.blocks.len());
@@ -244,6 +291,17 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         });
     }
 
+    (wires, wired)
+}
+
+/// Steps 3 and 4: unwired inputs, then vector lengths inferred along the wires and checked.
+fn check_shapes(
+    def: &PipelineDef,
+    instances: &mut [Option<Instance>],
+    wires: &[Wire],
+    wired: &[Vec<Option<usize>>],
+    err: &mut dyn FnMut(&Range<usize>, String),
+) {
     // 3. Unwired inputs.
     for (bi, inst) in instances.iter().enumerate() {
         let Some(inst) = inst else { continue };
@@ -261,8 +319,8 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     }
 
     // 4. Shapes: propagate vector lengths along wires and within groups until nothing changes.
-    propagate_shapes(&mut instances, &wires);
-    for w in &wires {
+    propagate_shapes(instances, wires);
+    for w in wires {
         let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
             continue;
         };
@@ -310,22 +368,15 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
             }
         }
     }
+}
 
-    if !errors.is_empty() {
-        return Err(Diagnostics(errors));
-    }
-    let instances: Vec<Instance> = instances
-        .into_iter()
-        .map(|i| i.expect("no errors"))
-        .collect();
-
-    // 5. Loops and order.
-    let topology: Vec<graph::BlockTopology> = instances
-        .iter()
-        .map(|i| graph::BlockTopology::of(&i.name, i.block.as_ref()))
-        .collect();
-    let plan = graph::plan(&def, &topology, &mut wires)?;
-
+/// Step 6: the `[metrics]` and `[record]` ports resolved and checked.
+#[allow(clippy::type_complexity)]
+fn metrics_and_record(
+    def: &PipelineDef,
+    instances: &[Instance],
+) -> Result<(Vec<(String, PortId)>, Vec<PortId>), Diagnostics> {
+    let src = &def.source;
     // 6. Metrics and record.
     let mut errors = Vec::new();
     let mut instance_index: HashMap<&str, usize> = HashMap::with_capacity(instances.len());
@@ -422,14 +473,7 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     if !errors.is_empty() {
         return Err(Diagnostics(errors));
     }
-    Ok(Model {
-        def,
-        instances,
-        wires,
-        plan,
-        metrics,
-        record,
-    })
+    Ok((metrics, record))
 }
 
 /// Fills unknown vector lengths from the other end of each wire (and within port groups) until

@@ -265,18 +265,48 @@ pub fn plan(
     instances: &[BlockTopology],
     wires: &mut [Wire],
 ) -> Result<Plan, Diagnostics> {
-    let src = &def.source;
     let mut errors: Vec<Diagnostic> = Vec::new();
-    let names = |set: &BTreeSet<usize>| -> Vec<String> {
-        set.iter().map(|b| instances[*b].name.clone()).collect()
-    };
-
-    let initial = PortGraph::new(instances, wires).loops();
     let mut plan = Plan::default();
-    let mut fixed: Vec<(BTreeSet<usize>, usize)> = Vec::new();
     let mut used = vec![false; def.loops.len()];
+    apply_delay_policies(def, instances, wires, &mut plan, &mut used, &mut errors);
+    let graph = PortGraph::new(instances, wires);
+    let fixed = match_fixed_point_loops(
+        def,
+        instances,
+        wires,
+        &graph,
+        &mut plan,
+        &mut used,
+        &mut errors,
+    );
+    let loops_now = graph.loops();
+    for (li, l) in def.loops.iter().enumerate() {
+        if !used[li] {
+            errors.push(def.source.diag(
+                l.span.start,
+                not_a_loop_message(&l.name, &l.blocks, &loops_now, instances),
+            ));
+        }
+    }
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    order_blocks(instances, wires, &fixed, &mut plan);
+    Ok(plan)
+}
 
-    // Delay policies first: they change the graph.
+/// Step 1: each `delay` policy adds a tick of delay to its wire, which must lie on the loop its
+/// blocks form (marks the `[[loop]]` entries it handled in `used`).
+fn apply_delay_policies(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &mut [Wire],
+    plan: &mut Plan,
+    used: &mut [bool],
+    errors: &mut Vec<Diagnostic>,
+) {
+    let src = &def.source;
+    let initial = PortGraph::new(instances, wires).loops();
     for (li, l) in def.loops.iter().enumerate() {
         let LoopPolicy::Delay { wire } = &l.policy else {
             continue;
@@ -314,8 +344,21 @@ pub fn plan(
         }
         used[li] = true;
     }
+}
 
-    let graph = PortGraph::new(instances, wires);
+/// Step 2: every remaining loop must match a `fixed_point` entry (exactly its blocks); the
+/// matched ones go to `plan.loops`, returned with their block sets; the others are errors.
+#[allow(clippy::too_many_arguments)]
+fn match_fixed_point_loops(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    graph: &PortGraph,
+    plan: &mut Plan,
+    used: &mut [bool],
+    errors: &mut Vec<Diagnostic>,
+) -> Vec<(BTreeSet<usize>, usize)> {
+    let mut fixed: Vec<(BTreeSet<usize>, usize)> = Vec::new();
     for (set, comp) in graph.loops() {
         let matching = def.loops.iter().enumerate().find(|(_, l)| {
             matches!(l.policy, LoopPolicy::FixedPoint { .. }) && {
@@ -347,68 +390,79 @@ pub fn plan(
                 }
             }
             None => {
-                let cycle = graph.minimal_cycle(&comp);
-                let first = cycle
-                    .first()
-                    .map(|w| def.wires[wires[*w].def].span.start)
-                    .unwrap_or(0);
-                let block_list = names(&set);
-                let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
-                let starts: Vec<usize> = cycle
-                    .iter()
-                    .map(|w| def.wires[wires[*w].def].span.start)
-                    .collect();
-                let lines = line_numbers(&src.text, &starts);
-                let path: Vec<String> = cycle
-                    .iter()
-                    .zip(&lines)
-                    .map(|(w, l)| format!("{} (line {l})", def.wires[wires[*w].def].label()))
-                    .collect();
-                let delay_wire = cycle
-                    .last()
-                    .map(|w| def.wires[wires[*w].def].label())
-                    .unwrap_or_default();
-                let was_delayed = def.loops.iter().any(|l| {
-                    matches!(l.policy, LoopPolicy::Delay { .. })
-                        && l.blocks.iter().all(|b| block_list.contains(b))
-                });
-                let lead = if was_delayed {
-                    "algebraic loop remains after the delay policy"
-                } else {
-                    "algebraic loop"
-                };
-                errors.push(src.diag(
-                    first,
-                    format!(
-                        "{lead} between blocks {}: {} (each block passes its input to its output within the tick). \
-                         Resolve it with one of: [[loop]] blocks = [{}] policy = \"fixed_point\"; \
-                         [[loop]] blocks = [{}] policy = \"delay\" wire = \"{delay_wire}\"; or delay = 1 on one of these wires",
-                        block_list.iter().map(|b| format!("`{b}`")).collect::<Vec<_>>().join(", "),
-                        path.join(" ; "),
-                        quoted.join(", "),
-                        quoted.join(", "),
-                    ),
-                ));
+                errors.push(undeclared_loop(def, instances, wires, graph, &set, &comp));
             }
         }
     }
-    let loops_now = graph.loops();
-    for (li, l) in def.loops.iter().enumerate() {
-        if !used[li] {
-            errors.push(src.diag(
-                l.span.start,
-                not_a_loop_message(&l.name, &l.blocks, &loops_now, instances),
-            ));
-        }
-    }
-    if !errors.is_empty() {
-        return Err(Diagnostics(errors));
-    }
+    fixed
+}
 
-    // Order: a block-level graph over feedthrough dependencies, fixed-point loops collapsed.
+/// The error of a loop no `[[loop]]` entry resolves: its blocks, its minimal cycle with each
+/// wire's line, and the three ways to resolve it.
+fn undeclared_loop(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    graph: &PortGraph,
+    set: &BTreeSet<usize>,
+    comp: &[NodeIndex],
+) -> Diagnostic {
+    let src = &def.source;
+    let cycle = graph.minimal_cycle(comp);
+    let first = cycle
+        .first()
+        .map(|w| def.wires[wires[*w].def].span.start)
+        .unwrap_or(0);
+    let block_list: Vec<String> = set.iter().map(|b| instances[*b].name.clone()).collect();
+    let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
+    let starts: Vec<usize> = cycle
+        .iter()
+        .map(|w| def.wires[wires[*w].def].span.start)
+        .collect();
+    let lines = line_numbers(&src.text, &starts);
+    let path: Vec<String> = cycle
+        .iter()
+        .zip(&lines)
+        .map(|(w, l)| format!("{} (line {l})", def.wires[wires[*w].def].label()))
+        .collect();
+    let delay_wire = cycle
+        .last()
+        .map(|w| def.wires[wires[*w].def].label())
+        .unwrap_or_default();
+    let in_loop: HashSet<&str> = block_list.iter().map(String::as_str).collect();
+    let was_delayed = def.loops.iter().any(|l| {
+        matches!(l.policy, LoopPolicy::Delay { .. })
+            && l.blocks.iter().all(|b| in_loop.contains(b.as_str()))
+    });
+    let lead = if was_delayed {
+        "algebraic loop remains after the delay policy"
+    } else {
+        "algebraic loop"
+    };
+    src.diag(
+        first,
+        format!(
+            "{lead} between blocks {}: {} (each block passes its input to its output within the tick). \
+             Resolve it with one of: [[loop]] blocks = [{}] policy = \"fixed_point\"; \
+             [[loop]] blocks = [{}] policy = \"delay\" wire = \"{delay_wire}\"; or delay = 1 on one of these wires",
+            block_list.iter().map(|b| format!("`{b}`")).collect::<Vec<_>>().join(", "),
+            path.join(" ; "),
+            quoted.join(", "),
+            quoted.join(", "),
+        ),
+    )
+}
+
+/// Step 3: the execution order over a block-level graph, fixed-point loops collapsed.
+fn order_blocks(
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    fixed: &[(BTreeSet<usize>, usize)],
+    plan: &mut Plan,
+) {
     let n = instances.len();
     let mut group_of: Vec<Option<usize>> = vec![None; n];
-    for (set, li) in &fixed {
+    for (set, li) in fixed {
         for b in set {
             group_of[*b] = Some(*li);
         }
@@ -489,7 +543,6 @@ pub fn plan(
             }
         }
     }
-    Ok(plan)
 }
 
 /// The 1-based line of each byte offset in `text`, in one pass over the text (a cycle through
