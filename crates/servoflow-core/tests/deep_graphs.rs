@@ -113,3 +113,57 @@ fn an_undeclared_loop_through_thousands_of_blocks_is_reported_at_once() {
         );
     }
 }
+
+/// Two loops through one `sum` that share the first half of a chain: `sum → g0 → s2 → g1 …
+/// g{n-1} → sum.a` and `g{n/2} → h0 … h{m-1} → sum.b`. The component is not a simple cycle, so the shortest-cycle
+/// search runs from several start nodes; its edge budget keeps it near-linear.
+#[test]
+fn a_large_loop_that_is_not_a_simple_cycle_is_reported_at_once() {
+    let (n, m) = (8_000, 2_000);
+    let mut s =
+        String::from("[run]\ndt = 0.01\nduration = 0.03\n\n[blocks.sum]\ntype = \"sum\"\n\n");
+    for i in 0..n {
+        writeln!(s, "[blocks.g{i}]\ntype = \"gain\"\n").unwrap();
+    }
+    for i in 0..m {
+        writeln!(s, "[blocks.h{i}]\ntype = \"gain\"\n").unwrap();
+    }
+    // A constant joins the chain after g0 (through `s2`), which gives the vectors their length.
+    s.push_str("[blocks.src]\ntype = \"constant\"\nvalue = 1.0\n\n[blocks.s2]\ntype = \"sum\"\n\n");
+    let mut wire = |from: String, to: String| {
+        writeln!(s, "[[wire]]\nfrom = \"{from}\"\nto = \"{to}\"\n").unwrap()
+    };
+    wire("sum.out".into(), "g0.in".into());
+    wire("g0.out".into(), "s2.a".into());
+    wire("src.out".into(), "s2.b".into());
+    wire("s2.out".into(), "g1.in".into());
+    for i in 2..n {
+        wire(format!("g{}.out", i - 1), format!("g{i}.in"));
+    }
+    wire(format!("g{}.out", n - 1), "sum.a".into());
+    wire(format!("g{}.out", n / 2), "h0.in".into());
+    for i in 1..m {
+        wire(format!("h{}.out", i - 1), format!("h{i}.in"));
+    }
+    wire(format!("h{}.out", m - 1), "sum.b".into());
+    let t = Instant::now();
+    let err = load_model_from_source(
+        &Source::new("two.toml", &s),
+        &LoadOptions::default(),
+        &registry(),
+    )
+    .err()
+    .expect("an undeclared loop is an error");
+    let took = t.elapsed();
+    assert_eq!(err.0.len(), 1, "{err}");
+    let msg = &err.0[0].message;
+    assert!(
+        msg.starts_with("algebraic loop between blocks `sum`, `g0`"),
+        "{msg:.200}"
+    );
+    // The cycle reported is one of the two: through the whole chain (n + 2 wires) or through
+    // the branch (n/2 + 2 to reach g{n/2}, then m + 1).
+    let wires = msg.matches(" (line ").count();
+    assert!(wires == n + 2 || wires == n / 2 + m + 3, "{wires} wires");
+    assert!(took < Duration::from_secs(5), "took {took:?}");
+}
