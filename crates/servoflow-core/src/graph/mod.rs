@@ -7,14 +7,21 @@
 //! algebraic loop: it runs only under a declared policy (`delay` turns one of its wires into a unit
 //! delay; `fixed_point` iterates its blocks within the tick).
 
-use std::collections::{BTreeSet, HashMap, VecDeque};
+use std::collections::{BTreeSet, HashMap, HashSet, VecDeque};
 
-use petgraph::algo::tarjan_scc;
 use petgraph::graph::{DiGraph, NodeIndex};
 
 use crate::diag::{Diagnostic, Diagnostics};
-use crate::model::{Instance, Wire};
 use crate::pipeline::{LoopPolicy, PipelineDef};
+
+mod scc;
+mod topology;
+use scc::tarjan_scc;
+pub use topology::{BlockTopology, Wire};
+
+/// Edge visits the shortest-cycle search of an unresolved loop may spend on further start nodes
+/// once it has found a cycle (see `PortGraph::minimal_cycle`).
+const CYCLE_SEARCH_BUDGET: usize = 2_000_000;
 
 /// One step of a tick's output phase.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,24 +77,20 @@ struct PortGraph {
 }
 
 impl PortGraph {
-    fn new(instances: &[Instance], wires: &[Wire]) -> Self {
+    fn new(instances: &[BlockTopology], wires: &[Wire]) -> Self {
         let mut g = DiGraph::new();
         let mut idx: HashMap<PortNode, NodeIndex> = HashMap::new();
         for (b, inst) in instances.iter().enumerate() {
-            for i in 0..inst.block.inputs().len() {
+            for i in 0..inst.inputs {
                 idx.insert(PortNode::In(b, i), g.add_node(PortNode::In(b, i)));
             }
-            for o in 0..inst.block.outputs().len() {
+            for o in 0..inst.outputs {
                 idx.insert(PortNode::Out(b, o), g.add_node(PortNode::Out(b, o)));
             }
         }
         for (b, inst) in instances.iter().enumerate() {
-            for i in 0..inst.block.inputs().len() {
-                for o in 0..inst.block.outputs().len() {
-                    if inst.block.feedthrough(i, o) {
-                        g.add_edge(idx[&PortNode::In(b, i)], idx[&PortNode::Out(b, o)], None);
-                    }
-                }
+            for &(i, o) in &inst.feedthrough {
+                g.add_edge(idx[&PortNode::In(b, i)], idx[&PortNode::Out(b, o)], None);
             }
         }
         for (wi, w) in wires.iter().enumerate() {
@@ -117,16 +120,41 @@ impl PortGraph {
     }
 
     /// The shortest cycle within a component, as the wires it crosses, in order.
+    ///
+    /// A breadth-first search from each node of the component (in component order) back to
+    /// itself, keeping the first strictly shortest. Each search stops at the depth of the best
+    /// cycle so far, a component that is one simple cycle (as many edges as nodes) is walked once,
+    /// and once [`CYCLE_SEARCH_BUDGET`] edge visits are spent the remaining start nodes are not
+    /// tried (the cycle reported is then a short one rather than the shortest): together this
+    /// keeps the report near-linear in the component size.
     fn minimal_cycle(&self, comp: &[NodeIndex]) -> Vec<usize> {
-        let set: BTreeSet<NodeIndex> = comp.iter().copied().collect();
+        let set: HashSet<NodeIndex> = comp.iter().copied().collect();
+        let edges_inside: usize = comp
+            .iter()
+            .map(|n| self.g.neighbors(*n).filter(|m| set.contains(m)).count())
+            .sum();
+        let starts = if edges_inside == comp.len() {
+            &comp[..comp.len().min(1)]
+        } else {
+            comp
+        };
         let mut best: Option<Vec<NodeIndex>> = None;
-        for &start in comp {
-            // BFS from start back to start, inside the component.
+        let mut visits = 0usize;
+        for &start in starts {
+            if visits > CYCLE_SEARCH_BUDGET && best.is_some() {
+                break;
+            }
+            // Only a cycle of fewer nodes than the best so far can replace it.
+            let max_depth = best.as_ref().map(|b| b.len().saturating_sub(2));
             let mut prev: HashMap<NodeIndex, NodeIndex> = HashMap::new();
-            let mut q = VecDeque::from([start]);
+            let mut q = VecDeque::from([(start, 0usize)]);
             let mut found = None;
-            'bfs: while let Some(n) = q.pop_front() {
+            'bfs: while let Some((n, depth)) = q.pop_front() {
+                if max_depth.is_some_and(|d| depth > d) {
+                    break;
+                }
                 for m in self.g.neighbors(n) {
+                    visits += 1;
                     if !set.contains(&m) {
                         continue;
                     }
@@ -136,7 +164,7 @@ impl PortGraph {
                     }
                     if let std::collections::hash_map::Entry::Vacant(e) = prev.entry(m) {
                         e.insert(n);
-                        q.push_back(m);
+                        q.push_back((m, depth + 1));
                     }
                 }
             }
@@ -182,26 +210,51 @@ fn block_of(n: PortNode) -> usize {
 /// `wires`. Every problem is reported with the file position of the wire or `[[loop]]` entry.
 pub fn plan(
     def: &PipelineDef,
-    instances: &[Instance],
+    instances: &[BlockTopology],
     wires: &mut [Wire],
 ) -> Result<Plan, Diagnostics> {
-    let src = &def.source;
     let mut errors: Vec<Diagnostic> = Vec::new();
-    let names = |set: &BTreeSet<usize>| -> Vec<String> {
-        set.iter().map(|b| instances[*b].name.clone()).collect()
-    };
-    let wire_text = |wires: &[Wire], wi: usize| -> String {
-        let w = &def.wires[wires[wi].def];
-        let (l, _) = src.line_col(w.span.start);
-        format!("{} (line {l})", w.label())
-    };
-
-    let initial = PortGraph::new(instances, wires).loops();
     let mut plan = Plan::default();
-    let mut fixed: Vec<(BTreeSet<usize>, usize)> = Vec::new();
     let mut used = vec![false; def.loops.len()];
+    apply_delay_policies(def, instances, wires, &mut plan, &mut used, &mut errors);
+    let graph = PortGraph::new(instances, wires);
+    let fixed = match_fixed_point_loops(
+        def,
+        instances,
+        wires,
+        &graph,
+        &mut plan,
+        &mut used,
+        &mut errors,
+    );
+    let loops_now = graph.loops();
+    for (li, l) in def.loops.iter().enumerate() {
+        if !used[li] {
+            errors.push(def.source.diag(
+                l.span.start,
+                not_a_loop_message(&l.name, &l.blocks, &loops_now, instances),
+            ));
+        }
+    }
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    order_blocks(instances, wires, &fixed, &mut plan);
+    Ok(plan)
+}
 
-    // Delay policies first: they change the graph.
+/// Step 1: each `delay` policy adds a tick of delay to its wire, which must lie on the loop its
+/// blocks form (marks the `[[loop]]` entries it handled in `used`).
+fn apply_delay_policies(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &mut [Wire],
+    plan: &mut Plan,
+    used: &mut [bool],
+    errors: &mut Vec<Diagnostic>,
+) {
+    let src = &def.source;
+    let initial = PortGraph::new(instances, wires).loops();
     for (li, l) in def.loops.iter().enumerate() {
         let LoopPolicy::Delay { wire } = &l.policy else {
             continue;
@@ -239,8 +292,21 @@ pub fn plan(
         }
         used[li] = true;
     }
+}
 
-    let graph = PortGraph::new(instances, wires);
+/// Step 2: every remaining loop must match a `fixed_point` entry (exactly its blocks); the
+/// matched ones go to `plan.loops`, returned with their block sets; the others are errors.
+#[allow(clippy::too_many_arguments)]
+fn match_fixed_point_loops(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    graph: &PortGraph,
+    plan: &mut Plan,
+    used: &mut [bool],
+    errors: &mut Vec<Diagnostic>,
+) -> Vec<(BTreeSet<usize>, usize)> {
+    let mut fixed: Vec<(BTreeSet<usize>, usize)> = Vec::new();
     for (set, comp) in graph.loops() {
         let matching = def.loops.iter().enumerate().find(|(_, l)| {
             matches!(l.policy, LoopPolicy::FixedPoint { .. }) && {
@@ -272,59 +338,79 @@ pub fn plan(
                 }
             }
             None => {
-                let cycle = graph.minimal_cycle(&comp);
-                let first = cycle
-                    .first()
-                    .map(|w| def.wires[wires[*w].def].span.start)
-                    .unwrap_or(0);
-                let block_list = names(&set);
-                let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
-                let path: Vec<String> = cycle.iter().map(|w| wire_text(wires, *w)).collect();
-                let delay_wire = cycle
-                    .last()
-                    .map(|w| def.wires[wires[*w].def].label())
-                    .unwrap_or_default();
-                let was_delayed = def.loops.iter().any(|l| {
-                    matches!(l.policy, LoopPolicy::Delay { .. })
-                        && l.blocks.iter().all(|b| block_list.contains(b))
-                });
-                let lead = if was_delayed {
-                    "algebraic loop remains after the delay policy"
-                } else {
-                    "algebraic loop"
-                };
-                errors.push(src.diag(
-                    first,
-                    format!(
-                        "{lead} between blocks {}: {} (each block passes its input to its output within the tick). \
-                         Resolve it with one of: [[loop]] blocks = [{}] policy = \"fixed_point\"; \
-                         [[loop]] blocks = [{}] policy = \"delay\" wire = \"{delay_wire}\"; or delay = 1 on one of these wires",
-                        block_list.iter().map(|b| format!("`{b}`")).collect::<Vec<_>>().join(", "),
-                        path.join(" ; "),
-                        quoted.join(", "),
-                        quoted.join(", "),
-                    ),
-                ));
+                errors.push(undeclared_loop(def, instances, wires, graph, &set, &comp));
             }
         }
     }
-    let loops_now = graph.loops();
-    for (li, l) in def.loops.iter().enumerate() {
-        if !used[li] {
-            errors.push(src.diag(
-                l.span.start,
-                not_a_loop_message(&l.name, &l.blocks, &loops_now, instances),
-            ));
-        }
-    }
-    if !errors.is_empty() {
-        return Err(Diagnostics(errors));
-    }
+    fixed
+}
 
-    // Order: a block-level graph over feedthrough dependencies, fixed-point loops collapsed.
+/// The error of a loop no `[[loop]]` entry resolves: its blocks, its minimal cycle with each
+/// wire's line, and the three ways to resolve it.
+fn undeclared_loop(
+    def: &PipelineDef,
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    graph: &PortGraph,
+    set: &BTreeSet<usize>,
+    comp: &[NodeIndex],
+) -> Diagnostic {
+    let src = &def.source;
+    let cycle = graph.minimal_cycle(comp);
+    let first = cycle
+        .first()
+        .map(|w| def.wires[wires[*w].def].span.start)
+        .unwrap_or(0);
+    let block_list: Vec<String> = set.iter().map(|b| instances[*b].name.clone()).collect();
+    let quoted: Vec<String> = block_list.iter().map(|b| format!("\"{b}\"")).collect();
+    let starts: Vec<usize> = cycle
+        .iter()
+        .map(|w| def.wires[wires[*w].def].span.start)
+        .collect();
+    let lines = line_numbers(&src.text, &starts);
+    let path: Vec<String> = cycle
+        .iter()
+        .zip(&lines)
+        .map(|(w, l)| format!("{} (line {l})", def.wires[wires[*w].def].label()))
+        .collect();
+    let delay_wire = cycle
+        .last()
+        .map(|w| def.wires[wires[*w].def].label())
+        .unwrap_or_default();
+    let in_loop: HashSet<&str> = block_list.iter().map(String::as_str).collect();
+    let was_delayed = def.loops.iter().any(|l| {
+        matches!(l.policy, LoopPolicy::Delay { .. })
+            && l.blocks.iter().all(|b| in_loop.contains(b.as_str()))
+    });
+    let lead = if was_delayed {
+        "algebraic loop remains after the delay policy"
+    } else {
+        "algebraic loop"
+    };
+    src.diag(
+        first,
+        format!(
+            "{lead} between blocks {}: {} (each block passes its input to its output within the tick). \
+             Resolve it with one of: [[loop]] blocks = [{}] policy = \"fixed_point\"; \
+             [[loop]] blocks = [{}] policy = \"delay\" wire = \"{delay_wire}\"; or delay = 1 on one of these wires",
+            block_list.iter().map(|b| format!("`{b}`")).collect::<Vec<_>>().join(", "),
+            path.join(" ; "),
+            quoted.join(", "),
+            quoted.join(", "),
+        ),
+    )
+}
+
+/// Step 3: the execution order over a block-level graph, fixed-point loops collapsed.
+fn order_blocks(
+    instances: &[BlockTopology],
+    wires: &[Wire],
+    fixed: &[(BTreeSet<usize>, usize)],
+    plan: &mut Plan,
+) {
     let n = instances.len();
     let mut group_of: Vec<Option<usize>> = vec![None; n];
-    for (set, li) in &fixed {
+    for (set, li) in fixed {
         for b in set {
             group_of[*b] = Some(*li);
         }
@@ -341,14 +427,14 @@ pub fn plan(
             None => g.add_node(vec![b]),
         };
     }
+    let mut block_edges: HashSet<(NodeIndex, NodeIndex)> = HashSet::new();
     for w in wires.iter() {
         if w.delay > 0 {
             continue;
         }
-        let dst = &instances[w.to_block].block;
-        let ft = (0..dst.outputs().len()).any(|o| dst.feedthrough(w.to_port, o));
+        let ft = instances[w.to_block].feeds_through(w.to_port);
         let (a, b) = (node_of[w.from_block], node_of[w.to_block]);
-        if ft && a != b && g.find_edge(a, b).is_none() {
+        if ft && a != b && block_edges.insert((a, b)) {
             g.add_edge(a, b, ());
         }
     }
@@ -395,11 +481,7 @@ pub fn plan(
                 None => plan.steps.push(Step::Block(blocks[0])),
             }
         } else {
-            let passes = blocks
-                .iter()
-                .map(|b| instances[*b].block.outputs().len())
-                .sum::<usize>()
-                + 1;
+            let passes = blocks.iter().map(|b| instances[*b].outputs).sum::<usize>() + 1;
             plan.steps.push(Step::Passes { blocks, passes });
         }
         for s in succ[c].clone() {
@@ -409,14 +491,30 @@ pub fn plan(
             }
         }
     }
-    Ok(plan)
+}
+
+/// The 1-based line of each byte offset in `text`, in one pass over the text (a cycle through
+/// thousands of wires would otherwise rescan the file once per wire).
+fn line_numbers(text: &str, offsets: &[usize]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..offsets.len()).collect();
+    order.sort_by_key(|&i| offsets[i]);
+    let mut lines = vec![1; offsets.len()];
+    let (mut line, mut pos) = (1usize, 0usize);
+    let bytes = text.as_bytes();
+    for i in order {
+        let end = offsets[i].min(bytes.len());
+        line += bytes[pos..end].iter().filter(|b| **b == b'\n').count();
+        pos = end;
+        lines[i] = line;
+    }
+    lines
 }
 
 fn not_a_loop_message(
     name: &str,
     blocks: &[String],
     loops: &[(BTreeSet<usize>, Vec<NodeIndex>)],
-    instances: &[Instance],
+    instances: &[BlockTopology],
 ) -> String {
     let mut msg = format!(
         "loop `{name}` names blocks [{}], which do not form an algebraic loop",
@@ -457,4 +555,19 @@ fn not_a_loop_message(
         ));
     }
     msg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::line_numbers;
+    use crate::diag::Source;
+
+    #[test]
+    fn line_numbers_agree_with_line_col_in_any_order() {
+        let text = "a = 1\n\nbb = 2\nccc = 3\n";
+        let src = Source::new("f.toml", text);
+        let offsets = [15, 0, 7, 6, 22, 5, 100];
+        let want: Vec<usize> = offsets.iter().map(|o| src.line_col(*o).0).collect();
+        assert_eq!(line_numbers(text, &offsets), want);
+    }
 }
