@@ -10,6 +10,10 @@
 //! Every PNG is drawn to a temporary file in the same folder and renamed, so a failed or
 //! interrupted plot never leaves a half-written image.
 
+mod metrics;
+
+pub use metrics::metric_figures;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

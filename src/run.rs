@@ -100,9 +100,9 @@ pub fn run_model_with(
             data: sim.data(),
         };
         let label = def.variant.clone().unwrap_or_default();
-        if let Err(e) =
-            crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
-        {
+        let drawn = crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
+            .and_then(|_| crate::plot::metric_figures(dir, &label, &table, &resolved));
+        if let Err(e) = drawn {
             plot_error = Some(e);
         }
     }
@@ -162,6 +162,24 @@ pub fn summary_text(s: &Value) -> String {
             f(&r[2])
         ));
     }
+    if let Some(m) = s.get("metrics").and_then(|e| e.as_object()) {
+        for (name, v) in m {
+            let parts: Vec<String> = v
+                .as_object()
+                .map(|o| {
+                    o.iter()
+                        .map(|(r, x)| match x.as_array() {
+                            Some(a) => {
+                                format!("{r} [{}]", a.iter().map(f).collect::<Vec<_>>().join(", "))
+                            }
+                            None => format!("{r} {}", f(x)),
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            out.push_str(&format!("{name}: {}\n", parts.join("  ")));
+        }
+    }
     if let Some(ev) = s.get("events").and_then(|e| e.as_object()) {
         let nz: Vec<String> = ev
             .iter()
@@ -200,5 +218,8 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
         columns: &columns,
         data: &data,
     };
-    crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
+    let mut written =
+        crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))?;
+    written.extend(crate::plot::metric_figures(dir, &label, &table, &resolved)?);
+    Ok(written)
 }

@@ -109,6 +109,28 @@ to = "loop_sum.b"
 blocks = ["loop_sum", "loop_gain"]
 policy = "fixed_point"
 tolerance = 1e-9
+
+# Metrics of every form stream without allocating: a preset key, a reference, a component
+# slice with a rate and a window, per-component reductions.
+[metrics]
+error = "add.out"
+
+[metrics.offset]
+signal = "acc.out"
+reference = "bias.out"
+reduce = ["min", "max", "mean", "rms", "final", "std", "integral"]
+
+[metrics.roughness]
+signal = "wave.out"
+components = [0, 2]
+rate = "per_second"
+reduce = ["rms", "max"]
+from = 1.0
+
+[metrics.parts]
+signal = "memory.out"
+per_component = true
+reduce = ["max", "final"]
 "#;
 
 /// One test function only: the counter is global, so a second test running on another thread
@@ -152,4 +174,11 @@ fn a_steady_state_tick_allocates_nothing() {
     assert_eq!(stats.nonconverged_ticks, 0);
     assert!(stats.total_iterations >= 10_100);
     assert_eq!(sim.data().len(), sim.columns().len() * 10_100);
+    // And every metric took its samples: all 10 100 ticks, the rate one from t = 1 s on.
+    let results = sim.metrics().results();
+    let count = |name: &str| results.iter().find(|r| r.spec.name == name).unwrap().count;
+    assert_eq!(count("error"), 10_100);
+    assert_eq!(count("offset"), 10_100);
+    assert_eq!(count("roughness"), 10_100 - 1_000);
+    assert_eq!(count("parts"), 10_100);
 }

@@ -12,5 +12,6 @@ mod cli;
 mod docs;
 mod experiments;
 mod kit;
+mod metrics;
 mod paper;
 mod r1;

@@ -11,7 +11,7 @@
 
 use crate::block::{Block, Events, Inputs, Outputs, Setup, Tick};
 use crate::graph::{Plan, Step};
-use crate::metrics::MetricsAcc;
+use crate::metrics::{MetricsAcc, SummaryFn};
 use crate::model::{Model, PortId};
 use crate::signal::{Shape, Signal};
 
@@ -243,6 +243,7 @@ pub struct Simulation {
     record: Vec<(usize, usize)>,
     data: Vec<f64>,
     metrics: MetricsAcc,
+    metric_summaries: Vec<SummaryFn>,
 }
 
 impl Simulation {
@@ -254,6 +255,7 @@ impl Simulation {
             wires,
             plan,
             metrics,
+            metric_summaries,
             record,
         } = model;
         let dt = def.run.dt;
@@ -385,10 +387,7 @@ impl Simulation {
                 ticks as f64 * columns.len() as f64 * 8e-9
             ));
         }
-        let metric_ports: Vec<(String, usize)> = metrics
-            .iter()
-            .map(|(k, p)| (k.clone(), offsets[p.block] + p.port))
-            .collect();
+        let metrics = MetricsAcc::new(&metrics, |b, p| offsets[b] + p, dt);
         let updating = (0..blocks.len())
             .filter(|&b| blocks[b].has_update())
             .collect();
@@ -424,7 +423,8 @@ impl Simulation {
             columns,
             record: rec,
             data,
-            metrics: MetricsAcc::new(&metric_ports),
+            metrics,
+            metric_summaries,
         })
     }
 
@@ -549,7 +549,7 @@ impl Simulation {
                 self.data.push(s.last_iterations as f64);
             }
         }
-        self.metrics.accumulate(&st.signals);
+        self.metrics.accumulate(st.k, &st.signals);
         st.k += 1;
         Ok(())
     }
@@ -619,6 +619,11 @@ impl Simulation {
     /// The metrics accumulated so far.
     pub fn metrics(&self) -> &MetricsAcc {
         &self.metrics
+    }
+
+    /// The `summary.json` writers of the metric presets the pipeline uses.
+    pub fn metric_summaries(&self) -> &[SummaryFn] {
+        &self.metric_summaries
     }
 
     /// Block instance names, in file order.

@@ -4,9 +4,12 @@
 use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
+mod metrics;
+
 use crate::block::{Block, PortSpec};
 use crate::diag::{hint, Diagnostic, Diagnostics};
 use crate::graph::{self, Plan};
+use crate::metrics::{ResolvedMetric, SummaryFn};
 use crate::params::ParamValues;
 use crate::pipeline::{PipelineDef, PortRef, RecordDef};
 use crate::registry::Registry;
@@ -52,8 +55,10 @@ pub struct Model {
     pub wires: Vec<Wire>,
     /// Execution plan (order, loops).
     pub plan: Plan,
-    /// Metric sources by key.
-    pub metrics: Vec<(String, PortId)>,
+    /// The metrics, resolved (the presets' first, then the `[metrics.NAME]` tables).
+    pub metrics: Vec<ResolvedMetric>,
+    /// The `summary.json` writers of the metric presets the pipeline uses.
+    pub metric_summaries: Vec<SummaryFn>,
     /// Recorded output ports, in column order.
     pub record: Vec<PortId>,
 }
@@ -97,13 +102,14 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .collect();
     let plan = graph::plan(&def, &topology, &mut wires)?;
 
-    let (metrics, record) = metrics_and_record(&def, &instances)?;
+    let (metrics, metric_summaries, record) = metrics_and_record(&def, &instances, registry)?;
     Ok(Model {
         def,
         instances,
         wires,
         plan,
         metrics,
+        metric_summaries,
         record,
     })
 }
@@ -377,12 +383,54 @@ fn check_shapes(
     }
 }
 
-/// Step 6: the `[metrics]` and `[record]` ports resolved and checked.
+/// The output port `r` (written at `span`), or an error naming what is there instead.
+fn find_output(
+    src: &crate::diag::Source,
+    index: &HashMap<&str, usize>,
+    instances: &[Instance],
+    r: &PortRef,
+    span: &Range<usize>,
+    errors: &mut Vec<Diagnostic>,
+) -> Option<PortId> {
+    let Some(bi) = index.get(r.block.as_str()).copied() else {
+        errors.push(src.diag(
+            span.start,
+            format!(
+                "no block `{}`{}",
+                r.block,
+                hint(&r.block, instances.iter().map(|i| i.name.as_str()))
+            ),
+        ));
+        return None;
+    };
+    let outs = instances[bi].block.outputs();
+    match outs.iter().position(|p| p.name == r.port) {
+        Some(pi) => Some(PortId {
+            block: bi,
+            port: pi,
+        }),
+        None => {
+            errors.push(src.diag(
+                span.start,
+                format!(
+                    "block `{}` has no output `{}`{}",
+                    r.block,
+                    r.port,
+                    hint(&r.port, outs.iter().map(|p| p.name.as_str()))
+                ),
+            ));
+            None
+        }
+    }
+}
+
+/// Step 6: the metrics and the `[record]` ports resolved and checked.
 #[allow(clippy::type_complexity)]
 fn metrics_and_record(
     def: &PipelineDef,
     instances: &[Instance],
-) -> Result<(Vec<(String, PortId)>, Vec<PortId>), Diagnostics> {
+    registry: &Registry,
+) -> Result<(Vec<ResolvedMetric>, Vec<SummaryFn>, Vec<PortId>), Diagnostics> {
     let src = &def.source;
     // 6. Metrics and record.
     let mut errors = Vec::new();
@@ -390,61 +438,11 @@ fn metrics_and_record(
     for (bi, i) in instances.iter().enumerate() {
         instance_index.entry(i.name.as_str()).or_insert(bi);
     }
-    let find_output =
-        |r: &PortRef, span: &Range<usize>, errors: &mut Vec<Diagnostic>| -> Option<PortId> {
-            let Some(bi) = instance_index.get(r.block.as_str()).copied() else {
-                errors.push(src.diag(
-                    span.start,
-                    format!(
-                        "no block `{}`{}",
-                        r.block,
-                        hint(&r.block, instances.iter().map(|i| i.name.as_str()))
-                    ),
-                ));
-                return None;
-            };
-            let outs = instances[bi].block.outputs();
-            match outs.iter().position(|p| p.name == r.port) {
-                Some(pi) => Some(PortId {
-                    block: bi,
-                    port: pi,
-                }),
-                None => {
-                    errors.push(src.diag(
-                        span.start,
-                        format!(
-                            "block `{}` has no output `{}`{}",
-                            r.block,
-                            r.port,
-                            hint(&r.port, outs.iter().map(|p| p.name.as_str()))
-                        ),
-                    ));
-                    None
-                }
-            }
-        };
-    let mut metrics = Vec::new();
-    for (k, p, span) in &def.metrics {
-        if let Some(id) = find_output(p, span, &mut errors) {
-            let shape = instances[id.block].output_shapes[id.port];
-            let want = match k.as_str() {
-                "true_depth" | "depth_estimate" => Some(1),
-                "true_target_velocity" | "target_velocity_estimate" => Some(3),
-                _ => None,
-            };
-            match (shape, want) {
-                (Shape::Vector(Some(n)), Some(w)) if n != w => errors.push(src.diag(
-                    span.start,
-                    format!("metric `{k}` needs a vector[{w}] port, `{p}` is vector[{n}]"),
-                )),
-                (Shape::Vector(_), _) => metrics.push((k.clone(), id)),
-                _ => errors.push(src.diag(
-                    span.start,
-                    format!("metric `{k}` needs a numeric port, `{p}` is {shape}"),
-                )),
-            }
-        }
-    }
+    let find_output = |r: &PortRef, span: &Range<usize>, errors: &mut Vec<Diagnostic>| {
+        find_output(src, &instance_index, instances, r, span, errors)
+    };
+    let (metrics, summaries) =
+        metrics::resolve_metrics(def, instances, &instance_index, registry, &mut errors);
     let record = match &def.record {
         RecordDef::All => instances
             .iter()
@@ -480,7 +478,7 @@ fn metrics_and_record(
     if !errors.is_empty() {
         return Err(Diagnostics(errors));
     }
-    Ok((metrics, record))
+    Ok((metrics, summaries, record))
 }
 
 /// Fills unknown vector lengths from the other end of each wire (and within port groups) until

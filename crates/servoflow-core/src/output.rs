@@ -8,6 +8,7 @@ use std::path::Path;
 use serde_json::{json, Map, Value};
 
 use crate::engine::Simulation;
+use crate::metrics::{json_num, MetricDef, MetricResult};
 use crate::model::Model;
 use crate::pipeline::{LoopPolicy, PipelineDef, RecordDef};
 
@@ -66,7 +67,14 @@ pub fn summary_json(
     }
     m.insert("seed".into(), json!(def.run.seed));
     m.insert("dt_s".into(), json!(def.run.dt));
-    sim.metrics().to_json(&mut m);
+    let results = sim.metrics().results();
+    for f in sim.metric_summaries() {
+        f(&results, &mut m);
+    }
+    let declared = metrics_json(&results);
+    if !declared.is_empty() {
+        m.insert("metrics".into(), Value::Object(declared));
+    }
     let mut ev = Map::new();
     for (name, count) in sim.events() {
         if count > 0 || !name.ends_with(".nonfinite_output") {
@@ -91,6 +99,73 @@ pub fn summary_json(
     }
     m.insert("wall_time_s".into(), json!(wall_time_s));
     Value::Object(m)
+}
+
+/// A `[metrics.NAME]` table as TOML, every setting written out.
+fn metric_table(m: &MetricDef) -> toml::Table {
+    let s = &m.spec;
+    let mut t = toml::Table::new();
+    let text = |x: &str| toml::Value::String(x.to_string());
+    let list = |rs: &[crate::metrics::Reduction]| {
+        toml::Value::Array(rs.iter().map(|r| text(r.name())).collect())
+    };
+    t.insert("signal".into(), text(&m.signal.0));
+    if let Some((r, _)) = &m.reference {
+        t.insert("reference".into(), text(r));
+    }
+    t.insert("reduce".into(), list(&s.reduce));
+    t.insert("columns".into(), list(&s.columns));
+    if let Some(u) = &s.unit {
+        t.insert("unit".into(), text(u));
+    }
+    if let Some(f) = s.from {
+        t.insert("from".into(), toml::Value::Float(f));
+    }
+    if let Some(x) = s.to {
+        t.insert("to".into(), toml::Value::Float(x));
+    }
+    if let Some(c) = &s.components {
+        t.insert(
+            "components".into(),
+            toml::Value::Array(c.iter().map(|&i| toml::Value::Integer(i as i64)).collect()),
+        );
+    }
+    t.insert(
+        "per_component".into(),
+        toml::Value::Boolean(s.per_component),
+    );
+    if let Some(r) = s.rate {
+        t.insert("rate".into(), text(r.name()));
+    }
+    t.insert("table".into(), text(s.table.name()));
+    if let Some(x) = &s.title {
+        t.insert("title".into(), text(x));
+    }
+    t.insert("digits".into(), toml::Value::Integer(s.digits as i64));
+    t
+}
+
+/// `summary.json`'s `"metrics"` object: every `[metrics.NAME]` metric with values, as
+/// `{"NAME": {"REDUCTION": value, ...}}` (per component: `{"REDUCTION": [value, ...]}`, in the
+/// order of its components).
+pub fn metrics_json(results: &[MetricResult]) -> Map<String, Value> {
+    let mut out = Map::new();
+    for r in results
+        .iter()
+        .filter(|r| r.spec.in_summary && r.has_values())
+    {
+        let mut m = Map::new();
+        for (i, red) in r.spec.reduce.iter().enumerate() {
+            let v = if r.spec.per_component {
+                Value::Array(r.per_component.iter().map(|c| json_num(c[i])).collect())
+            } else {
+                json_num(r.values[i])
+            };
+            m.insert(red.name().into(), v);
+        }
+        out.insert(r.spec.name.clone(), Value::Object(m));
+    }
+    out
 }
 
 /// The fully resolved pipeline (params substituted, variant applied, defaults filled) as TOML that
@@ -184,12 +259,20 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
             .collect();
         root.insert("loop".into(), toml::Value::Array(loops));
     }
-    if !def.metrics.is_empty() {
+    if !def.metrics.is_empty() || !def.metric_defs.is_empty() {
         let mut t = toml::Table::new();
         for (k, p, _) in &def.metrics {
             t.insert(k.clone(), toml::Value::String(p.to_string()));
         }
+        for m in &def.metric_defs {
+            t.insert(m.spec.name.clone(), toml::Value::Table(metric_table(m)));
+        }
         root.insert("metrics".into(), toml::Value::Table(t));
+    }
+    if let Some((b, _)) = &def.ablate_baseline {
+        let mut t = toml::Table::new();
+        t.insert("baseline".into(), toml::Value::String(b.clone()));
+        root.insert("ablate".into(), toml::Value::Table(t));
     }
     let mut rec = toml::Table::new();
     match &def.record {

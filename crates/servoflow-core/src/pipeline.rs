@@ -35,16 +35,7 @@ use std::path::Path;
 use crate::diag::{hint, Diagnostic, Diagnostics, Source};
 use crate::doc::{self, Key, Node, Value};
 
-/// The metric keys `[metrics]` accepts.
-pub const METRIC_KEYS: [&str; 5] = [
-    "error",
-    "true_depth",
-    "depth_estimate",
-    "true_target_velocity",
-    "target_velocity_estimate",
-];
-
-const TOP_KEYS: [&str; 9] = [
+const TOP_KEYS: [&str; 10] = [
     "params",
     "run",
     "blocks",
@@ -52,6 +43,7 @@ const TOP_KEYS: [&str; 9] = [
     "loop",
     "metrics",
     "record",
+    "ablate",
     "variants",
     "distributions",
 ];
@@ -216,8 +208,13 @@ pub struct PipelineDef {
     pub wires: Vec<WireDef>,
     /// Loop policies.
     pub loops: Vec<LoopDef>,
-    /// `[metrics]` entries (key, port, span).
+    /// `[metrics]` preset keys (key, port, span of the port), checked against the registry's
+    /// metric presets when the model is built.
     pub metrics: Vec<(String, PortRef, Range<usize>)>,
+    /// `[metrics.NAME]` tables, in file order.
+    pub metric_defs: Vec<crate::metrics::MetricDef>,
+    /// `[ablate] baseline` (a variant of the file) and its span.
+    pub ablate_baseline: Option<(String, Range<usize>)>,
     /// `[record]`.
     pub record: RecordDef,
     /// Variant names declared by the file, in file order.
@@ -577,7 +574,11 @@ pub fn load_with_distributions(
                 })
                 .unwrap_or(false)
         });
-        metrics_nodes.retain(|(_, m)| !touches(m.as_str()));
+        metrics_nodes.retain(|(_, m)| {
+            !touches(m.as_str())
+                && !touches(m.get("signal").and_then(Node::as_str))
+                && !touches(m.get("reference").and_then(Node::as_str))
+        });
         if let Some(rw) = v.get("remove_wires") {
             for (label, span) in string_list(&mut cx, rw, "remove_wires") {
                 let before = wires_nodes.len();
@@ -763,24 +764,36 @@ pub fn load_with_distributions(
         }
     }
 
-    // Metrics.
+    // Metrics: `key = "block.port"` for a preset, `[metrics.NAME]` tables.
     let mut metrics = Vec::new();
+    let mut metric_defs = Vec::new();
     for (k, v) in &metrics_nodes {
-        if !METRIC_KEYS.contains(&k.name.as_str()) {
-            cx.err(
-                &k.span,
-                format!("unknown metric `{}`{}", k.name, hint(&k.name, METRIC_KEYS)),
-            );
+        if v.as_table().is_some() {
+            let mut v = v.clone();
+            substitute(&mut cx, &mut v, &lookup);
+            let mut errs = vec![];
+            if let Some(d) =
+                crate::metrics::parse_metric_table(k, &v, &mut |s, m| errs.push((s.clone(), m)))
+            {
+                metric_defs.push(d);
+            }
+            for (s, m) in errs {
+                cx.err(&s, m);
+            }
             continue;
         }
         match v.as_str().and_then(split_port) {
             Some(p) => metrics.push((k.name.clone(), p, v.span.clone())),
             None => cx.err(
                 &v.span,
-                format!("metric `{}` must name a port as \"block.port\"", k.name),
+                format!(
+                    "metric `{}` must name a port as \"block.port\" (a preset key) or be a table [metrics.{}] with signal = \"block.port\"",
+                    k.name, k.name
+                ),
             ),
         }
     }
+    let ablate_baseline = parse_ablate(&mut cx, root.get("ablate"), &variant_names);
 
     // Record.
     let record = match root.get("record") {
@@ -826,9 +839,54 @@ pub fn load_with_distributions(
         wires,
         loops,
         metrics,
+        metric_defs,
+        ablate_baseline,
         record,
         variant_names,
     })
+}
+
+/// `[ablate]`: `baseline = "VARIANT"`, which must be a variant of the file.
+fn parse_ablate(
+    cx: &mut Ctx,
+    node: Option<&Node>,
+    variants: &[String],
+) -> Option<(String, Range<usize>)> {
+    let node = node?;
+    let Some(t) = node.as_table() else {
+        cx.err(&node.span, "[ablate] must be a table");
+        return None;
+    };
+    for (k, _) in t {
+        if k.name != "baseline" {
+            cx.err(
+                &k.span,
+                format!(
+                    "[ablate]: unknown key `{}`{}",
+                    k.name,
+                    hint(&k.name, ["baseline"])
+                ),
+            );
+        }
+    }
+    let b = node.get("baseline")?;
+    match b.as_str() {
+        Some(s) if variants.iter().any(|v| v == s) => Some((s.to_string(), b.span.clone())),
+        Some(s) => {
+            cx.err(
+                &b.span,
+                format!(
+                    "[ablate] baseline: no variant `{s}`{}",
+                    hint(s, variants.iter().map(String::as_str))
+                ),
+            );
+            None
+        }
+        None => {
+            cx.err(&b.span, "[ablate] baseline must name a variant as a string");
+            None
+        }
+    }
 }
 
 fn set_param(cx: &mut Ctx, params: &mut [(Key, Node)], k: &Key, val: Node) {

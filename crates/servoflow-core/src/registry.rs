@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 
 use crate::block::Block;
+use crate::metrics::{MetricPreset, PresetKey};
 use crate::params::{ParamSpec, ParamValues, Params};
 
 /// Why a block could not be built from its parameters. When the fault lies with one parameter
@@ -126,6 +127,7 @@ impl BlockType {
 #[derive(Default)]
 pub struct Registry {
     types: BTreeMap<&'static str, BlockType>,
+    presets: Vec<MetricPreset>,
 }
 
 impl Registry {
@@ -158,5 +160,33 @@ impl Registry {
     /// All types, sorted by name.
     pub fn types(&self) -> impl Iterator<Item = &BlockType> {
         self.types.values()
+    }
+
+    /// Adds a metric preset: its `[metrics] key = "block.port"` keys become valid in pipeline
+    /// files and expand into its metrics. A key registered twice (by any preset) is a
+    /// programming error and panics at start-up, naming it.
+    pub fn register_metric_preset(&mut self, p: MetricPreset) -> &mut Self {
+        for k in &p.keys {
+            assert!(
+                self.metric_key(k.name).is_none(),
+                "metric key `{}` is registered twice",
+                k.name
+            );
+        }
+        self.presets.push(p);
+        self
+    }
+
+    /// The registered metric presets, in registration order.
+    pub fn metric_presets(&self) -> &[MetricPreset] {
+        &self.presets
+    }
+
+    /// The preset (by index) and key called `name`.
+    pub fn metric_key(&self, name: &str) -> Option<(usize, &PresetKey)> {
+        self.presets
+            .iter()
+            .enumerate()
+            .find_map(|(i, p)| p.keys.iter().find(|k| k.name == name).map(|k| (i, k)))
     }
 }

@@ -24,6 +24,7 @@ pub mod disturbance_observer;
 pub mod foe;
 pub mod ibvs_law;
 pub mod interaction;
+pub mod metrics;
 pub mod velocity_fusion;
 
 pub use depth_observer::DepthObserver;
@@ -34,8 +35,10 @@ pub use velocity_fusion::VelocityFusion;
 
 use servoflow_core::Registry;
 
-/// Registers this crate's block types.
+/// Registers this crate's block types and its metric preset (the `[metrics]` keys `error`,
+/// `true_depth`, `depth_estimate`, `true_target_velocity`, `target_velocity_estimate`).
 pub fn register(reg: &mut Registry) {
+    reg.register_metric_preset(metrics::preset());
     reg.register(ibvs_law::block_type());
     reg.register(depth_observer::block_type());
     reg.register(constant_depth::block_type());
