@@ -686,6 +686,36 @@ mod tests {
     }
 
     #[test]
+    fn a_stateful_block_at_a_slower_period_updates_on_its_own_ticks_only() {
+        // A unit delay at 25 Hz in a 100 Hz loop samples a 100 Hz ramp: it is active on ticks
+        // 0, 4, 8, … only. At its active tick m it outputs what it stored at its previous active
+        // tick, ramp(m − 4) (0 at m = 0), and holds that output until tick m + 3. Checks values, not
+        // determinism: a scheduler that never updated slower blocks would output zeros throughout.
+        let mut s = sim(
+            "[run]\ndt = 0.01\nduration = 0.2\n\
+             [blocks.c]\ntype = \"constant\"\nvalue = 1.0\n\
+             [blocks.acc]\ntype = \"unit_delay\"\n\
+             [blocks.sum]\ntype = \"sum\"\n\
+             [blocks.slow]\ntype = \"unit_delay\"\nsample_period = 0.04\n\
+             [[wire]]\nfrom = \"c.out\"\nto = \"sum.a\"\n\
+             [[wire]]\nfrom = \"acc.out\"\nto = \"sum.b\"\n\
+             [[wire]]\nfrom = \"sum.out\"\nto = \"acc.in\"\n\
+             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n",
+        );
+        s.run(&mut |_, _| {}).unwrap();
+        let cols = s.columns();
+        let col = |name: &str| cols.iter().position(|c| c == name).unwrap();
+        let (ramp, slow) = (col("acc.out"), col("slow.out"));
+        let rows: Vec<&[f64]> = s.data().chunks(cols.len()).collect();
+        for (k, r) in rows.iter().enumerate() {
+            assert_eq!(r[ramp], k as f64, "ramp at tick {k}");
+            let m = (k / 4) * 4; // its last active tick
+            let want = if m < 4 { 0.0 } else { (m - 4) as f64 };
+            assert_eq!(r[slow], want, "slow delay at tick {k}");
+        }
+    }
+
+    #[test]
     fn a_sample_period_that_is_not_a_multiple_of_dt_is_an_error() {
         let mut reg = Registry::new();
         crate::std_blocks::register(&mut reg);
