@@ -1,0 +1,112 @@
+//! Joint-space control: resolved rate `q̇ = (cVe eJe)⁺ ν` with damped least squares near
+//! singularities, and ViSP's joint-space IBVS `q̇ = (L cVe eJe)⁺ K e` (`EYEINHAND_L_cVe_eJe`,
+//! arm.md §1).
+
+use nalgebra::{DMatrix, DVector, Dyn, Matrix6, OMatrix, SymmetricEigen, Vector6, U6};
+
+use crate::Joints;
+
+/// When and how much damped least squares damps the resolved rate.
+///
+/// With `σ_min` the smallest singular value of `J = cVe eJe`: for `σ_min ≥ sigma_switch` the law
+/// is the plain inverse `J⁻¹ ν` (ViSP's); below it the damping factor grows continuously,
+/// `λ² = lambda_max² (1 − (σ_min / sigma_switch)²)`, and `q̇ = Σ_i v_i σ_i / (σ_i² + λ²) u_iᵀ ν`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DampingPolicy {
+    /// σ_min below which damping switches on (singular values of `cVe eJe`, mixed m / rad units).
+    pub sigma_switch: f64,
+    /// The damping factor λ reached at σ_min = 0.
+    pub lambda_max: f64,
+}
+
+impl Default for DampingPolicy {
+    /// `sigma_switch = 0.02`, `lambda_max = 0.05`: the Viper 850's workspace away from its
+    /// singular configurations has σ_min ≳ 0.05 (the tutorial run stays above 0.1).
+    fn default() -> Self {
+        DampingPolicy { sigma_switch: 0.02, lambda_max: 0.05 }
+    }
+}
+
+/// What a resolved-rate solve saw.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RateReport {
+    /// Smallest singular value of the Jacobian solved.
+    pub sigma_min: f64,
+    /// Largest singular value.
+    pub sigma_max: f64,
+    /// The damping factor λ used (0 = plain inverse); > 0 means "singularity neared".
+    pub damping: f64,
+}
+
+/// Resolved rate `q̇ = (cVe eJe)⁺ ν` (rad/s) for a camera twist `ν = (v, ω)` (m/s, rad/s) in the
+/// camera frame; `c_j_e` is `cVe · eJe(q)`. Damped per `policy`. Allocation-free.
+pub fn resolved_rate(c_j_e: &Matrix6<f64>, nu: &Vector6<f64>, policy: &DampingPolicy) -> (Joints, RateReport) {
+    let svd = c_j_e.svd(true, true);
+    let (u, vt) = match (svd.u, svd.v_t) {
+        (Some(u), Some(vt)) => (u, vt),
+        _ => return (Joints::zeros(), RateReport { sigma_min: 0.0, sigma_max: 0.0, damping: f64::INFINITY }),
+    };
+    let s = svd.singular_values;
+    let sigma_min = s.min();
+    let lambda2 = if sigma_min < policy.sigma_switch {
+        policy.lambda_max.powi(2) * (1.0 - (sigma_min / policy.sigma_switch).powi(2))
+    } else {
+        0.0
+    };
+    let mut qdot = Joints::zeros();
+    for i in 0..6 {
+        let d = s[i] * s[i] + lambda2;
+        if d > 0.0 {
+            let c = s[i] / d * u.column(i).dot(nu);
+            qdot += vt.row(i).transpose() * c;
+        }
+    }
+    (qdot, RateReport { sigma_min, sigma_max: s.max(), damping: lambda2.sqrt() })
+}
+
+/// Joint-space IBVS `q̇ = (L · cVe · eJe)⁺ K e` (arm.md §1, ViSP's `EYEINHAND_L_cVe_eJe`) with a
+/// buffer sized once for N points.
+///
+/// The pseudo-inverse drops singular values below `1e-6 ×` the largest (ViSP's default,
+/// multipoint.md §2). It is computed from the 6×6 Gram matrix `JᵀJ = V Σ² Vᵀ` (`J⁺ = V Σ⁻² Vᵀ Jᵀ`,
+/// the same matrix as the SVD's `V Σ⁻¹ Uᵀ`), so the call does not allocate.
+#[derive(Debug, Clone)]
+pub struct JointIbvs {
+    j_q: OMatrix<f64, Dyn, U6>,
+    /// Relative singular-value threshold of the pseudo-inverse (default 1e-6).
+    pub rel_threshold: f64,
+}
+
+impl JointIbvs {
+    /// A solver for `rows = 2N` feature rows.
+    pub fn new(rows: usize) -> Self {
+        JointIbvs { j_q: OMatrix::<f64, Dyn, U6>::zeros(rows), rel_threshold: 1e-6 }
+    }
+
+    /// `q̇ = (L · c_j_e)⁺ · ke` (rad/s), with `L` the 2N×6 interaction matrix (1/s per camera
+    /// twist unit; px or normalized, matching `ke`), `c_j_e = cVe · eJe(q)` and `ke = K e` (2N).
+    /// Returns q̇ and the rank kept.
+    ///
+    /// # Panics
+    /// If `L` is not `rows × 6` or `ke` not `rows` long (a wiring error of the caller).
+    pub fn rate(&mut self, l: &DMatrix<f64>, c_j_e: &Matrix6<f64>, ke: &DVector<f64>) -> (Joints, usize) {
+        assert!(l.nrows() == self.j_q.nrows() && l.ncols() == 6 && ke.len() == l.nrows(), "JointIbvs: L must be {}×6 and K e {} long", self.j_q.nrows(), self.j_q.nrows());
+        self.j_q.gemm(1.0, l, c_j_e, 0.0);
+        let gram: Matrix6<f64> = self.j_q.tr_mul(&self.j_q);
+        let b: Vector6<f64> = self.j_q.tr_mul(ke);
+        let eig = SymmetricEigen::new(gram);
+        let mu_max = eig.eigenvalues.max();
+        let cut = mu_max * self.rel_threshold * self.rel_threshold;
+        let mut qdot = Joints::zeros();
+        let mut rank = 0;
+        for i in 0..6 {
+            let mu = eig.eigenvalues[i];
+            if mu > cut && mu > 0.0 {
+                let v = eig.eigenvectors.column(i);
+                qdot += v * (v.dot(&b) / mu);
+                rank += 1;
+            }
+        }
+        (qdot, rank)
+    }
+}
