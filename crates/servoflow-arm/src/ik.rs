@@ -155,18 +155,13 @@ fn dls(chain: &SerialChain, target: &Isometry3<f64>, seed: Joints) -> Option<Joi
 
 impl Arm {
     /// Every IK solution of a flange pose `fMe` (base frame), those within the joint limits
-    /// (a solution is also tried shifted by ±2π per joint when the range allows), and the nearest
+    /// (a joint outside its range is tried shifted by ±2π), and the nearest
     /// to `rest` with `ik_weights`. Errors when no solution lies within the limits.
     pub fn ik_flange(&self, f_m_e: &Isometry3<f64>) -> Result<IkSolutions, ArmError> {
-        let (all, method) = match (&self.chain.dh, &self.chain.dh_flange) {
-            (Some(rows), Some(fl)) if analytic_pattern(rows) => {
-                (analytic(rows, *fl, f_m_e), IkMethod::Analytic)
-            }
-            _ => (self.numeric_all(f_m_e), IkMethod::Numeric),
-        };
+        let (all, method) = self.ik_flange_all(f_m_e);
         let mut valid: Vec<Joints> = Vec::new();
         for q in &all {
-            for cand in self.shifts_within_limits(q) {
+            if let Some(cand) = self.within_limits(q) {
                 if !valid.iter().any(|v| (v - cand).amax() < 1e-9) {
                     valid.push(cand);
                 }
@@ -183,6 +178,17 @@ impl Arm {
             .min_by(|&a, &b| cost(&valid[a]).total_cmp(&cost(&valid[b])))
             .unwrap_or(0);
         Ok(IkSolutions { all, valid, nearest, method })
+    }
+
+    /// Every IK solution of a flange pose `fMe`, joint limits ignored, angles in (−π, π], and
+    /// the method used. Empty when the pose is out of reach.
+    pub fn ik_flange_all(&self, f_m_e: &Isometry3<f64>) -> (Vec<Joints>, IkMethod) {
+        match (&self.chain.dh, &self.chain.dh_flange) {
+            (Some(rows), Some(fl)) if analytic_pattern(rows) => {
+                (analytic(rows, *fl, f_m_e), IkMethod::Analytic)
+            }
+            _ => (self.numeric_all(f_m_e), IkMethod::Numeric),
+        }
     }
 
     /// IK of a requested camera pose `fMc`: solves `fMe = fMc · eMc⁻¹` (see [`Arm::ik_flange`]).
@@ -214,33 +220,18 @@ impl Arm {
         out
     }
 
-    /// The variants of `q` (each joint shifted by −2π, 0 or +2π) that lie within the limits.
-    fn shifts_within_limits(&self, q: &Joints) -> Vec<Joints> {
-        let mut per_joint: Vec<Vec<f64>> = Vec::with_capacity(DOF);
+    /// `q` brought within the limits joint by joint: a joint outside its range is shifted by ±2π
+    /// when that lands inside (a range wider than (−π, π], e.g. −40°..270°); `None` if a joint
+    /// cannot be. One representative per solution, as ViSP counts them.
+    fn within_limits(&self, q: &Joints) -> Option<Joints> {
+        let mut out = *q;
         for i in 0..DOF {
-            let c: Vec<f64> = [-2.0 * PI, 0.0, 2.0 * PI]
+            let (lo, hi) = (self.limits.min[i], self.limits.max[i]);
+            out[i] = [0.0, -2.0 * PI, 2.0 * PI]
                 .iter()
                 .map(|s| q[i] + s)
-                .filter(|x| *x >= self.limits.min[i] && *x <= self.limits.max[i])
-                .collect();
-            if c.is_empty() {
-                return Vec::new();
-            }
-            per_joint.push(c);
+                .find(|x| *x >= lo && *x <= hi)?;
         }
-        let mut out = vec![Joints::zeros()];
-        for (i, c) in per_joint.iter().enumerate() {
-            out = out
-                .iter()
-                .flat_map(|base| {
-                    c.iter().map(move |x| {
-                        let mut v = *base;
-                        v[i] = *x;
-                        v
-                    })
-                })
-                .collect();
-        }
-        out
+        Some(out)
     }
 }
