@@ -91,9 +91,22 @@ impl JointIbvs {
     /// If `L` is not `rows × 6` or `ke` not `rows` long (a wiring error of the caller).
     pub fn rate(&mut self, l: &DMatrix<f64>, c_j_e: &Matrix6<f64>, ke: &DVector<f64>) -> (Joints, usize) {
         assert!(l.nrows() == self.j_q.nrows() && l.ncols() == 6 && ke.len() == l.nrows(), "JointIbvs: L must be {}×6 and K e {} long", self.j_q.nrows(), self.j_q.nrows());
-        self.j_q.gemm(1.0, l, c_j_e, 0.0);
-        let gram: Matrix6<f64> = self.j_q.tr_mul(&self.j_q);
-        let b: Vector6<f64> = self.j_q.tr_mul(ke);
+        // Plain loops: nalgebra's mixed dynamic/static products allocate a temporary.
+        let mut gram = Matrix6::<f64>::zeros();
+        let mut b = Vector6::<f64>::zeros();
+        for r in 0..l.nrows() {
+            let mut row = [0.0; 6];
+            for (c, x) in row.iter_mut().enumerate() {
+                *x = (0..6).map(|k| l[(r, k)] * c_j_e[(k, c)]).sum();
+                self.j_q[(r, c)] = *x;
+            }
+            for i in 0..6 {
+                b[i] += row[i] * ke[r];
+                for j in 0..6 {
+                    gram[(i, j)] += row[i] * row[j];
+                }
+            }
+        }
         let eig = SymmetricEigen::new(gram);
         let mu_max = eig.eigenvalues.max();
         let cut = mu_max * self.rel_threshold * self.rel_threshold;

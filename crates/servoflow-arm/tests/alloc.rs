@@ -1,0 +1,74 @@
+//! The per-tick calls do not allocate (a counting global allocator around them).
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{DVector, Vector6};
+use servoflow_arm::{resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwards the caller's layout contract to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn fk_jacobian_rates_and_step_are_allocation_free() {
+    let arm = Arm::viper850().unwrap();
+    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
+    let mut ibvs = JointIbvs::new(8);
+    let l = common::interaction(&DVector::from_element(8, 0.1), &[1.0, 1.1, 1.2, 1.3]);
+    let ke = DVector::from_element(8, 0.01);
+    let policy = DampingPolicy::default();
+    let mut q = common::deg([20.0, -70.0, 140.0, 10.0, 80.0, 5.0]);
+    let nu = Vector6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.01);
+    let before = ALLOCS.load(Ordering::Relaxed);
+    let mut acc = Joints::zeros();
+    for _ in 0..100 {
+        let (f_m_c, cje) = arm.fmc_cje(&q);
+        let (qd, _) = resolved_rate(&cje, &nu, &policy);
+        let (qd2, _) = ibvs.rate(&l, &cje, &ke);
+        acc += qd + qd2 + f_m_c.translation.vector.fixed_rows::<3>(0).push(0.0).push(0.0).push(0.0);
+        stepper.step(&mut q, &qd, 0.01);
+        acc[0] += arm.manipulability(&q);
+    }
+    let after = ALLOCS.load(Ordering::Relaxed);
+    let c = |f: &mut dyn FnMut()| {
+        let b = ALLOCS.load(Ordering::Relaxed);
+        f();
+        ALLOCS.load(Ordering::Relaxed) - b
+    };
+    let (_, cje) = arm.fmc_cje(&q);
+    let per_call = [
+        c(&mut || drop(arm.fmc_cje(&q))),
+        c(&mut || drop(resolved_rate(&cje, &nu, &policy))),
+        c(&mut || drop(ibvs.rate(&l, &cje, &ke))),
+        c(&mut || drop(stepper.step(&mut q, &nu, 0.01))),
+        c(&mut || drop(arm.manipulability(&q))),
+    ];
+    assert_eq!(per_call, [0; 5], "allocations per call: fk+J, resolved rate, joint IBVS, step, manipulability");
+    eprintln!(
+        "fk {} rr {} ibvs {} step {} manip {}",
+        c(&mut || { arm.fmc_cje(&q); }),
+        c(&mut || { resolved_rate(&cje, &nu, &policy); }),
+        c(&mut || { ibvs.rate(&l, &cje, &ke); }),
+        c(&mut || { stepper.step(&mut q, &nu, 0.01); }),
+        c(&mut || { arm.manipulability(&q); })
+    );
+    assert!(acc.iter().all(|x| x.is_finite()));
+    assert_eq!(after - before, 0, "{} allocations in 100 ticks", after - before);
+}
