@@ -9,7 +9,7 @@ use std::hint::black_box;
 fn bench(c: &mut Criterion) {
     let arm = Arm::viper850().expect("built-in viper850");
     let policy = DampingPolicy::default();
-    let q = Joints::from_fn(|i, _| [41.07, -83.9, 135.7, -9.5, 138.6, -15.0][i].to_radians());
+    let q = Joints::from_fn(|i, _| [41.07f64, -83.9, 135.7, -9.5, 138.6, -15.0][i].to_radians());
     let nu = Vector6::new(0.01, -0.04, -0.06, 0.07, 0.001, 0.5);
     c.bench_function("arm_kinematics_per_tick", |b| {
         b.iter(|| {

@@ -8,32 +8,33 @@ use crate::Joints;
 
 /// When and how much damped least squares damps the resolved rate.
 ///
-/// With `σ_min` the smallest singular value of `J = cVe eJe`: for `σ_min ≥ sigma_switch` the law
-/// is the plain inverse `J⁻¹ ν` (ViSP's); below it the damping factor grows continuously,
-/// `λ² = lambda_max² (1 − (σ_min / sigma_switch)²)`, and `q̇ = Σ_i v_i σ_i / (σ_i² + λ²) u_iᵀ ν`.
+/// The switch is on the manipulability `w = |det(cVe eJe)| = |det eJe| = Π σ_i` (`|det cVe| = 1`),
+/// which an LU factorisation gives for free: for `w ≥ w_switch` the law is the plain inverse
+/// `(cVe eJe)⁻¹ ν` (ViSP's, exact); below it the damping grows continuously from 0,
+/// `λ² = lambda_max² (1 − w / w_switch)²`, and `q̇ = Σ_i v_i σ_i / (σ_i² + λ²) u_iᵀ ν` (SVD,
+/// Nakamura–Hanafusa damped least squares).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DampingPolicy {
-    /// σ_min below which damping switches on (singular values of `cVe eJe`, mixed m / rad units).
-    pub sigma_switch: f64,
-    /// The damping factor λ reached at σ_min = 0.
+    /// Manipulability below which damping switches on (units of `det eJe`: m³).
+    pub w_switch: f64,
+    /// The damping factor λ reached at w = 0.
     pub lambda_max: f64,
 }
 
 impl Default for DampingPolicy {
-    /// `sigma_switch = 0.02`, `lambda_max = 0.05`: the Viper 850's workspace away from its
-    /// singular configurations has σ_min ≳ 0.05 (the tutorial run stays above 0.1).
+    /// `w_switch = 2e-3` m³, `lambda_max = 0.05`. On the Viper 850, w = 0.0207 m³ at the tutorial
+    /// start; at q = (20, −70, 140, 10, q5, 5)° w = 0.0506 |sin q5| m³, so damping acts within
+    /// ~2.3° of the wrist singularity q5 = 0 there.
     fn default() -> Self {
-        DampingPolicy { sigma_switch: 0.02, lambda_max: 0.05 }
+        DampingPolicy { w_switch: 2e-3, lambda_max: 0.05 }
     }
 }
 
 /// What a resolved-rate solve saw.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RateReport {
-    /// Smallest singular value of the Jacobian solved.
-    pub sigma_min: f64,
-    /// Largest singular value.
-    pub sigma_max: f64,
+    /// Manipulability `w = |det(cVe eJe)|` (m³).
+    pub manipulability: f64,
     /// The damping factor λ used (0 = plain inverse); > 0 means "singularity neared".
     pub damping: f64,
 }
@@ -41,27 +42,26 @@ pub struct RateReport {
 /// Resolved rate `q̇ = (cVe eJe)⁺ ν` (rad/s) for a camera twist `ν = (v, ω)` (m/s, rad/s) in the
 /// camera frame; `c_j_e` is `cVe · eJe(q)`. Damped per `policy`. Allocation-free.
 pub fn resolved_rate(c_j_e: &Matrix6<f64>, nu: &Vector6<f64>, policy: &DampingPolicy) -> (Joints, RateReport) {
-    let svd = c_j_e.svd(true, true);
-    let (u, vt) = match (svd.u, svd.v_t) {
-        (Some(u), Some(vt)) => (u, vt),
-        _ => return (Joints::zeros(), RateReport { sigma_min: 0.0, sigma_max: 0.0, damping: f64::INFINITY }),
-    };
-    let s = svd.singular_values;
-    let sigma_min = s.min();
-    let lambda2 = if sigma_min < policy.sigma_switch {
-        policy.lambda_max.powi(2) * (1.0 - (sigma_min / policy.sigma_switch).powi(2))
-    } else {
-        0.0
-    };
-    let mut qdot = Joints::zeros();
-    for i in 0..6 {
-        let d = s[i] * s[i] + lambda2;
-        if d > 0.0 {
-            let c = s[i] / d * u.column(i).dot(nu);
-            qdot += vt.row(i).transpose() * c;
+    let lu = c_j_e.lu();
+    let w = lu.determinant().abs();
+    if w >= policy.w_switch {
+        if let Some(qdot) = lu.solve(nu) {
+            return (qdot, RateReport { manipulability: w, damping: 0.0 });
         }
     }
-    (qdot, RateReport { sigma_min, sigma_max: s.max(), damping: lambda2.sqrt() })
+    let lambda2 = policy.lambda_max.powi(2) * (1.0 - (w / policy.w_switch).min(1.0)).powi(2);
+    let svd = c_j_e.svd(true, true);
+    let mut qdot = Joints::zeros();
+    if let (Some(u), Some(vt)) = (svd.u, svd.v_t) {
+        let s = svd.singular_values;
+        for i in 0..6 {
+            let d = s[i] * s[i] + lambda2;
+            if d > 0.0 {
+                qdot += vt.row(i).transpose() * (s[i] / d * u.column(i).dot(nu));
+            }
+        }
+    }
+    (qdot, RateReport { manipulability: w, damping: lambda2.sqrt() })
 }
 
 /// Joint-space IBVS `q̇ = (L · cVe · eJe)⁺ K e` (arm.md §1, ViSP's `EYEINHAND_L_cVe_eJe`) with a

@@ -54,21 +54,23 @@ fn fk_jacobian_rates_and_step_are_allocation_free() {
     };
     let (_, cje) = arm.fmc_cje(&q);
     let per_call = [
-        c(&mut || drop(arm.fmc_cje(&q))),
-        c(&mut || drop(resolved_rate(&cje, &nu, &policy))),
-        c(&mut || drop(ibvs.rate(&l, &cje, &ke))),
-        c(&mut || drop(stepper.step(&mut q, &nu, 0.01))),
-        c(&mut || drop(arm.manipulability(&q))),
+        c(&mut || {
+            std::hint::black_box(arm.fmc_cje(&q));
+        }),
+        c(&mut || {
+            std::hint::black_box(resolved_rate(&cje, &nu, &policy));
+        }),
+        c(&mut || {
+            std::hint::black_box(ibvs.rate(&l, &cje, &ke));
+        }),
+        c(&mut || {
+            std::hint::black_box(stepper.step(&mut q, &nu, 0.01));
+        }),
+        c(&mut || {
+            std::hint::black_box(arm.manipulability(&q));
+        }),
     ];
     assert_eq!(per_call, [0; 5], "allocations per call: fk+J, resolved rate, joint IBVS, step, manipulability");
-    eprintln!(
-        "fk {} rr {} ibvs {} step {} manip {}",
-        c(&mut || { arm.fmc_cje(&q); }),
-        c(&mut || { resolved_rate(&cje, &nu, &policy); }),
-        c(&mut || { ibvs.rate(&l, &cje, &ke); }),
-        c(&mut || { stepper.step(&mut q, &nu, 0.01); }),
-        c(&mut || { arm.manipulability(&q); })
-    );
     assert!(acc.iter().all(|x| x.is_finite()));
     assert_eq!(after - before, 0, "{} allocations in 100 ticks", after - before);
 }
