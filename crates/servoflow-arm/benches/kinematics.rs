@@ -3,7 +3,9 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use nalgebra::{DMatrix, DVector, Vector6};
-use servoflow_arm::{resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy};
+use servoflow_arm::{
+    resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy,
+};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

@@ -148,7 +148,8 @@ pub fn twist_transform(a_m_b: &Isometry3<f64>) -> Matrix6<f64> {
     let t = a_m_b.translation.vector;
     let mut v = Matrix6::zeros();
     v.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
-    v.fixed_view_mut::<3, 3>(0, 3).copy_from(&(t.cross_matrix() * r));
+    v.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(t.cross_matrix() * r));
     v.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
     v
 }

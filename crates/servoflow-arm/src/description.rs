@@ -155,7 +155,11 @@ impl Arm {
 
     /// The built-in Viper 850 from its URDF (same kinematics as [`Arm::viper850`], numeric IK).
     pub fn viper850_urdf() -> Result<Arm, ArmError> {
-        Arm::from_urdf_str(VIPER850_URDF, "<builtin viper850.urdf>", &UrdfOptions::default())
+        Arm::from_urdf_str(
+            VIPER850_URDF,
+            "<builtin viper850.urdf>",
+            &UrdfOptions::default(),
+        )
     }
 
     /// Loads a `.toml` description or a `.urdf` file (by extension).
@@ -194,19 +198,47 @@ impl Arm {
         });
         let (chain, mut e_m_c, mut limits, mut qdot_max) = match (&t.dh, &t.urdf) {
             (Some(_), Some(_)) => return Err(bad("give either `dh` or `urdf`, not both".into())),
-            (None, None) => return Err(bad("missing the kinematics: add `[[dh]]` rows or `urdf = \"FILE\"`".into())),
+            (None, None) => {
+                return Err(bad(
+                    "missing the kinematics: add `[[dh]]` rows or `urdf = \"FILE\"`".into(),
+                ))
+            }
             (Some(rows), None) => {
-                let rows: [DhRow; DOF] = rows.iter().map(dh_row).collect::<Vec<_>>().try_into().map_err(
-                    |v: Vec<DhRow>| bad(format!("`dh` has {} rows; a 6R arm needs exactly 6", v.len())),
-                )?;
-                let flange = t.flange.as_ref().map(dh_row).unwrap_or(DhRow { a: 0.0, d: 0.0, alpha: 0.0, theta_offset: 0.0 });
+                let rows: [DhRow; DOF] = rows
+                    .iter()
+                    .map(dh_row)
+                    .collect::<Vec<_>>()
+                    .try_into()
+                    .map_err(|v: Vec<DhRow>| {
+                        bad(format!(
+                            "`dh` has {} rows; a 6R arm needs exactly 6",
+                            v.len()
+                        ))
+                    })?;
+                let flange = t.flange.as_ref().map(dh_row).unwrap_or(DhRow {
+                    a: 0.0,
+                    d: 0.0,
+                    alpha: 0.0,
+                    theta_offset: 0.0,
+                });
                 let inf = Joints::repeat(f64::INFINITY);
-                let lim = JointLimits { min: -inf, max: inf };
-                (SerialChain::from_dh(&rows, flange), Isometry3::identity(), lim, Joints::repeat(f64::INFINITY))
+                let lim = JointLimits {
+                    min: -inf,
+                    max: inf,
+                };
+                (
+                    SerialChain::from_dh(&rows, flange),
+                    Isometry3::identity(),
+                    lim,
+                    Joints::repeat(f64::INFINITY),
+                )
             }
             (None, Some(file)) => {
                 let p = dir.unwrap_or(Path::new(".")).join(file);
-                let text = std::fs::read_to_string(&p).map_err(|source| ArmError::Io { path: p.clone(), source })?;
+                let text = std::fs::read_to_string(&p).map_err(|source| ArmError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
                 let opts = UrdfOptions {
                     base_link: t.base_link.clone(),
                     end_effector_link: t.end_effector_link.clone(),
@@ -254,7 +286,7 @@ impl Arm {
             message,
         };
         for i in 0..DOF {
-            if !(limits.min[i] < limits.max[i]) {
+            if limits.min[i].is_nan() || limits.max[i].is_nan() || limits.min[i] >= limits.max[i] {
                 return Err(invalid(format!(
                     "joint {} has min {} ≥ max {} (rad)",
                     i + 1,
@@ -262,8 +294,12 @@ impl Arm {
                     limits.max[i]
                 )));
             }
-            if !(qdot_max[i] > 0.0) {
-                return Err(invalid(format!("joint {} has q̇_max {} ≤ 0 rad/s", i + 1, qdot_max[i])));
+            if qdot_max[i].is_nan() || qdot_max[i] <= 0.0 {
+                return Err(invalid(format!(
+                    "joint {} has q̇_max {} ≤ 0 rad/s",
+                    i + 1,
+                    qdot_max[i]
+                )));
             }
         }
         let rest = rest.unwrap_or_else(|| {
@@ -277,7 +313,7 @@ impl Arm {
             })
         });
         let ik_weights = weights.unwrap_or_else(|| Joints::repeat(1.0));
-        if ik_weights.iter().any(|w| !(*w >= 0.0)) {
+        if ik_weights.iter().any(|w| w.is_nan() || *w < 0.0) {
             return Err(invalid("`ik_weights` must be ≥ 0".into()));
         }
         Ok(Arm {

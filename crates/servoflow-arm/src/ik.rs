@@ -146,7 +146,9 @@ fn dls(chain: &SerialChain, target: &Isometry3<f64>, seed: Joints) -> Option<Joi
         blk.fixed_view_mut::<3, 3>(3, 3).copy_from(&r);
         let j = blk * e_j_e;
         let lambda2 = 1e-6;
-        let dq = j.transpose() * (j * j.transpose() + Matrix6::identity() * lambda2).try_inverse()? * err;
+        let dq = j.transpose()
+            * (j * j.transpose() + Matrix6::identity() * lambda2).try_inverse()?
+            * err;
         let n = dq.norm();
         q += if n > 0.5 { dq * (0.5 / n) } else { dq };
     }
@@ -173,11 +175,20 @@ impl Arm {
                 message: format!("{} solutions, none within the joint limits", all.len()),
             });
         }
-        let cost = |q: &Joints| (q - self.rest).component_mul(&(q - self.rest)).dot(&self.ik_weights);
+        let cost = |q: &Joints| {
+            (q - self.rest)
+                .component_mul(&(q - self.rest))
+                .dot(&self.ik_weights)
+        };
         let nearest = (0..valid.len())
             .min_by(|&a, &b| cost(&valid[a]).total_cmp(&cost(&valid[b])))
             .unwrap_or(0);
-        Ok(IkSolutions { all, valid, nearest, method })
+        Ok(IkSolutions {
+            all,
+            valid,
+            nearest,
+            method,
+        })
     }
 
     /// Every IK solution of a flange pose `fMe`, joint limits ignored, angles in (−π, π], and
@@ -202,7 +213,9 @@ impl Arm {
         let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
         for _ in 0..64 {
             seeds.push(Joints::from_fn(|i, _| {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let u = (state >> 11) as f64 / (1u64 << 53) as f64;
                 let lo = self.limits.min[i].max(-PI);
                 let hi = self.limits.max[i].min(PI);

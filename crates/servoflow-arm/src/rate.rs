@@ -26,7 +26,10 @@ impl Default for DampingPolicy {
     /// start; at q = (20, −70, 140, 10, q5, 5)° w = 0.0506 |sin q5| m³, so damping acts within
     /// ~2.3° of the wrist singularity q5 = 0 there.
     fn default() -> Self {
-        DampingPolicy { w_switch: 2e-3, lambda_max: 0.05 }
+        DampingPolicy {
+            w_switch: 2e-3,
+            lambda_max: 0.05,
+        }
     }
 }
 
@@ -41,12 +44,22 @@ pub struct RateReport {
 
 /// Resolved rate `q̇ = (cVe eJe)⁺ ν` (rad/s) for a camera twist `ν = (v, ω)` (m/s, rad/s) in the
 /// camera frame; `c_j_e` is `cVe · eJe(q)`. Damped per `policy`. Allocation-free.
-pub fn resolved_rate(c_j_e: &Matrix6<f64>, nu: &Vector6<f64>, policy: &DampingPolicy) -> (Joints, RateReport) {
+pub fn resolved_rate(
+    c_j_e: &Matrix6<f64>,
+    nu: &Vector6<f64>,
+    policy: &DampingPolicy,
+) -> (Joints, RateReport) {
     let lu = c_j_e.lu();
     let w = lu.determinant().abs();
     if w >= policy.w_switch {
         if let Some(qdot) = lu.solve(nu) {
-            return (qdot, RateReport { manipulability: w, damping: 0.0 });
+            return (
+                qdot,
+                RateReport {
+                    manipulability: w,
+                    damping: 0.0,
+                },
+            );
         }
     }
     let lambda2 = policy.lambda_max.powi(2) * (1.0 - (w / policy.w_switch).min(1.0)).powi(2);
@@ -61,7 +74,13 @@ pub fn resolved_rate(c_j_e: &Matrix6<f64>, nu: &Vector6<f64>, policy: &DampingPo
             }
         }
     }
-    (qdot, RateReport { manipulability: w, damping: lambda2.sqrt() })
+    (
+        qdot,
+        RateReport {
+            manipulability: w,
+            damping: lambda2.sqrt(),
+        },
+    )
 }
 
 /// Joint-space IBVS `q̇ = (L · cVe · eJe)⁺ K e` (arm.md §1, ViSP's `EYEINHAND_L_cVe_eJe`) with a
@@ -80,7 +99,10 @@ pub struct JointIbvs {
 impl JointIbvs {
     /// A solver for `rows = 2N` feature rows.
     pub fn new(rows: usize) -> Self {
-        JointIbvs { j_q: OMatrix::<f64, Dyn, U6>::zeros(rows), rel_threshold: 1e-6 }
+        JointIbvs {
+            j_q: OMatrix::<f64, Dyn, U6>::zeros(rows),
+            rel_threshold: 1e-6,
+        }
     }
 
     /// `q̇ = (L · c_j_e)⁺ · ke` (rad/s), with `L` the 2N×6 interaction matrix (1/s per camera
@@ -89,8 +111,18 @@ impl JointIbvs {
     ///
     /// # Panics
     /// If `L` is not `rows × 6` or `ke` not `rows` long (a wiring error of the caller).
-    pub fn rate(&mut self, l: &DMatrix<f64>, c_j_e: &Matrix6<f64>, ke: &DVector<f64>) -> (Joints, usize) {
-        assert!(l.nrows() == self.j_q.nrows() && l.ncols() == 6 && ke.len() == l.nrows(), "JointIbvs: L must be {}×6 and K e {} long", self.j_q.nrows(), self.j_q.nrows());
+    pub fn rate(
+        &mut self,
+        l: &DMatrix<f64>,
+        c_j_e: &Matrix6<f64>,
+        ke: &DVector<f64>,
+    ) -> (Joints, usize) {
+        assert!(
+            l.nrows() == self.j_q.nrows() && l.ncols() == 6 && ke.len() == l.nrows(),
+            "JointIbvs: L must be {}×6 and K e {} long",
+            self.j_q.nrows(),
+            self.j_q.nrows()
+        );
         // Plain loops: nalgebra's mixed dynamic/static products allocate a temporary.
         let mut gram = Matrix6::<f64>::zeros();
         let mut b = Vector6::<f64>::zeros();

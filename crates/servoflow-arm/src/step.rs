@@ -71,7 +71,12 @@ pub struct JointStepper {
 impl JointStepper {
     /// A stepper with the given limits, speed limits (rad/s) and policy.
     pub fn new(limits: JointLimits, qdot_max: Joints, policy: LimitPolicy) -> Self {
-        JointStepper { limits, qdot_max, policy, frozen_on: None }
+        JointStepper {
+            limits,
+            qdot_max,
+            policy,
+            frozen_on: None,
+        }
     }
 
     /// The joint the `Stop` policy is frozen on, if any (0-based).
@@ -99,7 +104,11 @@ impl JointStepper {
         if let Some(j) = self.frozen_on {
             let next = q[j] + dt * v[j];
             if next <= lo[j] || next >= hi[j] {
-                return StepReport { applied_qdot: Joints::zeros(), speed_scale, event: Some(StepEvent::Frozen { joint: j }) };
+                return StepReport {
+                    applied_qdot: Joints::zeros(),
+                    speed_scale,
+                    event: Some(StepEvent::Frozen { joint: j }),
+                };
             }
             self.frozen_on = None;
         }
@@ -133,6 +142,10 @@ impl JointStepper {
             }
         }
         *q = next;
-        StepReport { applied_qdot: v, speed_scale, event }
+        StepReport {
+            applied_qdot: v,
+            speed_scale,
+            event,
+        }
     }
 }

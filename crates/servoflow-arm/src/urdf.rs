@@ -98,7 +98,10 @@ pub(crate) fn chain_from_urdf(
                 .collect();
             match leaves.as_slice() {
                 [one] => one.name.clone(),
-                _ => return Err(err("no `flange` or `tool0` link and several leaf links; set `end_effector_link`".into())),
+                _ => return Err(err(
+                    "no `flange` or `tool0` link and several leaf links; set `end_effector_link`"
+                        .into(),
+                )),
             }
         }
     };
@@ -138,9 +141,9 @@ pub(crate) fn chain_from_urdf(
             }
             ref other => {
                 return Err(err(format!(
-                    "joint `{}` is {other:?}; only revolute, continuous and fixed joints are supported",
-                    j.name
-                )))
+                "joint `{}` is {other:?}; only revolute, continuous and fixed joints are supported",
+                j.name
+            )))
             }
         }
     }
@@ -161,7 +164,10 @@ pub(crate) fn chain_from_urdf(
             .ok_or_else(|| err(format!("camera link `{c}` is not below `{ee}`")))?;
         for j in cj {
             if j.joint_type != urdf_rs::JointType::Fixed {
-                return Err(err(format!("joint `{}` to the camera must be fixed", j.name)));
+                return Err(err(format!(
+                    "joint `{}` to the camera must be fixed",
+                    j.name
+                )));
             }
             e_m_c *= pose(&j.origin);
         }

@@ -6,7 +6,9 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nalgebra::{DVector, Vector6};
-use servoflow_arm::{resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy};
+use servoflow_arm::{
+    resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy,
+};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
@@ -42,7 +44,15 @@ fn fk_jacobian_rates_and_step_are_allocation_free() {
         let (f_m_c, cje) = arm.fmc_cje(&q);
         let (qd, _) = resolved_rate(&cje, &nu, &policy);
         let (qd2, _) = ibvs.rate(&l, &cje, &ke);
-        acc += qd + qd2 + f_m_c.translation.vector.fixed_rows::<3>(0).push(0.0).push(0.0).push(0.0);
+        acc += qd
+            + qd2
+            + f_m_c
+                .translation
+                .vector
+                .fixed_rows::<3>(0)
+                .push(0.0)
+                .push(0.0)
+                .push(0.0);
         stepper.step(&mut q, &qd, 0.01);
         acc[0] += arm.manipulability(&q);
     }
@@ -70,7 +80,15 @@ fn fk_jacobian_rates_and_step_are_allocation_free() {
             std::hint::black_box(arm.manipulability(&q));
         }),
     ];
-    assert_eq!(per_call, [0; 5], "allocations per call: fk+J, resolved rate, joint IBVS, step, manipulability");
+    assert_eq!(
+        per_call, [0; 5],
+        "allocations per call: fk+J, resolved rate, joint IBVS, step, manipulability"
+    );
     assert!(acc.iter().all(|x| x.is_finite()));
-    assert_eq!(after - before, 0, "{} allocations in 100 ticks", after - before);
+    assert_eq!(
+        after - before,
+        0,
+        "{} allocations in 100 ticks",
+        after - before
+    );
 }

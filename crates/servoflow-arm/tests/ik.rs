@@ -6,7 +6,9 @@ mod common;
 use common::{c_m_o0, f_m_o, random_joints};
 use servoflow_arm::{Arm, IkMethod, Joints};
 
-const VISP_Q0_DEG: [f64; 6] = [41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597];
+const VISP_Q0_DEG: [f64; 6] = [
+    41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597,
+];
 
 #[test]
 fn tutorial_start_gives_visp_initial_joints() {
@@ -21,7 +23,12 @@ fn tutorial_start_gives_visp_initial_joints() {
     let q = sol.best();
     for i in 0..6 {
         let d = q[i].to_degrees();
-        assert!((d - VISP_Q0_DEG[i]).abs() < 5e-7, "joint {}: {d:.9}° vs ViSP {}°", i + 1, VISP_Q0_DEG[i]);
+        assert!(
+            (d - VISP_Q0_DEG[i]).abs() < 5e-7,
+            "joint {}: {d:.9}° vs ViSP {}°",
+            i + 1,
+            VISP_Q0_DEG[i]
+        );
     }
     for s in &sol.all {
         let err = (arm.fmc(s).to_homogeneous() - f_m_c0.to_homogeneous()).amax();
@@ -42,7 +49,9 @@ fn analytic_ik_recovers_random_configurations() {
         let (all, method) = arm.ik_flange_all(&target);
         assert_eq!(method, IkMethod::Analytic);
         assert!(!all.is_empty() && all.len() <= 8);
-        let wrapped = |a: f64| (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        let wrapped = |a: f64| {
+            (a + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+        };
         let found = all.iter().any(|c| (c - q).map(wrapped).amax() < 1e-8);
         assert!(found, "q = {q:?} not among {all:?}");
         for c in &all {
@@ -56,12 +65,21 @@ fn numeric_ik_on_the_urdf_finds_the_same_nearest_solution() {
     let urdf = Arm::viper850_urdf().unwrap();
     let dh = Arm::viper850().unwrap();
     // The URDF alone has no rest/weights: take the DH description's (ViSP's).
-    let urdf = Arm { rest: dh.rest, ik_weights: dh.ik_weights, ..urdf };
+    let urdf = Arm {
+        rest: dh.rest,
+        ik_weights: dh.ik_weights,
+        ..urdf
+    };
     let f_m_c0 = f_m_o() * c_m_o0().inverse();
     let num = urdf.ik_camera(&f_m_c0).unwrap();
     assert_eq!(num.method, IkMethod::Numeric);
     let ana = dh.ik_camera(&f_m_c0).unwrap();
-    assert!((num.best() - ana.best()).amax() < 1e-9, "{:?} vs {:?}", num.best(), ana.best());
+    assert!(
+        (num.best() - ana.best()).amax() < 1e-9,
+        "{:?} vs {:?}",
+        num.best(),
+        ana.best()
+    );
     assert_eq!(num.valid.len(), ana.valid.len());
 }
 

@@ -32,17 +32,31 @@ fn damping_switches_on_near_the_wrist_singularity_and_bounds_the_rates() {
         assert!(rep.manipulability < p.w_switch);
         assert!(rep.damping > last_lambda && rep.damping <= p.lambda_max);
         last_lambda = rep.damping;
-        assert!(qdot.amax().is_finite() && qdot.amax() < 0.2 / rep.damping, "q̇ {qdot:?}");
+        assert!(
+            qdot.amax().is_finite() && qdot.amax() < 0.2 / rep.damping,
+            "q̇ {qdot:?}"
+        );
         // Damped least squares: q̇ solves (JᵀJ + λ²I) q̇ = Jᵀ ν.
-        let lhs = (cje.transpose() * cje + nalgebra::Matrix6::identity() * rep.damping.powi(2)) * qdot;
+        let lhs =
+            (cje.transpose() * cje + nalgebra::Matrix6::identity() * rep.damping.powi(2)) * qdot;
         assert!((lhs - cje.transpose() * nu).amax() < 1e-10);
     }
 }
 
 #[test]
 fn damping_is_continuous_at_the_switch() {
-    let p = DampingPolicy { w_switch: 0.5, lambda_max: 0.1 };
-    let j = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::new(1.0, 1.0, 1.0, 1.0, 1.0, 0.5 - 1e-9));
+    let p = DampingPolicy {
+        w_switch: 0.5,
+        lambda_max: 0.1,
+    };
+    let j = nalgebra::Matrix6::from_diagonal(&nalgebra::Vector6::new(
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+        1.0,
+        0.5 - 1e-9,
+    ));
     let nu = nalgebra::Vector6::repeat(1.0);
     let (q_in, rep) = resolved_rate(&j, &nu, &p);
     assert!(rep.damping > 0.0 && rep.damping < 1e-4);
@@ -52,13 +66,21 @@ fn damping_is_continuous_at_the_switch() {
 #[test]
 fn manipulability_figures_quoted_in_the_damping_doc() {
     let arm = Arm::viper850().unwrap();
-    let q0 = deg([41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597]);
+    let q0 = deg([
+        41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597,
+    ]);
     let w0 = arm.manipulability(&q0);
     assert!((w0 - 0.0207).abs() < 5e-5, "tutorial start w = {w0}");
     for q5 in [90.0f64, 10.0, 2.3] {
         let w = arm.manipulability(&deg([20.0, -70.0, 140.0, 10.0, q5, 5.0]));
-        assert!((w - 0.0506 * q5.to_radians().sin()).abs() < 1e-4 * w.max(1e-3) * 10.0, "w at q5 = {q5}° is {w}");
+        assert!(
+            (w - 0.0506 * q5.to_radians().sin()).abs() < 1e-4 * w.max(1e-3) * 10.0,
+            "w at q5 = {q5}° is {w}"
+        );
     }
     let w_edge = arm.manipulability(&deg([20.0, -70.0, 140.0, 10.0, 2.265, 5.0]));
-    assert!((w_edge - DampingPolicy::default().w_switch).abs() < 1e-5, "{w_edge}");
+    assert!(
+        (w_edge - DampingPolicy::default().w_switch).abs() < 1e-5,
+        "{w_edge}"
+    );
 }

@@ -8,7 +8,10 @@ use nalgebra::DVector;
 use servoflow_arm::{Arm, JointIbvs, JointLimits, JointStepper, Joints, LimitPolicy, StepEvent};
 
 fn limits() -> JointLimits {
-    JointLimits { min: Joints::repeat(-1.0), max: Joints::new(1.0, 0.0, 1.0, 1.0, 1.0, 1.0) }
+    JointLimits {
+        min: Joints::repeat(-1.0),
+        max: Joints::new(1.0, 0.0, 1.0, 1.0, 1.0, 1.0),
+    }
 }
 
 #[test]
@@ -33,7 +36,13 @@ fn stop_moves_back_to_the_limit_then_freezes_while_the_step_stays_past() {
     let mut q = q0;
     let cmd = Joints::new(0.2, 0.5, -0.1, 0.0, 0.0, 0.0);
     let rep = st.step(&mut q, &cmd, 0.04);
-    assert_eq!(rep.event, Some(StepEvent::LimitReached { joint: 1, upper: true }));
+    assert_eq!(
+        rep.event,
+        Some(StepEvent::LimitReached {
+            joint: 1,
+            upper: true
+        })
+    );
     assert_eq!(q[1], 0.0, "joint 2 sits exactly on its limit");
     // Every joint moved back along q̇: 0.02 s of motion instead of 0.04 s.
     assert!((q - (q0 + cmd * 0.02)).amax() < 1e-15, "{q:?}");
@@ -64,13 +73,22 @@ fn clamp_holds_only_the_crossing_joint() {
     let mut q = q0;
     let cmd = Joints::new(0.2, 0.5, -0.1, 0.0, 0.0, 0.0);
     let rep = st.step(&mut q, &cmd, 0.04);
-    assert_eq!(rep.event, Some(StepEvent::LimitReached { joint: 1, upper: true }));
+    assert_eq!(
+        rep.event,
+        Some(StepEvent::LimitReached {
+            joint: 1,
+            upper: true
+        })
+    );
     assert_eq!(q[1], 0.0);
     assert!((q[0] - (0.1 + 0.2 * 0.04)).abs() < 1e-15 && (q[2] - (0.2 - 0.1 * 0.04)).abs() < 1e-15);
     assert!((rep.applied_qdot[1] - 0.25).abs() < 1e-12);
     let rep = st.step(&mut q, &cmd, 0.04);
     assert_eq!(q[1], 0.0);
-    assert!((q[0] - (0.1 + 0.2 * 0.08)).abs() < 1e-15, "the other joints keep moving");
+    assert!(
+        (q[0] - (0.1 + 0.2 * 0.08)).abs() < 1e-15,
+        "the other joints keep moving"
+    );
     assert_eq!(rep.applied_qdot[1], 0.0);
     assert_eq!(LimitPolicy::from_name("clamp"), Some(LimitPolicy::Clamp));
     assert_eq!(LimitPolicy::from_name("stop"), Some(LimitPolicy::Stop));
@@ -80,7 +98,10 @@ fn clamp_holds_only_the_crossing_joint() {
 /// The tutorial with joint 5's upper limit lowered to 2.43 rad (it starts at 2.4183 and rises).
 fn tutorial_with_low_q5_max(policy: LimitPolicy) -> (Vec<Joints>, Vec<Option<StepEvent>>) {
     let mut arm = Arm::viper850().unwrap();
-    let mut q = arm.ik_camera(&(f_m_o() * c_m_o0().inverse())).unwrap().best();
+    let mut q = arm
+        .ik_camera(&(f_m_o() * c_m_o0().inverse()))
+        .unwrap()
+        .best();
     arm.limits.max[4] = 2.43;
     let mut st = JointStepper::new(arm.limits, arm.qdot_max, policy);
     let mut ibvs = JointIbvs::new(8);
@@ -101,12 +122,30 @@ fn tutorial_with_low_q5_max(policy: LimitPolicy) -> (Vec<Joints>, Vec<Option<Ste
 #[test]
 fn tutorial_hitting_a_limit_under_stop_and_clamp() {
     let (qs, evs) = tutorial_with_low_q5_max(LimitPolicy::Stop);
-    let hit = evs.iter().position(|e| matches!(e, Some(StepEvent::LimitReached { joint: 4, upper: true }))).expect("joint 5 reaches 2.43");
+    let hit = evs
+        .iter()
+        .position(|e| {
+            matches!(
+                e,
+                Some(StepEvent::LimitReached {
+                    joint: 4,
+                    upper: true
+                })
+            )
+        })
+        .expect("joint 5 reaches 2.43");
     assert_eq!(qs[hit + 1][4], 2.43);
     // Frozen afterwards for as long as the law keeps pushing q5 up: nothing moves. On a static
     // target the error, hence q̇, no longer changes, so the robot stays stuck to the end (ViSP too).
-    let frozen = evs[hit + 1..].iter().take_while(|e| matches!(e, Some(StepEvent::Frozen { joint: 4 }))).count();
-    assert_eq!(hit + 1 + frozen, evs.len(), "frozen from the hit to the end");
+    let frozen = evs[hit + 1..]
+        .iter()
+        .take_while(|e| matches!(e, Some(StepEvent::Frozen { joint: 4 })))
+        .count();
+    assert_eq!(
+        hit + 1 + frozen,
+        evs.len(),
+        "frozen from the hit to the end"
+    );
     for k in hit + 1..=hit + frozen {
         assert_eq!(qs[k + 1], qs[hit + 1]);
     }
@@ -116,5 +155,9 @@ fn tutorial_hitting_a_limit_under_stop_and_clamp() {
     let k = evc.iter().position(|e| e.is_some()).unwrap();
     assert_eq!(k, hit, "both policies meet the limit on the same step");
     assert_eq!(qc[k + 1][4], 2.43);
-    assert_ne!(qc[k + 2], qc[k + 1], "under clamp the other joints keep moving");
+    assert_ne!(
+        qc[k + 2],
+        qc[k + 1],
+        "under clamp the other joints keep moving"
+    );
 }

@@ -7,7 +7,9 @@ mod common;
 
 use common::{c_m_o0, cd_m_o, f_m_o, features, interaction};
 use nalgebra::DVector;
-use servoflow_arm::{resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy};
+use servoflow_arm::{
+    resolved_rate, Arm, DampingPolicy, JointIbvs, JointStepper, Joints, LimitPolicy,
+};
 
 struct Row {
     q: Joints,
@@ -21,7 +23,12 @@ fn trace() -> Vec<Row> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (q1, qd1, en, ls) = (col("q1"), col("qdot1"), col("err_norm_px"), col("limit_state"));
+    let (q1, qd1, en, ls) = (
+        col("q1"),
+        col("qdot1"),
+        col("err_norm_px"),
+        col("limit_state"),
+    );
     lines
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
@@ -50,7 +57,10 @@ fn tutorial_joint_trajectory_matches_visp_to_1e6_rad() {
     let lambda = 0.5;
     let dt = 0.04;
     let (s_star, _) = features(&cd_m_o());
-    let mut q = arm.ik_camera(&(f_m_o() * c_m_o0().inverse())).unwrap().best();
+    let mut q = arm
+        .ik_camera(&(f_m_o() * c_m_o0().inverse()))
+        .unwrap()
+        .best();
     let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
     let mut ibvs = JointIbvs::new(8);
     let mut worst_q: f64 = 0.0;
@@ -64,7 +74,11 @@ fn tutorial_joint_trajectory_matches_visp_to_1e6_rad() {
         let (s, z) = features(&c_m_o);
         let e = &s - &s_star;
         let err_px = 800.0 * e.norm();
-        assert!((err_px - row.err_norm_px).abs() < 1e-4, "row {k}: ‖e‖ {err_px} vs {}", row.err_norm_px);
+        assert!(
+            (err_px - row.err_norm_px).abs() < 1e-4,
+            "row {k}: ‖e‖ {err_px} vs {}",
+            row.err_norm_px
+        );
         let l = interaction(&s, &z);
         let ke: DVector<f64> = -lambda * &e;
         let (qdot, rank) = ibvs.rate(&l, &c_j_e, &ke);
@@ -81,7 +95,10 @@ fn tutorial_joint_trajectory_matches_visp_to_1e6_rad() {
         let rep = stepper.step(&mut q, &qdot, dt);
         assert!(rep.event.is_none());
         if k == 149 {
-            assert!((err_px - 18.49).abs() < 0.005, "‖e‖ at row 149 = {err_px:.4} px");
+            assert!(
+                (err_px - 18.49).abs() < 0.005,
+                "‖e‖ at row 149 = {err_px:.4} px"
+            );
         }
     }
     eprintln!("worst |Δq| = {worst_q:e} rad, worst |Δq̇| = {worst_qdot:e} rad/s");
@@ -91,7 +108,10 @@ fn tutorial_joint_trajectory_matches_visp_to_1e6_rad() {
 fn resolved_rate_equals_the_composed_law_when_invertible() {
     // Far from singularities, (L cVe eJe)⁺ = (cVe eJe)⁻¹ L⁺ for full-column-rank L (arm.md §1).
     let arm = Arm::viper850().unwrap();
-    let q = arm.ik_camera(&(f_m_o() * c_m_o0().inverse())).unwrap().best();
+    let q = arm
+        .ik_camera(&(f_m_o() * c_m_o0().inverse()))
+        .unwrap()
+        .best();
     let (f_m_c, c_j_e) = arm.fmc_cje(&q);
     let (s, z) = features(&(f_m_c.inverse() * f_m_o()));
     let (s_star, _) = features(&cd_m_o());

@@ -8,7 +8,10 @@ use servoflow_arm::Joints;
 
 /// ViSP's 6-number pose: translation (m) + theta-u (rad).
 pub fn pose_tu(t: [f64; 3], tu: [f64; 3]) -> Isometry3<f64> {
-    Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), UnitQuaternion::from_scaled_axis(Vector3::from(tu)))
+    Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        UnitQuaternion::from_scaled_axis(Vector3::from(tu)),
+    )
 }
 
 /// fMo of arm.md §2: translation (0.40, 0, −0.15), rotation Rx(−π)·Ry(0)·Rz(π/2).
@@ -32,7 +35,12 @@ pub fn cd_m_o() -> Isometry3<f64> {
 
 /// The four target points (target frame, m), in ViSP's order.
 pub fn points() -> [Point3<f64>; 4] {
-    [Point3::new(-0.1, -0.1, 0.0), Point3::new(0.1, -0.1, 0.0), Point3::new(0.1, 0.1, 0.0), Point3::new(-0.1, 0.1, 0.0)]
+    [
+        Point3::new(-0.1, -0.1, 0.0),
+        Point3::new(0.1, -0.1, 0.0),
+        Point3::new(0.1, 0.1, 0.0),
+        Point3::new(-0.1, 0.1, 0.0),
+    ]
 }
 
 /// Normalized features s (8) and depths Z (4) of the points seen from `c_m_o`.
