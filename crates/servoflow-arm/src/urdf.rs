@@ -71,45 +71,7 @@ pub(crate) fn chain_from_urdf(
         .iter()
         .map(|j| (j.child.link.as_str(), j))
         .collect();
-    let has_link = |n: &str| robot.links.iter().any(|l| l.name == n);
-    let base = match &opts.base_link {
-        Some(b) => b.clone(),
-        None => {
-            let roots: Vec<_> = robot
-                .links
-                .iter()
-                .filter(|l| !by_child.contains_key(l.name.as_str()))
-                .collect();
-            match roots.as_slice() {
-                [one] => one.name.clone(),
-                _ => return Err(err(format!("{} root links; set `base_link`", roots.len()))),
-            }
-        }
-    };
-    let ee = match &opts.end_effector_link {
-        Some(e) => e.clone(),
-        None if has_link("flange") => "flange".into(),
-        None if has_link("tool0") => "tool0".into(),
-        None => {
-            let leaves: Vec<_> = robot
-                .links
-                .iter()
-                .filter(|l| !robot.joints.iter().any(|j| j.parent.link == l.name))
-                .collect();
-            match leaves.as_slice() {
-                [one] => one.name.clone(),
-                _ => return Err(err(
-                    "no `flange` or `tool0` link and several leaf links; set `end_effector_link`"
-                        .into(),
-                )),
-            }
-        }
-    };
-    for l in [&base, &ee] {
-        if !has_link(l) {
-            return Err(err(format!("no link named `{l}`")));
-        }
-    }
+    let (base, ee) = end_links(&robot, &by_child, opts).map_err(err)?;
     let joints = path(&by_child, &base, &ee)
         .ok_or_else(|| err(format!("link `{ee}` is not below link `{base}`")))?;
     let mut pending = Isometry3::identity();
@@ -153,25 +115,7 @@ pub(crate) fn chain_from_urdf(
             chain_joints.len()
         )));
     }
-    let camera = match &opts.camera_link {
-        Some(c) => Some(c.clone()),
-        None if has_link("camera") => Some("camera".into()),
-        None => None,
-    };
-    let mut e_m_c = Isometry3::identity();
-    if let Some(c) = camera {
-        let cj = path(&by_child, &ee, &c)
-            .ok_or_else(|| err(format!("camera link `{c}` is not below `{ee}`")))?;
-        for j in cj {
-            if j.joint_type != urdf_rs::JointType::Fixed {
-                return Err(err(format!(
-                    "joint `{}` to the camera must be fixed",
-                    j.name
-                )));
-            }
-            e_m_c *= pose(&j.origin);
-        }
-    }
+    let e_m_c = camera_mount(&robot, &by_child, &ee, opts).map_err(err)?;
     Ok(UrdfArm {
         name: robot.name.clone(),
         chain: SerialChain {
@@ -188,4 +132,85 @@ pub(crate) fn chain_from_urdf(
         },
         qdot_max: Joints::from_vec(vel),
     })
+}
+
+/// The base and end-effector links: the options' or the defaults of [`UrdfOptions`].
+fn end_links(
+    robot: &urdf_rs::Robot,
+    by_child: &HashMap<&str, &urdf_rs::Joint>,
+    opts: &UrdfOptions,
+) -> Result<(String, String), String> {
+    let err = std::convert::identity::<String>;
+    let has_link = |n: &str| robot.links.iter().any(|l| l.name == n);
+    let base = match &opts.base_link {
+        Some(b) => b.clone(),
+        None => {
+            let roots: Vec<_> = robot
+                .links
+                .iter()
+                .filter(|l| !by_child.contains_key(l.name.as_str()))
+                .collect();
+            match roots.as_slice() {
+                [one] => one.name.clone(),
+                _ => return Err(err(format!("{} root links; set `base_link`", roots.len()))),
+            }
+        }
+    };
+    let ee = match &opts.end_effector_link {
+        Some(e) => e.clone(),
+        None if has_link("flange") => "flange".into(),
+        None if has_link("tool0") => "tool0".into(),
+        None => {
+            let leaves: Vec<_> = robot
+                .links
+                .iter()
+                .filter(|l| !robot.joints.iter().any(|j| j.parent.link == l.name))
+                .collect();
+            match leaves.as_slice() {
+                [one] => one.name.clone(),
+                _ => return Err(err(
+                    "no `flange` or `tool0` link and several leaf links; set `end_effector_link`"
+                        .into(),
+                )),
+            }
+        }
+    };
+    for l in [&base, &ee] {
+        if !has_link(l) {
+            return Err(err(format!("no link named `{l}`")));
+        }
+    }
+    Ok((base, ee))
+}
+
+/// `eMc`: the product of the fixed joints from the flange link to the camera link (identity
+/// without a camera link).
+fn camera_mount(
+    robot: &urdf_rs::Robot,
+    by_child: &HashMap<&str, &urdf_rs::Joint>,
+    ee: &str,
+    opts: &UrdfOptions,
+) -> Result<Isometry3<f64>, String> {
+    let err = std::convert::identity::<String>;
+    let has_link = |n: &str| robot.links.iter().any(|l| l.name == n);
+    let camera = match &opts.camera_link {
+        Some(c) => Some(c.clone()),
+        None if has_link("camera") => Some("camera".into()),
+        None => None,
+    };
+    let mut e_m_c = Isometry3::identity();
+    if let Some(c) = camera {
+        let cj = path(by_child, ee, &c)
+            .ok_or_else(|| err(format!("camera link `{c}` is not below `{ee}`")))?;
+        for j in cj {
+            if j.joint_type != urdf_rs::JointType::Fixed {
+                return Err(err(format!(
+                    "joint `{}` to the camera must be fixed",
+                    j.name
+                )));
+            }
+            e_m_c *= pose(&j.origin);
+        }
+    }
+    Ok(e_m_c)
 }

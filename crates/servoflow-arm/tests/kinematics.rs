@@ -165,3 +165,21 @@ fn manipulability_vanishes_at_the_wrist_singularity() {
     let q = common::deg([10.0, -80.0, 150.0, 20.0, 60.0, 30.0]);
     assert!(arm.manipulability(&q) > 1e-3);
 }
+
+#[test]
+fn toml_wrapping_a_urdf_takes_its_kinematics_and_overrides_joints() {
+    let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../robots"));
+    let text = "name = \"viper_from_urdf\"\nurdf = \"viper850.urdf\"\n[joints]\nqdot_max = [1, 1, 1, 2, 2, 2]\nrest_deg = [0, -90, 180, 0, 90, 0]\nik_weights = [8, 4, 4, 1, 1, 1]\n";
+    let arm = Arm::from_toml_str(text, "wrap.toml", Some(dir)).unwrap();
+    assert_eq!(arm.name, "viper_from_urdf");
+    assert_eq!(arm.qdot_max, Joints::new(1.0, 1.0, 1.0, 2.0, 2.0, 2.0));
+    let dh = Arm::viper850().unwrap();
+    assert!((arm.rest - dh.rest).amax() < 1e-15 && arm.ik_weights == dh.ik_weights);
+    let q = Joints::new(0.3, -1.0, 2.0, 0.2, 1.0, -0.4);
+    assert!((arm.fmc(&q).to_homogeneous() - dh.fmc(&q).to_homogeneous()).amax() < 1e-12);
+    let missing = "urdf = \"nope.urdf\"\n";
+    let e = Arm::from_toml_str(missing, "m.toml", Some(dir))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nope.urdf"), "{e}");
+}
