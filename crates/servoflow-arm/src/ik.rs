@@ -30,7 +30,8 @@ pub struct IkSolutions {
     /// The solutions within the joint limits (rad).
     pub valid: Vec<Joints>,
     /// Index into `valid` of the solution nearest the rest configuration:
-    /// argmin Σ_i w_i (q_i − rest_i)² (ViSP's `initialiseCameraRelativeToObject`).
+    /// argmin Σ_i w_i d_i², d_i = rest_i − q_i wrapped into (−π, π] (ViSP's
+    /// `initialiseCameraRelativeToObject` / `getInverseKinematics`).
     pub nearest: usize,
     /// How the solutions were found.
     pub method: IkMethod,
@@ -175,10 +176,11 @@ impl Arm {
                 message: format!("{} solutions, none within the joint limits", all.len()),
             });
         }
+        // ViSP's distance: d_j = rest_j − q_j, replaced by d_j ∓ 2π when that is smaller.
         let cost = |q: &Joints| {
-            (q - self.rest)
-                .component_mul(&(q - self.rest))
-                .dot(&self.ik_weights)
+            (0..DOF)
+                .map(|j| self.ik_weights[j] * wrap(self.rest[j] - q[j]).powi(2))
+                .sum::<f64>()
         };
         let nearest = (0..valid.len())
             .min_by(|&a, &b| cost(&valid[a]).total_cmp(&cost(&valid[b])))
