@@ -14,14 +14,20 @@ pub enum LimitPolicy {
     Stop,
     /// Per joint: a joint that would cross sits on its limit, the others move their full step.
     Clamp,
+    /// ViSP 3.5's code order (`vpSimulatorViper850`, README of `tests/data/visp`): the limit test
+    /// runs on the joints *before* the step, so a joint overshoots its limit for one sample and the
+    /// next step brings every joint back along that step's q̇ until it sits on the limit; the
+    /// joint furthest past a limit wins (lower limits first); speed scaling is skipped while frozen.
+    StopVisp,
 }
 
 impl LimitPolicy {
-    /// The policy named in a pipeline: `"stop"` or `"clamp"`; `None` for anything else.
+    /// The policy named in a pipeline: `"stop"`, `"clamp"` or `"stop_visp"`; `None` otherwise.
     pub fn from_name(name: &str) -> Option<LimitPolicy> {
         match name {
             "stop" => Some(LimitPolicy::Stop),
             "clamp" => Some(LimitPolicy::Clamp),
+            "stop_visp" => Some(LimitPolicy::StopVisp),
             _ => None,
         }
     }
@@ -99,6 +105,9 @@ impl JointStepper {
     /// One sample: scale `qdot` (rad/s), then `q ← q + dt q̇` (s) with the limit policy applied.
     /// Allocation-free.
     pub fn step(&mut self, q: &mut Joints, qdot: &Joints, dt: f64) -> StepReport {
+        if self.policy == LimitPolicy::StopVisp {
+            return self.step_visp(q, qdot, dt);
+        }
         let (mut v, speed_scale) = self.scale_speed(qdot);
         let (lo, hi) = (self.limits.min, self.limits.max);
         if let Some(j) = self.frozen_on {
@@ -128,6 +137,7 @@ impl JointStepper {
                     event = Some(StepEvent::LimitReached { joint: j, upper });
                 }
             }
+            LimitPolicy::StopVisp => unreachable!("handled by step_visp"),
             LimitPolicy::Clamp => {
                 for i in 0..DOF {
                     let upper = next[i] > hi[i];
@@ -144,6 +154,55 @@ impl JointStepper {
         *q = next;
         StepReport {
             applied_qdot: v,
+            speed_scale,
+            event,
+        }
+    }
+
+    /// `StopVisp` (see [`LimitPolicy::StopVisp`]).
+    fn step_visp(&mut self, q: &mut Joints, qdot: &Joints, dt: f64) -> StepReport {
+        let (lo, hi) = (self.limits.min, self.limits.max);
+        let (mut v, speed_scale) = match self.frozen_on {
+            Some(_) => (*qdot, 1.0),
+            None => self.scale_speed(qdot),
+        };
+        let mut event = None;
+        if let Some(j) = self.frozen_on {
+            let next = q[j] + dt * v[j];
+            if next <= lo[j] || next >= hi[j] {
+                v = Joints::zeros();
+                event = Some(StepEvent::Frozen { joint: j });
+            } else {
+                self.frozen_on = None;
+            }
+        }
+        let mut next = *q + v * dt;
+        // The joint furthest past a limit, on the joints before the step (ViSP's isInJointLimit).
+        let mut worst: Option<(usize, bool)> = None;
+        let mut diff = 0.0;
+        for (upper, i) in (0..DOF)
+            .map(|i| (false, i))
+            .chain((0..DOF).map(|i| (true, i)))
+        {
+            let past = if upper { q[i] - hi[i] } else { lo[i] - q[i] };
+            if past >= 0.0 && (past > diff || worst.is_none() && past == 0.0) {
+                diff = past;
+                worst = Some((i, upper));
+            }
+        }
+        if let (Some((j, upper)), None) = (worst, self.frozen_on) {
+            let limit = if upper { hi[j] } else { lo[j] };
+            if v[j] != 0.0 {
+                next += v * ((limit - next[j]) / v[j]);
+            }
+            next[j] = limit;
+            self.frozen_on = Some(j);
+            event = Some(StepEvent::LimitReached { joint: j, upper });
+        }
+        let applied_qdot = (next - *q) / dt;
+        *q = next;
+        StepReport {
+            applied_qdot,
             speed_scale,
             event,
         }

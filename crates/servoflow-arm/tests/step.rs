@@ -92,6 +92,10 @@ fn clamp_holds_only_the_crossing_joint() {
     assert_eq!(rep.applied_qdot[1], 0.0);
     assert_eq!(LimitPolicy::from_name("clamp"), Some(LimitPolicy::Clamp));
     assert_eq!(LimitPolicy::from_name("stop"), Some(LimitPolicy::Stop));
+    assert_eq!(
+        LimitPolicy::from_name("stop_visp"),
+        Some(LimitPolicy::StopVisp)
+    );
     assert_eq!(LimitPolicy::from_name("bounce"), None);
 }
 

@@ -11,11 +11,16 @@ use nalgebra::{DVector, Isometry3, Matrix3, Rotation3, Translation3, UnitQuatern
 use servoflow_arm::{Arm, JointIbvs, JointStepper, Joints, LimitPolicy};
 
 fn csv(name: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let path = format!("{}/../../tests/data/visp/{name}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!(
+        "{}/../../tests/data/visp/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut lines = text.lines();
     let header = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
     (header, rows)
 }
 
@@ -34,6 +39,7 @@ struct Case {
     lambda: f64,
     dt: f64,
     limit: Option<(usize, bool, f64)>, // joint, upper, degrees
+    policy: LimitPolicy,
 }
 
 fn tutorial(file: &'static str, lambda: f64, dt: f64) -> Case {
@@ -45,15 +51,24 @@ fn tutorial(file: &'static str, lambda: f64, dt: f64) -> Case {
         lambda,
         dt,
         limit: None,
+        policy: LimitPolicy::Stop,
     }
 }
 
 fn run(case: &Case) -> f64 {
     let (h, rows) = csv(case.file);
     let col = |n: &str| h.iter().position(|x| x == n).unwrap();
-    let (cq, cqd, cs, cl) = (col("q1"), col("qdot1"), col("sat_scale"), col("limit_state"));
+    let (cq, cqd, cs, cl) = (
+        col("q1"),
+        col("qdot1"),
+        col("sat_scale"),
+        col("limit_state"),
+    );
     let mut arm = Arm::viper850().unwrap();
-    let mut q = arm.ik_camera(&(case.f_m_o * case.c_m_o0.inverse())).unwrap().best();
+    let mut q = arm
+        .ik_camera(&(case.f_m_o * case.c_m_o0.inverse()))
+        .unwrap()
+        .best();
     if let Some((j, upper, d)) = case.limit {
         if upper {
             arm.limits.max[j] = d.to_radians();
@@ -61,7 +76,7 @@ fn run(case: &Case) -> f64 {
             arm.limits.min[j] = d.to_radians();
         }
     }
-    let mut st = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
+    let mut st = JointStepper::new(arm.limits, arm.qdot_max, case.policy);
     let mut ibvs = JointIbvs::new(8);
     let (s_star, _) = features(&case.cd_m_o);
     let mut worst: f64 = 0.0;
@@ -82,14 +97,23 @@ fn run(case: &Case) -> f64 {
         let dqd = (qdot - Joints::from_fn(|i, _| r[cqd + i])).amax();
         assert!(dqd < 1e-6, "{} row {k}: q̇ differs by {dqd:e}", case.file);
         let rep = st.step(&mut q, &qdot, case.dt);
-        assert!((rep.speed_scale - r[cs]).abs() < 1e-9, "{} row {k}: scale {} vs {}", case.file, rep.speed_scale, r[cs]);
+        assert!(
+            (rep.speed_scale - r[cs]).abs() < 1e-9,
+            "{} row {k}: scale {} vs {}",
+            case.file,
+            rep.speed_scale,
+            r[cs]
+        );
     }
     worst
 }
 
 #[test]
 fn other_step_sizes_match_visp() {
-    for (f, dt) in [("arm_tut_dt002_n300.csv", 0.02), ("arm_tut_dt005_n120.csv", 0.05)] {
+    for (f, dt) in [
+        ("arm_tut_dt002_n300.csv", 0.02),
+        ("arm_tut_dt005_n120.csv", 0.05),
+    ] {
         let w = run(&tutorial(f, 0.5, dt));
         eprintln!("{f}: worst {w:e} rad");
     }
@@ -112,6 +136,7 @@ fn second_pose_matches_visp() {
         lambda: 0.5,
         dt: 0.04,
         limit: None,
+        policy: LimitPolicy::Stop,
     };
     let w = run(&case);
     eprintln!("arm_pose2_current: worst {w:e} rad");
@@ -119,8 +144,30 @@ fn second_pose_matches_visp() {
 
 #[test]
 fn stop_policy_on_a_limit_matches_the_spec_traces() {
-    for (file, limit) in [("arm_limit_q1min_spec.csv", (0, false, 20.0)), ("arm_limit_q3max_spec.csv", (2, true, 170.0))] {
-        let case = Case { limit: Some(limit), ..tutorial(file, 0.5, 0.04) };
+    for (file, limit) in [
+        ("arm_limit_q1min_spec.csv", (0, false, 20.0)),
+        ("arm_limit_q3max_spec.csv", (2, true, 170.0)),
+    ] {
+        let case = Case {
+            limit: Some(limit),
+            ..tutorial(file, 0.5, 0.04)
+        };
+        let w = run(&case);
+        eprintln!("{file}: worst {w:e} rad");
+    }
+}
+
+#[test]
+fn stop_visp_policy_on_a_limit_matches_visp_code_traces() {
+    for (file, limit) in [
+        ("arm_limit_q1min_visp.csv", (0, false, 20.0)),
+        ("arm_limit_q3max_visp.csv", (2, true, 170.0)),
+    ] {
+        let case = Case {
+            limit: Some(limit),
+            policy: LimitPolicy::StopVisp,
+            ..tutorial(file, 0.5, 0.04)
+        };
         let w = run(&case);
         eprintln!("{file}: worst {w:e} rad");
     }
@@ -130,15 +177,24 @@ fn stop_policy_on_a_limit_matches_the_spec_traces() {
 fn ik_checks_match_visp_counts_and_nearest_solutions() {
     let (h, rows) = csv("arm_ik_checks.csv");
     let col = |n: &str| h.iter().position(|x| x == n).unwrap();
-    let (cp, cn, cnear, cm, cq) = (col("pose"), col("nbsol"), col("is_nearest"), col("fMc_00"), col("q1"));
+    let (cp, cn, cnear, cm, cq) = (
+        col("pose"),
+        col("nbsol"),
+        col("is_nearest"),
+        col("fMc_00"),
+        col("q1"),
+    );
     let arm = Arm::viper850().unwrap();
     let poses = rows.iter().map(|r| r[cp] as usize).max().unwrap() + 1;
     for p in 0..poses {
         let mine: Vec<&Vec<f64>> = rows.iter().filter(|r| r[cp] as usize == p).collect();
         let r = mine[0];
         let m = |i: usize, j: usize| r[cm + 4 * i + j];
-        let rot = Rotation3::from_matrix(&Matrix3::from_fn(|i, j| m(i, j)));
-        let f_m_c = Isometry3::from_parts(Translation3::new(m(0, 3), m(1, 3), m(2, 3)), UnitQuaternion::from_rotation_matrix(&rot));
+        let rot = Rotation3::from_matrix(&Matrix3::from_fn(m));
+        let f_m_c = Isometry3::from_parts(
+            Translation3::new(m(0, 3), m(1, 3), m(2, 3)),
+            UnitQuaternion::from_rotation_matrix(&rot),
+        );
         let sol = arm.ik_camera(&f_m_c).unwrap();
         assert_eq!(sol.valid.len(), r[cn] as usize, "pose {p}: valid solutions");
         for row in &mine {
@@ -146,10 +202,17 @@ fn ik_checks_match_visp_counts_and_nearest_solutions() {
             // Same configuration up to 2π per joint: ViSP may pick the other representative of a
             // joint whose range exceeds 2π (q4: ±190°); the nearest below is compared exactly.
             let wrapped = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
-            assert!(sol.valid.iter().any(|v| (v - q).map(wrapped).amax() < 1e-7), "pose {p}: ViSP's {q:?} not found");
+            assert!(
+                sol.valid.iter().any(|v| (v - q).map(wrapped).amax() < 1e-7),
+                "pose {p}: ViSP's {q:?} not found"
+            );
         }
         let near = mine.iter().find(|row| row[cnear] == 1.0).unwrap();
         let qn = Joints::from_fn(|i, _| near[cq + i]);
-        assert!((sol.best() - qn).amax() < 1e-7, "pose {p}: nearest {:?} vs ViSP {qn:?}", sol.best());
+        assert!(
+            (sol.best() - qn).amax() < 1e-7,
+            "pose {p}: nearest {:?} vs ViSP {qn:?}",
+            sol.best()
+        );
     }
 }
