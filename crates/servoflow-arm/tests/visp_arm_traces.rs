@@ -216,3 +216,32 @@ fn ik_checks_match_visp_counts_and_nearest_solutions() {
         );
     }
 }
+
+#[test]
+fn fk_and_jacobians_match_visp_get_fme_fmc_eje() {
+    let (h, rows) = csv("arm_fk_jacobian.csv");
+    let col = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let dh = Arm::viper850().unwrap();
+    let urdf = Arm::viper850_urdf().unwrap();
+    let mut worst: f64 = 0.0;
+    for r in &rows {
+        let q = Joints::from_fn(|i, _| r[col("q1") + i]);
+        for arm in [&dh, &urdf] {
+            let (f_m_e, e_j_e) = arm.chain.fme_eje(&q);
+            let (me, mc) = (f_m_e.to_homogeneous(), arm.fmc(&q).to_homogeneous());
+            for i in 0..3 {
+                for j in 0..4 {
+                    worst = worst.max((me[(i, j)] - r[col(&format!("fMe_{i}{j}"))]).abs());
+                    worst = worst.max((mc[(i, j)] - r[col(&format!("fMc_{i}{j}"))]).abs());
+                }
+            }
+            for i in 0..6 {
+                for j in 0..6 {
+                    worst = worst.max((e_j_e[(i, j)] - r[col(&format!("eJe_{i}{j}"))]).abs());
+                }
+            }
+        }
+    }
+    eprintln!("fMe, fMc, eJe vs ViSP: worst {worst:e}");
+    assert!(worst < 1e-12, "worst entry difference {worst:e}");
+}
