@@ -16,6 +16,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use servoflow_core::diag::{hint, Source};
+use servoflow_core::metrics::{Column, MetricResult, Reduction, TableRole};
 use servoflow_core::output::write_atomic;
 use servoflow_core::pipeline::{load_with_distributions, read_source, variant_names};
 use servoflow_core::{doc, model, Diagnostics, LoadOptions, Registry};
@@ -38,7 +39,8 @@ pub struct AblateArgs {
     pub seeds: Option<u64>,
     /// `--jobs J` (default: all cores).
     pub jobs: Option<usize>,
-    /// `--baseline V` (default: `classical` when it runs).
+    /// `--baseline V` (default: the file's `[ablate] baseline` when it runs, else the first
+    /// variant).
     pub baseline: Option<String>,
     /// `--sweep k=v1,v2,...` or `k=start:stop:count`.
     pub sweep: Option<String>,
@@ -105,6 +107,9 @@ pub struct Plan {
     pub baseline: Option<String>,
     /// The sweep.
     pub sweep: Option<Sweep>,
+    /// The table's metric columns: every variant's `ablate` columns, in order of first
+    /// appearance over the grid (a variant without a metric leaves its cells empty).
+    pub columns: Vec<Column>,
 }
 
 impl Plan {
@@ -189,12 +194,8 @@ pub struct RunResult {
     pub completed: bool,
     /// Samples run.
     pub samples: u64,
-    /// max, mean, RMS of ‖e‖ (px).
-    pub error: [Option<f64>; 3],
-    /// RMS depth error (m).
-    pub depth_error_rms: Option<f64>,
-    /// RMS of the target-velocity error norm (m/s).
-    pub velocity_error_rms: Option<f64>,
+    /// One value per column of [`Plan::columns`] (`None`: the run has no such metric).
+    pub metrics: Vec<Option<f64>>,
     /// Why it failed, if it did.
     pub message: Option<String>,
 }
@@ -217,44 +218,51 @@ fn dec(v: &Value) -> Option<f64> {
 }
 
 impl RunResult {
-    fn to_json(&self, name: &str) -> Value {
+    fn to_json(&self, name: &str, columns: &[Column]) -> Value {
+        let mut m = serde_json::Map::new();
+        for (c, v) in columns.iter().zip(&self.metrics) {
+            m.insert(c.name.clone(), enc(*v));
+        }
         json!({
             "index": self.index,
             "name": name,
             "completed": self.completed,
             "samples": self.samples,
-            "error_max_px": enc(self.error[0]),
-            "error_mean_px": enc(self.error[1]),
-            "error_rms_px": enc(self.error[2]),
-            "depth_error_rms_m": enc(self.depth_error_rms),
-            "target_velocity_error_rms_mps": enc(self.velocity_error_rms),
+            "metrics": m,
             "message": self.message,
         })
     }
-    fn from_json(v: &Value) -> Option<RunResult> {
+    fn from_json(v: &Value, columns: &[Column]) -> Option<RunResult> {
         Some(RunResult {
             index: v.get("index")?.as_u64()? as usize,
             completed: v.get("completed")?.as_bool()?,
             samples: v.get("samples")?.as_u64()?,
-            error: [
-                dec(&v["error_max_px"]),
-                dec(&v["error_mean_px"]),
-                dec(&v["error_rms_px"]),
-            ],
-            depth_error_rms: dec(&v["depth_error_rms_m"]),
-            velocity_error_rms: dec(&v["target_velocity_error_rms_mps"]),
+            metrics: columns
+                .iter()
+                .map(|c| dec(&v["metrics"][&c.name]))
+                .collect(),
             message: v.get("message").and_then(Value::as_str).map(str::to_string),
         })
     }
-    fn from_summary(index: usize, s: &Value, message: Option<String>) -> RunResult {
-        let e = &s["error_norm_px"];
+    /// The run's values of the plan's columns, from its metric results.
+    fn from_metrics(
+        index: usize,
+        s: &Value,
+        results: &[MetricResult],
+        columns: &[Column],
+        message: Option<String>,
+    ) -> RunResult {
+        let value = |c: &Column| {
+            results
+                .iter()
+                .find(|r| r.spec.name == c.metric)?
+                .get(c.reduction, c.component)
+        };
         RunResult {
             index,
             completed: s["completed"].as_bool().unwrap_or(false) && message.is_none(),
             samples: s["samples"].as_u64().unwrap_or(0),
-            error: [dec(&e["max"]), dec(&e["mean"]), dec(&e["rms"])],
-            depth_error_rms: dec(&s["depth_error_m"]["rms"]),
-            velocity_error_rms: dec(&s["target_velocity_error_mps"]["norm_rms"]),
+            metrics: columns.iter().map(value).collect(),
             message,
         }
     }
@@ -437,7 +445,11 @@ fn plan_of(
             )))
         }
         Some(b) => Some(b.clone()),
-        None => variants.iter().find(|v| *v == "classical").cloned(),
+        None => servoflow_core::pipeline::load(src, &LoadOptions::default())
+            .ok()
+            .and_then(|d| d.ablate_baseline.map(|(b, _)| b))
+            .filter(|b| variants.contains(b))
+            .or_else(|| has_variants.then(|| variants[0].clone())),
     };
     let sweep = match &args.sweep {
         None => None,
@@ -466,7 +478,7 @@ fn plan_of(
             args.seeds.unwrap_or(1)
         )));
     }
-    let plan = Plan {
+    let mut plan = Plan {
         pipeline: args
             .file
             .file_stem()
@@ -481,6 +493,7 @@ fn plan_of(
         seeds: args.seeds,
         baseline,
         sweep,
+        columns: vec![],
     };
     // Every (variant, sweep point) must load and build: errors now, before anything is written.
     let mut errors: Vec<String> = vec![];
@@ -488,6 +501,15 @@ fn plan_of(
     for vp in 0..plan.variants.len() * plan.n_points() {
         let opts = plan.load_options(vp * s);
         let r = load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg));
+        if let Ok(m) = &r {
+            for metric in &m.metrics {
+                for c in metric.spec.table_columns(&metric.components) {
+                    if !plan.columns.iter().any(|x| x.name == c.name) {
+                        plan.columns.push(c);
+                    }
+                }
+            }
+        }
         if let Err(d) = r {
             for e in d.0 {
                 let mut line = e.to_string();
@@ -571,7 +593,7 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             "fingerprint": plan.fingerprint(),
             "shard": [i, n],
             "plan": plan,
-            "runs": results.iter().map(|r| r.to_json(&plan.run_name(r.index))).collect::<Vec<_>>(),
+            "runs": results.iter().map(|r| r.to_json(&plan.run_name(r.index), &plan.columns)).collect::<Vec<_>>(),
         });
         write_atomic(
             &dir.join("shard.json"),
@@ -609,9 +631,7 @@ fn run_one(
         index: j,
         completed: false,
         samples: 0,
-        error: [None; 3],
-        depth_error_rms: None,
-        velocity_error_rms: None,
+        metrics: vec![None; plan.columns.len()],
         message: Some(m),
     };
     let opts = plan.load_options(j);
@@ -626,7 +646,13 @@ fn run_one(
     };
     let run_dir = dir.join("runs").join(plan.run_name(j));
     match run_model_with(model, Some(&run_dir), &mut |_, _| {}, write) {
-        Ok(o) => RunResult::from_summary(j, &o.summary, o.error.clone()),
+        Ok(o) => RunResult::from_metrics(
+            j,
+            &o.summary,
+            &o.sim.metrics().results(),
+            &plan.columns,
+            o.error.clone(),
+        ),
         Err(e) => fail(e),
     }
 }
@@ -710,13 +736,13 @@ struct Row {
     variant: String,
     point: Option<String>,
     samples: f64,
-    error: [Stats; 3],
-    change: Option<[Stats; 3]>,
-    depth: Option<Stats>,
-    velocity: Option<Stats>,
+    /// Per column of `Plan::columns`: the statistics over seeds (`None`: no run has a value).
+    values: Vec<Option<Stats>>,
+    /// Per column: the paired change against the baseline (compared columns, with a baseline).
+    change: Vec<Option<Stats>>,
     failed: usize,
-    /// Per-seed values (max, mean) for the box plot.
-    per_seed: [Vec<f64>; 2],
+    /// Per column: the per-seed values (NaN where a run has none), for the box plot.
+    per_seed: Vec<Vec<f64>>,
 }
 
 fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
@@ -727,54 +753,51 @@ fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
         .baseline
         .as_ref()
         .and_then(|b| plan.variants.iter().position(|v| v == b));
+    let value = |r: &RunResult, c: usize| r.metrics.get(c).copied().flatten();
     let mut out = vec![];
     for vi in 0..plan.variants.len() {
         for pi in 0..p {
             let runs = cell(vi, pi);
-            let metric = |m: usize| -> Vec<f64> {
-                runs.iter()
-                    .map(|r| r.error[m].unwrap_or(f64::NAN))
-                    .collect()
-            };
-            let error = [stats(&metric(0)), stats(&metric(1)), stats(&metric(2))];
-            let change = bi.map(|bi| {
-                let base = cell(bi, pi);
-                let ch = |m: usize| -> Vec<f64> {
+            let per_seed: Vec<Vec<f64>> = (0..plan.columns.len())
+                .map(|c| {
                     runs.iter()
+                        .map(|r| value(r, c).unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
+            let values = (0..plan.columns.len())
+                .map(|c| {
+                    runs.iter()
+                        .any(|r| value(r, c).is_some())
+                        .then(|| stats(&per_seed[c]))
+                })
+                .collect();
+            let change = (0..plan.columns.len())
+                .map(|c| {
+                    let bi = bi.filter(|_| plan.columns[c].table == TableRole::Compare)?;
+                    let base = cell(bi, pi);
+                    let ch: Vec<f64> = runs
+                        .iter()
                         .zip(base)
                         .map(|(r, b)| {
                             let (x, y) = (
-                                r.error[m].unwrap_or(f64::NAN),
-                                b.error[m].unwrap_or(f64::NAN),
+                                value(r, c).unwrap_or(f64::NAN),
+                                value(b, c).unwrap_or(f64::NAN),
                             );
                             100.0 * (x - y) / y
                         })
-                        .collect()
-                };
-                [stats(&ch(0)), stats(&ch(1)), stats(&ch(2))]
-            });
-            let opt = |f: &dyn Fn(&RunResult) -> Option<f64>| -> Option<Stats> {
-                if runs.iter().all(|r| f(r).is_none()) {
-                    None
-                } else {
-                    Some(stats(
-                        &runs
-                            .iter()
-                            .map(|r| f(r).unwrap_or(f64::NAN))
-                            .collect::<Vec<_>>(),
-                    ))
-                }
-            };
+                        .collect();
+                    Some(stats(&ch))
+                })
+                .collect();
             out.push(Row {
                 variant: plan.variants[vi].clone(),
                 point: plan.sweep.as_ref().map(|sw| sw.values[pi].clone()),
                 samples: runs.iter().map(|r| r.samples as f64).sum::<f64>() / s as f64,
-                error,
+                values,
                 change,
-                depth: opt(&|r| r.depth_error_rms),
-                velocity: opt(&|r| r.velocity_error_rms),
                 failed: runs.iter().filter(|r| !r.completed).count(),
-                per_seed: [metric(0), metric(1)],
+                per_seed,
             });
         }
     }
@@ -784,43 +807,53 @@ fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
 const PX: usize = 6;
 const PCT: usize = 4;
 
-/// `ablation.csv` (or `sweep.csv`): the contract columns first, then the extras.
+/// Indices of the plan's columns with table role `role`.
+fn of_role(plan: &Plan, role: TableRole) -> Vec<usize> {
+    (0..plan.columns.len())
+        .filter(|&c| plan.columns[c].table == role)
+        .collect()
+}
+
+/// The change column's name: `NAME_REDUCTION_change_pct` (`[i]` for a component).
+fn change_name(c: &Column) -> String {
+    let comp = c.name.rfind('[').map(|i| &c.name[i..]).unwrap_or("");
+    format!("{}_{}_change_pct{comp}", c.metric, c.reduction.name())
+}
+
+/// `ablation.csv` (or `sweep.csv`): per `docs/pipeline-format.md`, the compared metrics' means,
+/// `_std`, intervals and changes, then the brief metrics' means and `_std`, then `failed_runs`.
 fn table_csv(plan: &Plan, rows: &[Row]) -> String {
     let seeded = plan.seeds.is_some();
-    let names = ["error_max_px", "error_mean_px", "error_rms_px"];
+    let cmp = of_role(plan, TableRole::Compare);
+    let brief = of_role(plan, TableRole::Brief);
+    let name = |c: usize| plan.columns[c].name.clone();
     let mut h: Vec<String> = vec!["variant".into()];
     if let Some(sw) = &plan.sweep {
         h.push(sw.param.clone());
     }
     h.push("samples".into());
-    h.extend(names.iter().map(|n| n.to_string()));
+    h.extend(cmp.iter().map(|&c| name(c)));
     if seeded {
-        h.extend(names.iter().map(|n| format!("{n}_std")));
-        for n in names {
-            h.push(format!("{n}_ci95_lo"));
-            h.push(format!("{n}_ci95_hi"));
+        h.extend(cmp.iter().map(|&c| format!("{}_std", name(c))));
+        for &c in &cmp {
+            h.push(format!("{}_ci95_lo", name(c)));
+            h.push(format!("{}_ci95_hi", name(c)));
         }
     }
-    let cnames = [
-        "error_max_change_pct",
-        "error_mean_change_pct",
-        "error_rms_change_pct",
-    ];
     if plan.baseline.is_some() {
-        h.extend(cnames.iter().map(|n| n.to_string()));
+        h.extend(cmp.iter().map(|&c| change_name(&plan.columns[c])));
         if seeded {
-            for n in cnames {
+            for &c in &cmp {
+                let n = change_name(&plan.columns[c]);
                 h.push(format!("{n}_std"));
                 h.push(format!("{n}_ci95_lo"));
                 h.push(format!("{n}_ci95_hi"));
             }
         }
     }
-    h.push("depth_error_rms_m".into());
-    h.push("target_velocity_error_rms_mps".into());
+    h.extend(brief.iter().map(|&c| name(c)));
     if seeded {
-        h.push("depth_error_rms_m_std".into());
-        h.push("target_velocity_error_rms_mps_std".into());
+        h.extend(brief.iter().map(|&c| format!("{}_std", name(c))));
     }
     h.push("failed_runs".into());
     let mut out = h.join(",") + "\n";
@@ -834,38 +867,77 @@ fn table_csv(plan: &Plan, rows: &[Row]) -> String {
             });
         }
         c.push(num(r.samples, if r.samples.fract() == 0.0 { 0 } else { 2 }));
-        c.extend(r.error.iter().map(|s| num(s.mean, PX)));
+        let o = |s: &Option<Stats>, f: &dyn Fn(&Stats) -> f64, d: usize| {
+            s.as_ref().map(|s| num(f(s), d)).unwrap_or_default()
+        };
+        c.extend(cmp.iter().map(|&i| o(&r.values[i], &|s| s.mean, PX)));
         if seeded {
-            c.extend(r.error.iter().map(|s| num(s.std, PX)));
-            for s in &r.error {
-                c.push(num(s.lo, PX));
-                c.push(num(s.hi, PX));
+            c.extend(cmp.iter().map(|&i| o(&r.values[i], &|s| s.std, PX)));
+            for &i in &cmp {
+                c.push(o(&r.values[i], &|s| s.lo, PX));
+                c.push(o(&r.values[i], &|s| s.hi, PX));
             }
         }
-        if let Some(ch) = &r.change {
-            c.extend(ch.iter().map(|s| num(s.mean, PCT)));
+        if plan.baseline.is_some() {
+            c.extend(cmp.iter().map(|&i| o(&r.change[i], &|s| s.mean, PCT)));
             if seeded {
-                for s in ch {
-                    c.push(num(s.std, PCT));
-                    c.push(num(s.lo, PCT));
-                    c.push(num(s.hi, PCT));
+                for &i in &cmp {
+                    c.push(o(&r.change[i], &|s| s.std, PCT));
+                    c.push(o(&r.change[i], &|s| s.lo, PCT));
+                    c.push(o(&r.change[i], &|s| s.hi, PCT));
                 }
             }
         }
-        let o = |s: &Option<Stats>, f: &dyn Fn(&Stats) -> f64| {
-            s.as_ref().map(|s| num(f(s), PX)).unwrap_or_default()
-        };
-        c.push(o(&r.depth, &|s| s.mean));
-        c.push(o(&r.velocity, &|s| s.mean));
+        c.extend(brief.iter().map(|&i| o(&r.values[i], &|s| s.mean, PX)));
         if seeded {
-            c.push(o(&r.depth, &|s| s.std));
-            c.push(o(&r.velocity, &|s| s.std));
+            c.extend(brief.iter().map(|&i| o(&r.values[i], &|s| s.std, PX)));
         }
         c.push(r.failed.to_string());
         out.push_str(&c.join(","));
         out.push('\n');
     }
     out
+}
+
+/// A title without its trailing ` [unit]`.
+fn without_unit(t: &str) -> &str {
+    match t.rfind(" [") {
+        Some(i) if t.ends_with(']') => &t[..i],
+        _ => t,
+    }
+}
+
+/// The columns `ablation.md` summarises per compared metric: its interval column (the mean,
+/// else its first column) and its change columns (the mean, then the max, else the first).
+fn headline(plan: &Plan, cmp: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let mut ci = vec![];
+    let mut change = vec![];
+    let mut metrics: Vec<&str> = vec![];
+    for &c in cmp {
+        let m = plan.columns[c].metric.as_str();
+        if !metrics.contains(&m) {
+            metrics.push(m);
+        }
+    }
+    for m in metrics {
+        let cols: Vec<usize> = cmp
+            .iter()
+            .copied()
+            .filter(|&c| plan.columns[c].metric == m)
+            .collect();
+        let find = |r: Reduction| {
+            cols.iter()
+                .copied()
+                .find(|&c| plan.columns[c].reduction == r && plan.columns[c].component.is_none())
+        };
+        let (mean, max) = (find(Reduction::Mean), find(Reduction::Max));
+        ci.push(mean.unwrap_or(cols[0]));
+        match (mean, max) {
+            (None, None) => change.push(cols[0]),
+            _ => change.extend(mean.into_iter().chain(max)),
+        }
+    }
+    (ci, change)
 }
 
 /// The comparison table as padded Markdown (also what `ablate` prints).
@@ -878,40 +950,54 @@ fn table_md(plan: &Plan, rows: &[Row]) -> String {
             num(s.mean, d)
         }
     };
+    let cmp = of_role(plan, TableRole::Compare);
+    let brief = of_role(plan, TableRole::Brief);
+    let (ci, change) = headline(plan, &cmp);
+    let title = |c: usize| plan.columns[c].title.clone();
     let mut head: Vec<String> = vec!["variant".into()];
     if let Some(sw) = &plan.sweep {
         head.push(sw.param.clone());
     }
-    head.extend(
-        ["max ‖e‖ [px]", "mean ‖e‖ [px]", "RMS ‖e‖ [px]"]
-            .iter()
-            .map(|s| s.to_string()),
-    );
+    head.extend(cmp.iter().map(|&c| title(c)));
     if seeded {
-        head.push("95 % CI of mean ‖e‖ [px]".into());
+        head.extend(ci.iter().map(|&c| format!("95 % CI of {}", title(c))));
     }
     if let Some(b) = &plan.baseline {
-        head.push(format!("mean ‖e‖ vs {b}"));
-        head.push(format!("max ‖e‖ vs {b}"));
+        head.extend(
+            change
+                .iter()
+                .map(|&c| format!("{} vs {b}", without_unit(&title(c)))),
+        );
     }
-    head.push("depth error RMS [m]".into());
-    head.push("v̂_P error RMS [m/s]".into());
+    head.extend(brief.iter().map(|&c| title(c)));
     let mut body: Vec<Vec<String>> = vec![];
     for r in rows {
         let mut c = vec![r.variant.clone()];
         if let Some(p) = &r.point {
             c.push(p.clone());
         }
-        c.extend(r.error.iter().map(|s| pm(s, 3)));
+        let o = |i: usize| {
+            r.values[i]
+                .as_ref()
+                .map(|s| pm(s, plan.columns[i].digits))
+                .unwrap_or("–".into())
+        };
+        c.extend(cmp.iter().map(|&i| o(i)));
         if seeded {
-            c.push(format!(
-                "[{}, {}]",
-                num(r.error[1].lo, 3),
-                num(r.error[1].hi, 3)
-            ));
+            for &i in &ci {
+                let d = plan.columns[i].digits;
+                c.push(match &r.values[i] {
+                    Some(s) => format!("[{}, {}]", num(s.lo, d), num(s.hi, d)),
+                    None => "–".into(),
+                });
+            }
         }
-        if let Some(ch) = &r.change {
-            for s in [&ch[1], &ch[0]] {
+        if plan.baseline.is_some() {
+            for &i in &change {
+                let Some(s) = &r.change[i] else {
+                    c.push("–".into());
+                    continue;
+                };
                 let mut t = if seeded {
                     format!("{} ± {} %", num(s.mean, 1), num(s.std, 1))
                 } else {
@@ -923,14 +1009,18 @@ fn table_md(plan: &Plan, rows: &[Row]) -> String {
                 c.push(t);
             }
         }
-        let o = |s: &Option<Stats>, d: usize| s.as_ref().map(|s| pm(s, d)).unwrap_or("–".into());
-        c.push(o(&r.depth, 4));
-        c.push(o(&r.velocity, 4));
+        c.extend(brief.iter().map(|&i| o(i)));
         if r.failed > 0 {
             c[0] = format!("{} ({} failed)", c[0], r.failed);
         }
         body.push(c);
     }
+    pad_table(&head, &body)
+}
+
+/// `head` and `body` as a Markdown table, every column padded to its widest cell (the first
+/// left-aligned, the others right-aligned).
+fn pad_table(head: &[String], body: &[Vec<String>]) -> String {
     let width = |i: usize| {
         body.iter()
             .map(|r| r[i].chars().count())
@@ -951,7 +1041,7 @@ fn table_md(plan: &Plan, rows: &[Row]) -> String {
         }
         s + "\n"
     };
-    let mut out = line(&head);
+    let mut out = line(head);
     out.push('|');
     for (i, w) in widths.iter().enumerate() {
         if i == 0 {
@@ -961,7 +1051,7 @@ fn table_md(plan: &Plan, rows: &[Row]) -> String {
         }
     }
     out.push('\n');
-    for r in &body {
+    for r in body {
         out.push_str(&line(r));
     }
     out
@@ -1028,7 +1118,7 @@ fn write_outputs(plan: &Plan, results: &[RunResult], dir: &Path) -> Result<Strin
         "servoflow_ablation": 1,
         "fingerprint": plan.fingerprint(),
         "plan": plan,
-        "runs": results.iter().map(|r| r.to_json(&plan.run_name(r.index))).collect::<Vec<_>>(),
+        "runs": results.iter().map(|r| r.to_json(&plan.run_name(r.index), &plan.columns)).collect::<Vec<_>>(),
     });
     w(
         "runs.json",
@@ -1070,7 +1160,9 @@ fn read_results(text: &str, kind: &str) -> Result<(Plan, Vec<RunResult>), String
         .as_array()
         .ok_or("no runs")?
         .iter()
-        .map(|r| RunResult::from_json(r).ok_or_else(|| format!("unreadable run {r}")))
+        .map(|r| {
+            RunResult::from_json(r, &plan.columns).ok_or_else(|| format!("unreadable run {r}"))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     Ok((plan, runs))
 }
@@ -1134,7 +1226,9 @@ fn plot_ablation(dir: &Path, plan: &Plan, results: &[RunResult]) -> Result<Vec<P
         written.push(path);
     }
     let rows = rows(plan, results);
-    if plan.seeds.is_some_and(|n| n > 1) && plan.sweep.is_none() {
+    let cmp = of_role(plan, TableRole::Compare);
+    let (_, headline) = headline(plan, &cmp);
+    if plan.seeds.is_some_and(|n| n > 1) && plan.sweep.is_none() && !headline.is_empty() {
         let names: Vec<String> = (0..plan.variants.len())
             .flat_map(|vi| (0..p).map(move |pi| (vi, pi)))
             .map(|(vi, pi)| match &plan.sweep {
@@ -1146,39 +1240,40 @@ fn plot_ablation(dir: &Path, plan: &Plan, results: &[RunResult]) -> Result<Vec<P
         plot::box_figure(
             &path,
             &format!(
-                "Per-seed visual error, {} ({} seeds from {}; box: quartiles, line: median, dot: mean, whiskers: min–max)",
+                "Per-seed metrics, {} ({} seeds from {}; box: quartiles, line: median, dot: mean, whiskers: min–max)",
                 plan.pipeline,
                 s,
                 plan.seed
             ),
             &names,
-            &[
-                (
-                    "mean ‖e‖ [px]".into(),
-                    rows.iter().map(|r| r.per_seed[1].clone()).collect(),
-                ),
-                (
-                    "max ‖e‖ [px]".into(),
-                    rows.iter().map(|r| r.per_seed[0].clone()).collect(),
-                ),
-            ],
+            &headline
+                .iter()
+                .map(|&c| {
+                    (
+                        plan.columns[c].title.clone(),
+                        rows.iter().map(|r| r.per_seed[c].clone()).collect(),
+                    )
+                })
+                .collect::<Vec<_>>(),
         )?;
         written.push(path);
     }
     if let Some(sw) = &plan.sweep {
         let xs: Option<Vec<f64>> = sw.values.iter().map(|v| v.parse::<f64>().ok()).collect();
-        if let Some(xs) = xs {
+        if let (Some(xs), false) = (xs, cmp.is_empty()) {
             let mut panels = vec![];
-            let metric_names = ["max ‖e‖ [px]", "mean ‖e‖ [px]", "RMS ‖e‖ [px]"];
-            for (m, name) in metric_names.iter().enumerate() {
+            for &m in &cmp {
                 panels.push(Panel {
                     title: String::new(),
-                    y_desc: name.to_string(),
+                    y_desc: plan.columns[m].title.clone(),
                     series: (0..plan.variants.len())
                         .map(|vi| Series {
                             label: plan.variants[vi].clone(),
                             points: (0..p)
-                                .map(|pi| (xs[pi], rows[vi * p + pi].error[m].mean))
+                                .map(|pi| {
+                                    let v = rows[vi * p + pi].values[m].as_ref();
+                                    (xs[pi], v.map(|s| s.mean).unwrap_or(f64::NAN))
+                                })
                                 .collect(),
                             color: vi,
                             dashed: false,
@@ -1186,20 +1281,19 @@ fn plot_ablation(dir: &Path, plan: &Plan, results: &[RunResult]) -> Result<Vec<P
                         .collect(),
                 });
             }
-            if let Some(b) = &plan.baseline {
+            if let (Some(b), Some(&h)) = (&plan.baseline, headline.first()) {
                 panels.push(Panel {
                     title: String::new(),
-                    y_desc: format!("mean ‖e‖ vs {b} [%]"),
+                    y_desc: format!("{} vs {b} [%]", without_unit(&plan.columns[h].title)),
                     series: (0..plan.variants.len())
                         .filter(|&vi| &plan.variants[vi] != b)
                         .map(|vi| Series {
                             label: plan.variants[vi].clone(),
                             points: (0..p)
                                 .filter_map(|pi| {
-                                    rows[vi * p + pi]
-                                        .change
+                                    rows[vi * p + pi].change[h]
                                         .as_ref()
-                                        .map(|c| (xs[pi], c[1].mean))
+                                        .map(|c| (xs[pi], c.mean))
                                 })
                                 .collect(),
                             color: vi,
@@ -1212,7 +1306,7 @@ fn plot_ablation(dir: &Path, plan: &Plan, results: &[RunResult]) -> Result<Vec<P
             plot::line_figure(
                 &path,
                 &format!(
-                    "Visual error against {}, {}{}",
+                    "Metrics against {}, {}{}",
                     sw.param,
                     plan.pipeline,
                     if plan.seeds.is_some() {
@@ -1297,6 +1391,9 @@ fn plan_difference(a: &Plan, b: &Plan) -> String {
     }
     if a.baseline != b.baseline {
         d.push("--baseline differs".into());
+    }
+    if a.columns != b.columns {
+        d.push("the metric columns differ".into());
     }
     if a.sweep != b.sweep {
         d.push("--sweep differs".into());

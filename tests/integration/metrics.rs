@@ -150,8 +150,8 @@ fn a_non_vision_pipeline_gets_its_ablation_table_with_no_code() {
     }
     assert_eq!(variants, ["slow", "nominal", "fast", "overshoot"]);
     let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
-    assert!(md.contains("mean tracking vs slow"), "{md}");
-    assert!(md.contains("RMS command_roughness [per_s]"), "{md}");
+    assert!(md.contains("mean |y − r| vs slow"), "{md}");
+    assert!(md.contains("command roughness RMS [1/s]"), "{md}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -168,7 +168,7 @@ fn baseline_flag_beats_the_file_and_the_first_variant_is_the_default() {
         out,
     ]);
     let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
-    assert!(md.contains("mean tracking vs fast"), "{md}");
+    assert!(md.contains("mean |y − r| vs fast"), "{md}");
     // A copy of the file without its [ablate] table compares against its first variant.
     let text = std::fs::read_to_string(root().join("pipelines/first_order.toml")).unwrap();
     let file = dir.join("no_ablate.toml");
@@ -183,7 +183,7 @@ fn baseline_flag_beats_the_file_and_the_first_variant_is_the_default() {
         out2.to_str().unwrap(),
     ]);
     let md = std::fs::read_to_string(out2.join("ablation.md")).unwrap();
-    assert!(md.contains("mean tracking vs fast"), "{md}");
+    assert!(md.contains("mean |y − r| vs fast"), "{md}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
