@@ -269,11 +269,7 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
         }
         root.insert("metrics".into(), toml::Value::Table(t));
     }
-    if let Some((b, _)) = &def.ablate_baseline {
-        let mut t = toml::Table::new();
-        t.insert("baseline".into(), toml::Value::String(b.clone()));
-        root.insert("ablate".into(), toml::Value::Table(t));
-    }
+    // No [ablate]: the resolved pipeline has no variants for its baseline to name.
     let mut rec = toml::Table::new();
     match &def.record {
         RecordDef::All => {
