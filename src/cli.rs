@@ -235,7 +235,7 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             })?;
             let dir = out.unwrap_or_else(|| default_out_dir(&file, variant.as_deref()));
             let show = !quiet && std::io::stderr().is_terminal();
-            let bar = progress_bar(show, model.def.run.ticks);
+            let bar = crate::run::progress_bar(show, model.def.run.ticks, "ticks");
             let outcome =
                 run_model(model, Some(&dir), &mut |k, _| bar.set_position(k)).map_err(|e| {
                     eprintln!("{}: {e}", file.display());
@@ -454,17 +454,4 @@ fn report_failures(failures: &[String]) -> Result<(), u8> {
         eprintln!("  {f}");
     }
     Err(1)
-}
-
-fn progress_bar(show: bool, ticks: u64) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(ticks);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} ticks ({eta})")
-    {
-        bar.set_style(style);
-    }
-    bar
 }

@@ -47,6 +47,22 @@ pub fn default_out_dir(file: &Path, variant: Option<&str>) -> PathBuf {
     PathBuf::from("runs").join(format!("{stem}-{}", variant.unwrap_or("base")))
 }
 
+/// The progress bar of every long command (`run`: ticks, `ablate`: runs, `merge`: runs
+/// copied): hidden unless `show`; `unit` names what is counted.
+pub fn progress_bar(show: bool, len: u64, unit: &str) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    let template = format!(
+        "{{spinner}} {{bar:40}} {{pos}}/{{len}} {unit} ({{elapsed}} elapsed, {{eta}} left)"
+    );
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        bar.set_style(style);
+    }
+    bar
+}
+
 /// Runs a built model. With `out`, writes the output files and figures there (each atomically).
 /// `progress` is called about every 1 % of the run.
 pub fn run_model(

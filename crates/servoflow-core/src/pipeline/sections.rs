@@ -1,0 +1,259 @@
+//! The sections of a resolved pipeline, each parsed from its (substituted) tables: `[run]`,
+//! `[blocks.*]`, `[[wire]]`, `[metrics]` and `[record]`.
+
+use std::ops::Range;
+
+use crate::doc::{Key, Node, Value};
+
+use super::params::substitute;
+use super::schema;
+use super::syntax::{port_ref, split_port, string_list, Ctx};
+use super::{BlockDef, PortRef, RecordDef, RunDef, WireDef, MAX_TICKS, MAX_WIRE_DELAY};
+/// Parses `[run]` (already substituted): `dt`, `duration` and `seed`, and the tick count.
+pub(super) fn parse_run(cx: &mut Ctx, r: &Node, seed_override: Option<u64>) -> Option<RunDef> {
+    r.as_table()?;
+    schema::RUN.check_table(cx, r);
+    let pos = |cx: &mut Ctx, key: &str| -> Option<f64> {
+        match r.get(key) {
+            None => {
+                cx.err(&r.span, format!("[run] needs `{key}` (seconds, > 0)"));
+                None
+            }
+            Some(v) => match v.as_f64() {
+                Some(x) if x > 0.0 && x.is_finite() => Some(x),
+                Some(x) => {
+                    cx.err(&v.span, format!("[run] {key} must be > 0 s, got {x}"));
+                    None
+                }
+                None => {
+                    cx.err(
+                        &v.span,
+                        format!(
+                            "[run] {key} must be a number of seconds, found {}",
+                            v.a_type_name()
+                        ),
+                    );
+                    None
+                }
+            },
+        }
+    };
+    let dt = pos(cx, "dt");
+    let duration = pos(cx, "duration");
+    let seed = match r.get("seed") {
+        None => 0,
+        Some(v) => match v.value {
+            Value::Int(i) if i >= 0 => i as u64,
+            _ => {
+                cx.err(&v.span, "[run] seed must be a non-negative integer");
+                0
+            }
+        },
+    };
+    let (dt, duration) = (dt?, duration?);
+    let ticks = (duration / dt).round();
+    if ticks < 1.0 {
+        cx.err(
+            &r.span,
+            format!("[run] duration {duration} s is shorter than one tick of dt {dt} s"),
+        );
+        return None;
+    }
+    if ticks.is_nan() || ticks > MAX_TICKS as f64 {
+        cx.err(
+            &r.span,
+            format!(
+                "[run] duration / dt gives {ticks:e} ticks, more than the {MAX_TICKS:e} a run may have: \
+                 use a larger dt or a shorter duration"
+            ),
+        );
+        return None;
+    }
+    Some(RunDef {
+        dt,
+        duration,
+        ticks: ticks as u64,
+        seed: seed_override.unwrap_or(seed),
+    })
+}
+
+/// Parses every block (substituting `$name` references): its type, `sample_period` and params.
+pub(super) fn parse_blocks(
+    cx: &mut Ctx,
+    blocks: &[(Key, Node)],
+    lookup: &[(Key, Node)],
+    run: Option<&RunDef>,
+) -> Vec<BlockDef> {
+    let mut out = Vec::new();
+    for (k, node) in blocks {
+        let mut node = node.clone();
+        substitute(cx, &mut node, lookup);
+        let Some(t) = node.as_table() else {
+            cx.err(
+                &k.span,
+                format!("block `{}` must be a table with type = \"...\"", k.name),
+            );
+            continue;
+        };
+        if k.name.contains('.') || k.name.is_empty() {
+            cx.err(
+                &k.span,
+                format!(
+                    "block name `{}` must be non-empty and contain no `.`",
+                    k.name
+                ),
+            );
+        }
+        let Some(tv) = node.get("type") else {
+            cx.err(&node.span, format!("block `{}` has no `type`: add type = \"<block type>\" (see `servoflow blocks`)", k.name));
+            continue;
+        };
+        let Some(type_name) = tv.as_str() else {
+            cx.err(
+                &tv.span,
+                format!("`type` must be a string, found {}", tv.a_type_name()),
+            );
+            continue;
+        };
+        let period = node
+            .get("sample_period")
+            .map_or(1, |sp| sample_period(cx, sp, run));
+        let params: Vec<(Key, Node)> = t
+            .iter()
+            .filter(|(pk, _)| pk.name != "type" && pk.name != "sample_period")
+            .cloned()
+            .collect();
+        out.push(BlockDef {
+            name: k.clone(),
+            type_name: type_name.to_string(),
+            type_span: tv.span.clone(),
+            params,
+            period,
+        });
+    }
+    out
+}
+
+/// A block's `sample_period` in base ticks (1 after reporting an error, or without `[run]`).
+fn sample_period(cx: &mut Ctx, sp: &Node, run: Option<&RunDef>) -> u64 {
+    match sp.as_f64() {
+        Some(p) if p > 0.0 => {
+            if let Some(run) = run {
+                let m = (p / run.dt).round();
+                if m < 1.0 || ((m * run.dt - p).abs() > 1e-9 * p.max(run.dt)) {
+                    cx.err(
+                        &sp.span,
+                        format!(
+                            "sample_period = {p} s is not an integer multiple of dt = {} s",
+                            run.dt
+                        ),
+                    );
+                } else {
+                    return m as u64;
+                }
+            }
+            1
+        }
+        _ => {
+            cx.err(
+                &sp.span,
+                "sample_period must be a positive number of seconds (a multiple of [run] dt)",
+            );
+            1
+        }
+    }
+}
+
+/// Parses every `[[wire]]`: `from`, `to` and `delay`.
+pub(super) fn parse_wires(cx: &mut Ctx, wires_nodes: &[Node]) -> Vec<WireDef> {
+    let mut wires = Vec::new();
+    for w in wires_nodes {
+        schema::WIRE.check_table(cx, w);
+        let from = port_ref(cx, w, "from");
+        let to = port_ref(cx, w, "to");
+        let delay = match w.get("delay") {
+            None => 0,
+            Some(d) => match d.value {
+                Value::Int(i) if (0..=MAX_WIRE_DELAY as i64).contains(&i) => i as u64,
+                Value::Int(i) if i > 0 => {
+                    cx.err(
+                        &d.span,
+                        format!("delay = {i} ticks is more than the {MAX_WIRE_DELAY} a wire may have (each tick of delay stores one sample)"),
+                    );
+                    0
+                }
+                _ => {
+                    cx.err(
+                        &d.span,
+                        "delay must be a non-negative integer number of ticks",
+                    );
+                    0
+                }
+            },
+        };
+        if let (Some((from, fs)), Some((to, ts))) = (from, to) {
+            wires.push(WireDef {
+                from,
+                to,
+                delay,
+                span: w.span.clone(),
+                from_span: fs,
+                to_span: ts,
+            });
+        }
+    }
+    wires
+}
+
+/// Parses `[metrics]`: each key a known metric, each value a port.
+pub(super) fn parse_metrics(
+    cx: &mut Ctx,
+    metrics_nodes: &[(Key, Node)],
+) -> Vec<(String, PortRef, Range<usize>)> {
+    let mut metrics = Vec::new();
+    for (k, v) in metrics_nodes {
+        if !schema::METRICS.check_key(cx, &k.name, &k.span) {
+            continue;
+        }
+        match v.as_str().and_then(split_port) {
+            Some(p) => metrics.push((k.name.clone(), p, v.span.clone())),
+            None => cx.err(
+                &v.span,
+                format!("metric `{}` must name a port as \"block.port\"", k.name),
+            ),
+        }
+    }
+    metrics
+}
+
+/// Parses `[record]` (`signals = "all"` or a list of ports); ports of `removed` blocks are
+/// dropped.
+pub(super) fn parse_record(cx: &mut Ctx, record: Option<&Node>, removed: &[String]) -> RecordDef {
+    let Some(r) = record else {
+        return RecordDef::All;
+    };
+    match r.get("signals") {
+        None => {
+            cx.err(
+                &r.span,
+                "[record] needs signals = \"all\" or a list of \"block.port\"",
+            );
+            RecordDef::All
+        }
+        Some(s) if s.as_str() == Some("all") => RecordDef::All,
+        Some(s) => {
+            let mut out = vec![];
+            for (text, span) in string_list(cx, s, "signals") {
+                match split_port(&text) {
+                    Some(p) if removed.contains(&p.block) => {}
+                    Some(p) => out.push((p, span)),
+                    None => cx.err(
+                        &span,
+                        format!("`{text}` is not a port: write \"block.port\""),
+                    ),
+                }
+            }
+            RecordDef::Signals(out)
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! Running the grid: one [`RunResult`] per run, in parallel, and its JSON form in `runs.json`
+//! and `shard.json`.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use servoflow_core::diag::Source;
+use servoflow_core::pipeline::load_with_distributions;
+use servoflow_core::{model, Registry};
+
+use rayon::prelude::*;
+
+use super::grid::Plan;
+use super::{AblateArgs, Failure};
+use crate::run::{progress_bar, run_model_with, WriteOptions};
+
+/// The metrics of one run of the grid, as `runs.json` and `shard.json` hold them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunResult {
+    /// Grid index.
+    pub index: usize,
+    /// The run's folder name under `runs/` ([`Plan::run_name`]).
+    pub name: String,
+    /// Whether the run completed.
+    pub completed: bool,
+    /// Samples run.
+    pub samples: u64,
+    /// max ‖e‖ (px).
+    #[serde(rename = "error_max_px", with = "shortest", default)]
+    pub error_max: Option<f64>,
+    /// mean ‖e‖ (px).
+    #[serde(rename = "error_mean_px", with = "shortest", default)]
+    pub error_mean: Option<f64>,
+    /// RMS of ‖e‖ (px).
+    #[serde(rename = "error_rms_px", with = "shortest", default)]
+    pub error_rms: Option<f64>,
+    /// RMS depth error (m).
+    #[serde(rename = "depth_error_rms_m", with = "shortest", default)]
+    pub depth_error_rms: Option<f64>,
+    /// RMS of the target-velocity error norm (m/s).
+    #[serde(rename = "target_velocity_error_rms_mps", with = "shortest", default)]
+    pub velocity_error_rms: Option<f64>,
+    /// Why it failed, if it did.
+    #[serde(default)]
+    pub message: Option<String>,
+}
+
+/// A metric as text in Rust's shortest round-trip form (`null` when absent): JSON number parsing
+/// is not guaranteed to round-trip the last bit, and a merged table must equal the single run's
+/// byte for byte. Reading also takes a plain JSON number.
+mod shortest {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Text(String),
+        Number(f64),
+    }
+
+    pub fn serialize<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+        match x {
+            None => s.serialize_none(),
+            Some(x) => s.serialize_str(&format!("{x:?}")),
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+        match Option::<Repr>::deserialize(d)? {
+            None => Ok(None),
+            Some(Repr::Number(x)) => Ok(Some(x)),
+            Some(Repr::Text(t)) => t
+                .parse()
+                .map(Some)
+                .map_err(|_| serde::de::Error::custom(format!("`{t}` is not a number"))),
+        }
+    }
+}
+
+impl RunResult {
+    /// max, mean and RMS of ‖e‖ (px).
+    pub fn error(&self) -> [Option<f64>; 3] {
+        [self.error_max, self.error_mean, self.error_rms]
+    }
+
+    /// A run that could not be built or run.
+    fn failed(index: usize, name: String, message: String) -> RunResult {
+        RunResult {
+            index,
+            name,
+            completed: false,
+            samples: 0,
+            error_max: None,
+            error_mean: None,
+            error_rms: None,
+            depth_error_rms: None,
+            velocity_error_rms: None,
+            message: Some(message),
+        }
+    }
+
+    /// The result of run `index` from its `summary.json`.
+    fn from_summary(index: usize, name: String, s: &Value, message: Option<String>) -> RunResult {
+        let e = &s["error_norm_px"];
+        RunResult {
+            index,
+            name,
+            completed: s["completed"].as_bool().unwrap_or(false) && message.is_none(),
+            samples: s["samples"].as_u64().unwrap_or(0),
+            error_max: dec(&e["max"]),
+            error_mean: dec(&e["mean"]),
+            error_rms: dec(&e["rms"]),
+            depth_error_rms: dec(&s["depth_error_m"]["rms"]),
+            velocity_error_rms: dec(&s["target_velocity_error_mps"]["norm_rms"]),
+            message,
+        }
+    }
+}
+
+/// Builds and runs grid run `j`, writing its folder under `dir/runs/`.
+pub(super) fn run_one(
+    plan: &Plan,
+    j: usize,
+    src: &Source,
+    dsrc: Option<&Source>,
+    reg: &Registry,
+    dir: &Path,
+    all_signals: bool,
+) -> RunResult {
+    let fail = |m: String| RunResult::failed(j, plan.run_name(j), m);
+    let opts = plan.load_options(j);
+    let model = match load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg)) {
+        Ok(m) => m,
+        Err(d) => return fail(d.to_string()),
+    };
+    let (_, _, si) = plan.cell(j);
+    let write = WriteOptions {
+        signals: all_signals || si == 0,
+        plots: false,
+    };
+    let run_dir = dir.join("runs").join(plan.run_name(j));
+    match run_model_with(model, Some(&run_dir), &mut |_, _| {}, write) {
+        Ok(o) => RunResult::from_summary(j, plan.run_name(j), &o.summary, o.error.clone()),
+        Err(e) => fail(e),
+    }
+}
+
+/// The `runs` array of `runs.json` and `shard.json` (each run's keys sorted, as serde_json's
+/// map writes them).
+pub(super) fn runs_json(results: &[RunResult]) -> Vec<Value> {
+    results
+        .iter()
+        .map(|r| serde_json::to_value(r).unwrap_or_default())
+        .collect()
+}
+
+/// A summary metric: a JSON number, or text in the shortest round-trip form.
+fn dec(v: &Value) -> Option<f64> {
+    match v {
+        Value::Number(n) => n.as_f64(),
+        Value::String(s) => s.parse().ok(),
+        _ => None,
+    }
+}
+
+/// Reads a `runs.json` (`kind` = `servoflow_ablation`) or `shard.json` (`servoflow_shard`).
+pub(super) fn read_results(text: &str, kind: &str) -> Result<(Plan, Vec<RunResult>), String> {
+    let v: Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
+    if v.get(kind).is_none() {
+        return Err(format!(
+            "not a servoflow {} file",
+            kind.trim_start_matches("servoflow_")
+        ));
+    }
+    let plan: Plan =
+        serde_json::from_value(v["plan"].clone()).map_err(|e| format!("unreadable plan: {e}"))?;
+    let runs = v["runs"]
+        .as_array()
+        .ok_or("no runs")?
+        .iter()
+        .map(|r| {
+            serde_json::from_value::<RunResult>(r.clone())
+                .map_err(|e| format!("unreadable run {r}: {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((plan, runs))
+}
+
+/// Runs the grid runs `indices` on `args.jobs` threads (default: every core), with a progress bar
+/// when `args.progress`; results in the order of `indices`.
+pub(super) fn run_grid(
+    plan: &Plan,
+    indices: &[usize],
+    src: &Source,
+    dsrc: Option<&Source>,
+    reg: &Registry,
+    dir: &Path,
+    args: &AblateArgs,
+) -> Result<Vec<RunResult>, Failure> {
+    let bar = progress_bar(args.progress, indices.len() as u64, "runs");
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .thread_name(|i| format!("servoflow-ablate-{i}"))
+        .build()
+        .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
+    let results: Vec<RunResult> = pool.install(|| {
+        indices
+            .par_iter()
+            .map(|&j| {
+                let r = run_one(plan, j, src, dsrc, reg, dir, args.all_signals);
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    Ok(results)
+}
