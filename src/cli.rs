@@ -236,12 +236,20 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             let dir = out.unwrap_or_else(|| default_out_dir(&file, variant.as_deref()));
             let show = !quiet && std::io::stderr().is_terminal();
             let bar = crate::run::progress_bar(show, model.def.run.ticks, "ticks");
-            let outcome =
-                run_model(model, Some(&dir), &mut |k, _| bar.set_position(k)).map_err(|e| {
+            let staged = servoflow_core::output::Staged::new(&dir).map_err(|e| {
+                eprintln!("cannot create the output folder {}: {e}", dir.display());
+                1u8
+            })?;
+            let outcome = run_model(model, Some(staged.path()), &mut |k, _| bar.set_position(k))
+                .map_err(|e| {
                     eprintln!("{}: {e}", file.display());
                     1u8
                 })?;
             bar.finish_and_clear();
+            staged.commit().map_err(|e| {
+                eprintln!("cannot write the output folder {}: {e}", dir.display());
+                1u8
+            })?;
             out!("{}", summary_text(&outcome.summary));
             outln!("outputs: {}", dir.display());
             if let Some(e) = &outcome.plot_error {

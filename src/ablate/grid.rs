@@ -10,6 +10,8 @@ use servoflow_core::diag::{hint, Source};
 use servoflow_core::pipeline::{load_with_distributions, variant_names};
 use servoflow_core::{doc, model, LoadOptions, Registry};
 
+use servoflow_core::limits::{MAX_GRID_RUNS, MAX_SEEDS, MAX_SWEEP_POINTS};
+
 use super::{AblateArgs, Failure};
 
 /// A sweep: one param and its values (as TOML text, as given or generated from a range).
@@ -111,8 +113,13 @@ impl Plan {
 }
 
 pub(super) fn fnv(text: &str) -> String {
+    fnv_bytes(text.as_bytes())
+}
+
+/// FNV-1a (64 bits) of `bytes`, as 16 hex digits.
+pub(super) fn fnv_bytes(bytes: &[u8]) -> String {
     let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
+    for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x100000001b3);
     }
@@ -173,10 +180,10 @@ pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
             .trim()
             .parse()
             .ok()
-            .filter(|&n| n >= 1)
+            .filter(|&n| (1..=MAX_SWEEP_POINTS).contains(&n))
             .ok_or_else(|| {
                 format!(
-                    "--sweep {s}: the count `{}` must be an integer ≥ 1",
+                    "--sweep {s}: the count `{}` must be an integer from 1 to {MAX_SWEEP_POINTS}",
                     parts[2]
                 )
             })?;
@@ -196,6 +203,12 @@ pub fn parse_sweep(s: &str) -> Result<Sweep, String> {
     } else {
         split_top_level(rhs)
     };
+    if values.len() > MAX_SWEEP_POINTS {
+        return Err(format!(
+            "--sweep {s}: {} values, more than the {MAX_SWEEP_POINTS} a sweep may have",
+            values.len()
+        ));
+    }
     if values.iter().any(String::is_empty) {
         return Err(format!("--sweep {s}: empty value in the list"));
     }
@@ -303,6 +316,12 @@ pub(super) fn plan_of(
         None => None,
         Some(s) => {
             let sw = parse_sweep(s)?;
+            if let Some(p) = servoflow_core::pipeline::name_problem(&sw.param) {
+                return Err(Failure(format!(
+                    "--sweep {}: the param name {p}, and it becomes part of the run folder names",
+                    sw.param
+                )));
+            }
             let names = param_names(src);
             if !names.contains(&sw.param) {
                 return Err(Failure(format!(
@@ -318,6 +337,11 @@ pub(super) fn plan_of(
     };
     if args.seeds == Some(0) {
         return Err(Failure("--seeds must be at least 1".into()));
+    }
+    if let Some(n) = args.seeds.filter(|&n| n > MAX_SEEDS) {
+        return Err(Failure(format!(
+            "--seeds {n}: more than the {MAX_SEEDS} seeds an ablation may run"
+        )));
     }
     let seed = args.seed.unwrap_or_else(|| file_seed(src));
     if seed.checked_add(args.seeds.unwrap_or(1) - 1).is_none() {
@@ -342,6 +366,12 @@ pub(super) fn plan_of(
         baseline,
         sweep,
     };
+    if plan.len() as u64 > MAX_GRID_RUNS {
+        return Err(Failure(format!(
+            "the grid has {} runs, more than the {MAX_GRID_RUNS} an ablation may have: fewer --seeds, sweep points or variants",
+            plan.len()
+        )));
+    }
     // Every (variant, sweep point) must load and build: errors now, before anything is written.
     let mut errors: Vec<String> = vec![];
     let s = plan.n_seeds();

@@ -6,9 +6,12 @@ use std::path::{Path, PathBuf};
 use serde_json::Value;
 
 use super::exec::{read_results, RunResult};
-use super::grid::Plan;
+use servoflow_core::output::Staged;
+
+use super::grid::{fnv, fnv_bytes, Plan};
 use super::table::write_outputs;
 use super::Failure;
+use crate::run::progress_bar;
 
 /// What one `merge` produced.
 pub struct MergeReport {
@@ -80,6 +83,15 @@ pub(super) fn plan_difference(a: &Plan, b: &Plan) -> String {
     if a.sweep != b.sweep {
         d.push("--sweep differs".into());
     }
+    if a.pipeline != b.pipeline {
+        d.push(format!(
+            "they were run from pipeline files named `{}` and `{}`: run every shard from the same file",
+            a.pipeline, b.pipeline
+        ));
+    }
+    if a.has_variants != b.has_variants {
+        d.push("one pipeline declares variants, the other does not".into());
+    }
     if d.is_empty() {
         d.push("the options differ".into());
     }
@@ -125,6 +137,7 @@ fn read_shard(d: &Path) -> Result<Shard, Failure> {
             path.display()
         )));
     }
+    verify_shard(d, &path, &v, &plan, &runs)?;
     Ok(Shard {
         dir: d.to_path_buf(),
         plan,
@@ -223,6 +236,94 @@ fn collect(
         .map(|v| v.into_iter().unzip())
 }
 
+/// FNV-1a of a run folder's files (names and bytes, in name order; hidden files skipped); the
+/// empty string when the folder does not exist (a run that could not be built writes none).
+fn run_digest(run: &Path) -> std::io::Result<String> {
+    if !run.exists() {
+        return Ok(String::new());
+    }
+    let mut names: Vec<_> = std::fs::read_dir(run)?
+        .map(|e| e.map(|e| e.file_name()))
+        .collect::<Result<_, _>>()?;
+    names.retain(|n| !n.to_string_lossy().starts_with('.'));
+    names.sort();
+    let mut all = Vec::new();
+    for n in names {
+        all.extend_from_slice(n.to_string_lossy().as_bytes());
+        all.push(0);
+        all.extend_from_slice(&std::fs::read(run.join(&n))?);
+        all.push(0);
+    }
+    Ok(fnv_bytes(&all))
+}
+
+/// The checksum of every run folder of a shard (in the order of `results`), for `shard.json`.
+pub(super) fn run_checksums(dir: &Path, results: &[RunResult]) -> Result<Vec<String>, Failure> {
+    results
+        .iter()
+        .map(|r| {
+            let run = dir.join("runs").join(&r.name);
+            run_digest(&run).map_err(|e| Failure(format!("cannot read {}: {e}", run.display())))
+        })
+        .collect()
+}
+
+/// The checksum of a `shard.json` document: FNV-1a of its JSON text without `checksum`, so an
+/// edited number, run name or plan is caught.
+pub(super) fn shard_checksum(doc: &Value) -> String {
+    let mut d = doc.clone();
+    if let Some(o) = d.as_object_mut() {
+        o.remove("checksum");
+    }
+    fnv(&serde_json::to_string(&d).unwrap_or_default())
+}
+
+/// Checks a shard's checksums: the document's, each run's name, and each run folder's files.
+fn verify_shard(
+    d: &Path,
+    path: &Path,
+    v: &Value,
+    plan: &Plan,
+    runs: &[RunResult],
+) -> Result<(), Failure> {
+    if v["checksum"].as_str() != Some(shard_checksum(v).as_str()) {
+        return Err(Failure(format!(
+            "{}: the checksum does not match the content (file edited, damaged, or written by an older servoflow): rerun that shard",
+            path.display()
+        )));
+    }
+    let sums = v["checksums"].as_array().cloned().unwrap_or_default();
+    if sums.len() != runs.len() {
+        return Err(Failure(format!(
+            "{}: {} run checksums for {} runs: rerun that shard",
+            path.display(),
+            sums.len(),
+            runs.len()
+        )));
+    }
+    for (r, sum) in runs.iter().zip(&sums) {
+        if r.index >= plan.len() || r.name != plan.run_name(r.index) {
+            return Err(Failure(format!(
+                "{}: run {} is named `{}`, not the plan's: rerun that shard",
+                path.display(),
+                r.index,
+                r.name
+            )));
+        }
+        let run = d.join("runs").join(&r.name);
+        let now = run_digest(&run).unwrap_or_else(|_| "unreadable".into());
+        if sum.as_str() != Some(now.as_str()) {
+            return Err(Failure(format!(
+                "{}: the files of run {} are {} since the shard was written: rerun that shard",
+                run.display(),
+                r.name,
+                if now.is_empty() { "missing" } else { "changed" }
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Runs `servoflow merge`: checks that the shard folders are the complete set of one ablation
 /// and writes that ablation's files into `out`.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
@@ -232,20 +333,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
         .collect::<Result<Vec<_>, _>>()?;
     let (plan, n) = check_set(&shards)?;
     let (results, from) = collect(&plan, n, &shards)?;
-    std::fs::create_dir_all(out.join("runs"))
+    let staged = Staged::new(out)
         .map_err(|e| format!("cannot create the output folder {}: {e}", out.display()))?;
-    let out_canon = out.canonicalize().ok();
+    let stage = staged.path().to_path_buf();
+    std::fs::create_dir_all(stage.join("runs"))
+        .map_err(|e| format!("cannot create the output folder {}: {e}", out.display()))?;
+    let show = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let bar = progress_bar(show, from.len() as u64, "runs");
     for (j, d) in from.iter().enumerate() {
-        if d.canonicalize().ok() == out_canon {
-            continue;
-        }
         let name = plan.run_name(j);
         let src = d.join("runs").join(&name);
         if src.is_dir() {
-            link_or_copy(&src, &out.join("runs").join(&name))
+            link_or_copy(&src, &stage.join("runs").join(&name))
                 .map_err(|e| format!("cannot copy {}: {e}", src.display()))?;
         }
+        bar.inc(1);
     }
+    bar.finish_and_clear();
     let failures = results
         .iter()
         .filter_map(|r| {
@@ -254,6 +358,12 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
                 .map(|m| format!("{}: {m}", plan.run_name(r.index)))
         })
         .collect();
-    let text = write_outputs(&plan, &results, out)?;
+    let text = write_outputs(&plan, &results, &stage)?;
+    staged.commit().map_err(|e| {
+        Failure(format!(
+            "cannot write the output folder {}: {e}",
+            out.display()
+        ))
+    })?;
     Ok(MergeReport { text, failures })
 }

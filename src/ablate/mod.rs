@@ -14,7 +14,7 @@
 use std::path::PathBuf;
 
 use serde_json::json;
-use servoflow_core::output::write_atomic;
+use servoflow_core::output::{write_atomic, Staged};
 use servoflow_core::pipeline::read_source;
 use servoflow_core::{Diagnostics, Registry};
 
@@ -71,6 +71,16 @@ impl From<String> for Failure {
     }
 }
 
+/// Moves a staged output folder into place.
+fn commit(staged: Staged, dir: &std::path::Path) -> Result<(), Failure> {
+    staged.commit().map_err(|e| {
+        Failure(format!(
+            "cannot write the output folder {}: {e}",
+            dir.display()
+        ))
+    })
+}
+
 /// Every diagnostic, one a line.
 fn diags(d: Diagnostics) -> Failure {
     Failure(
@@ -107,10 +117,13 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
     let indices: Vec<usize> = (0..plan.len())
         .filter(|j| shard.is_none_or(|(i, n)| (*j as u64) % n == i - 1))
         .collect();
-    std::fs::create_dir_all(dir.join("runs"))
+    let staged = Staged::new(&dir)
+        .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
+    let stage = staged.path().to_path_buf();
+    std::fs::create_dir_all(stage.join("runs"))
         .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
 
-    let results = exec::run_grid(&plan, &indices, &src, dsrc.as_ref(), reg, &dir, args)?;
+    let results = exec::run_grid(&plan, &indices, &src, dsrc.as_ref(), reg, &stage, args)?;
     let failures: Vec<String> = results
         .iter()
         .filter_map(|r| {
@@ -126,12 +139,16 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             "shard": [i, n],
             "plan": plan,
             "runs": exec::runs_json(&results),
+            "checksums": merge::run_checksums(&stage, &results)?,
         });
+        let mut doc = doc;
+        doc["checksum"] = json!(merge::shard_checksum(&doc));
         write_atomic(
-            &dir.join("shard.json"),
+            &stage.join("shard.json"),
             (serde_json::to_string_pretty(&doc).unwrap_or_default() + "\n").as_bytes(),
         )
         .map_err(|e| format!("cannot write {}: {e}", dir.join("shard.json").display()))?;
+        commit(staged, &dir)?;
         return Ok(AblateReport {
             text: format!(
                 "shard {i}/{n}: {} of the {} runs; merge the {n} shard folders with `servoflow merge DIR... --out DIR`\n",
@@ -142,7 +159,8 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             failures,
         });
     }
-    let text = table::write_outputs(&plan, &results, &dir)?;
+    let text = table::write_outputs(&plan, &results, &stage)?;
+    commit(staged, &dir)?;
     Ok(AblateReport {
         text,
         dir,

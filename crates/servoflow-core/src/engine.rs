@@ -377,6 +377,15 @@ impl Simulation {
             .ok()
             .and_then(|t| t.checked_mul(columns.len()));
         let mut data = Vec::new();
+        if values.is_none_or(|n| n as u64 > crate::limits::MAX_RECORDED_VALUES) {
+            return Err(format!(
+                "the recording of {ticks} ticks × {} columns is more than the {} values a run may record \
+                 (limits::MAX_RECORDED_VALUES): record fewer signals ([record] signals = [...]), use a larger dt \
+                 or a shorter duration",
+                columns.len(),
+                crate::limits::MAX_RECORDED_VALUES
+            ));
+        }
         if values.is_none_or(|n| data.try_reserve_exact(n).is_err()) {
             return Err(format!(
                 "cannot allocate the recording of {ticks} ticks × {} columns ({:.1} GB): record fewer signals \

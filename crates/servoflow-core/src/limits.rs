@@ -16,3 +16,17 @@ pub const MAX_POINTS: usize = 10_000;
 
 /// Largest image side in pixels a camera block may render: 8 192.
 pub const MAX_IMAGE_SIDE: usize = 8_192;
+
+/// Most values (ticks × recorded columns) a run may record: 50 000 000 f64 = 400 MB, so that
+/// the recording and its `signals.csv` fit a 4 GB address space. Checked before the run starts;
+/// record fewer signals (`[record] signals = [...]`), use a larger `dt` or a shorter run.
+pub const MAX_RECORDED_VALUES: u64 = 50_000_000;
+
+/// Most seeds `ablate --seeds N` may run.
+pub const MAX_SEEDS: u64 = 100_000;
+
+/// Most points a `--sweep` may have (a list or `start:stop:count`).
+pub const MAX_SWEEP_POINTS: usize = 10_000;
+
+/// Most runs one ablation grid may have (variants × sweep points × seeds).
+pub const MAX_GRID_RUNS: u64 = 1_000_000;

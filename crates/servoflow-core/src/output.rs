@@ -218,3 +218,135 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
     );
     header + &toml::to_string(&toml::Value::Table(root)).unwrap_or_default()
 }
+
+/// An output folder written as a whole: every file goes into a hidden sibling staging folder
+/// (`.NAME.staging-PID` next to `NAME`), which [`Staged::commit`] moves into place with two
+/// renames (the old folder aside to `.NAME.old-PID`, the staging folder in, the old one removed).
+/// So the output folder only ever holds one complete run's files: after a crash it is either the
+/// previous complete folder, absent (killed between the two renames; the previous one is then in
+/// `.NAME.old-PID`), or the new complete folder, and any leftover is a hidden sibling whose name
+/// says it is incomplete. Leftovers of earlier crashes are removed when the next staging starts.
+/// Dropping a `Staged` without committing removes the staging folder and leaves `NAME` as it was.
+#[derive(Debug)]
+pub struct Staged {
+    target: std::path::PathBuf,
+    staging: std::path::PathBuf,
+    committed: bool,
+}
+
+impl Staged {
+    /// Starts staging the folder `target` (created at commit; its parent is created now).
+    pub fn new(target: &Path) -> std::io::Result<Staged> {
+        let parent = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let name = match target.file_name() {
+            Some(n) => n.to_string_lossy().to_string(),
+            None => {
+                return Err(std::io::Error::other(format!(
+                    "{} does not end in a folder name",
+                    target.display()
+                )))
+            }
+        };
+        if target.exists() && !target.is_dir() {
+            return Err(std::io::Error::other(format!(
+                "{} exists and is not a folder",
+                target.display()
+            )));
+        }
+        std::fs::create_dir_all(parent)?;
+        for e in std::fs::read_dir(parent)?.flatten() {
+            let n = e.file_name().to_string_lossy().to_string();
+            if n.starts_with(&format!(".{name}.staging-"))
+                || n.starts_with(&format!(".{name}.old-"))
+            {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+        let staging = parent.join(format!(".{name}.staging-{}", std::process::id()));
+        std::fs::create_dir(&staging)?;
+        Ok(Staged {
+            target: target.to_path_buf(),
+            staging,
+            committed: false,
+        })
+    }
+
+    /// The staging folder: write every output here.
+    pub fn path(&self) -> &Path {
+        &self.staging
+    }
+
+    /// Moves the staging folder into place (replacing the previous folder as a whole). On error
+    /// the previous folder is put back as it was.
+    pub fn commit(mut self) -> std::io::Result<()> {
+        let parent = self
+            .staging
+            .parent()
+            .unwrap_or(Path::new("."))
+            .to_path_buf();
+        if self.target.exists() {
+            let name = self
+                .target
+                .file_name()
+                .map(|n| n.to_string_lossy().to_string())
+                .unwrap_or_default();
+            self.check_replaceable()?;
+            let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+            std::fs::rename(&self.target, &old)?;
+            if let Err(e) = std::fs::rename(&self.staging, &self.target) {
+                let _ = std::fs::rename(&old, &self.target);
+                return Err(e);
+            }
+            if let Err(e) = std::fs::remove_dir_all(&old) {
+                // An entry of the old folder cannot be removed (an immutable file): put it back.
+                let _ = std::fs::rename(&self.target, &self.staging);
+                let _ = std::fs::rename(&old, &self.target);
+                return Err(std::io::Error::other(format!(
+                    "cannot replace {}: {e} (the folder is left as it was)",
+                    self.target.display()
+                )));
+            }
+            self.committed = true;
+        } else {
+            std::fs::rename(&self.staging, &self.target)?;
+            self.committed = true;
+        }
+        if let Ok(d) = std::fs::File::open(&parent) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    }
+}
+
+impl Staged {
+    /// Refuses to replace an entry of the old folder by one of another kind (a folder where a
+    /// file goes, or the reverse): the user put it there.
+    fn check_replaceable(&self) -> std::io::Result<()> {
+        for e in std::fs::read_dir(&self.staging)?.flatten() {
+            let old = self.target.join(e.file_name());
+            let Ok(meta) = std::fs::symlink_metadata(&old) else {
+                continue;
+            };
+            if meta.is_dir() != e.path().is_dir() {
+                return Err(std::io::Error::other(format!(
+                    "cannot replace {} ({}) by a {}: move it away (the folder is left as it was)",
+                    old.display(),
+                    if meta.is_dir() { "a folder" } else { "a file" },
+                    if meta.is_dir() { "file" } else { "folder" }
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_dir_all(&self.staging);
+        }
+    }
+}

@@ -11,6 +11,14 @@ use super::syntax::Ctx;
 pub(super) fn parse_extra(e: &Source) -> Result<Node, Diagnostics> {
     let r = doc::parse(e)?;
     let mut ecx = Ctx::new(e);
+    r.visit_floats(&mut |x, span| {
+        if !x.is_finite() {
+            ecx.err(
+                span,
+                format!("the number {x} is not finite: every number in a distributions file must be finite"),
+            );
+        }
+    });
     match r.as_table() {
         Some(t) if t.iter().any(|(k, _)| k.name == "distributions") => {
             for (k, _) in t {
@@ -290,6 +298,16 @@ fn sample_numeric(
         })
         .collect();
     let span = args.span.clone();
+    if let Some(x) = out.iter().find(|x| !x.is_finite()) {
+        cx.err(
+            &span,
+            format!(
+                "`{}` drew {x} for `{}`: narrow the distribution",
+                kind.name, k.name
+            ),
+        );
+        return None;
+    }
     let value = if base_is_array {
         Value::Array(
             out.into_iter()

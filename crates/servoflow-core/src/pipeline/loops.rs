@@ -4,7 +4,7 @@ use crate::diag::hint;
 use crate::doc::{Node, Value};
 
 use super::schema;
-use super::syntax::{split_port, string_list, Ctx};
+use super::syntax::{check_name, split_port, string_list, Ctx};
 use super::{LoopDef, LoopPolicy};
 
 /// Parses one `[[loop]]` table (already substituted); `None` after reporting an error.
@@ -26,11 +26,19 @@ pub(super) fn parse_loop(cx: &mut Ctx, l: &Node) -> Option<LoopDef> {
     };
     blocks.sort();
     blocks.dedup();
-    let name = l
-        .get("name")
-        .and_then(Node::as_str)
-        .map(str::to_string)
-        .unwrap_or_else(|| blocks.join("+"));
+    let name = match l.get("name") {
+        Some(n) => match n.as_str() {
+            Some(s) => {
+                check_name(cx, "loop", s, &n.span);
+                s.to_string()
+            }
+            None => {
+                cx.err(&n.span, "a loop's `name` must be a string");
+                blocks.join("+")
+            }
+        },
+        None => blocks.join("+"),
+    };
     let policy = match l.get("policy").map(|p| (p.as_str(), p.span.clone())) {
         Some((Some("fixed_point"), _)) => fixed_point(cx, l),
         Some((Some("delay"), _)) => delay(cx, l)?,
@@ -59,6 +67,22 @@ pub(super) fn parse_loop(cx: &mut Ctx, l: &Node) -> Option<LoopDef> {
         policy,
         span: l.span.clone(),
     })
+}
+
+/// Reports a `[[loop]]` naming the same blocks as an earlier one (one policy per loop).
+pub(super) fn check_duplicates(cx: &mut Ctx, loops: &[LoopDef]) {
+    for (i, l) in loops.iter().enumerate() {
+        if let Some(first) = loops[..i].iter().find(|f| f.blocks == l.blocks) {
+            let (line, _) = cx.src.line_col(first.span.start);
+            cx.err(
+                &l.span,
+                format!(
+                    "a second [[loop]] for the blocks [{}] (the first is at line {line}): keep one policy per loop",
+                    l.blocks.join(", ")
+                ),
+            );
+        }
+    }
 }
 
 /// `policy = "fixed_point"` with its `tolerance`, `max_iterations` and `on_nonconvergence`.

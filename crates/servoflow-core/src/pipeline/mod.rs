@@ -43,8 +43,8 @@ use std::path::Path;
 use crate::diag::{Diagnostic, Diagnostics, Source};
 use crate::doc::{self, Key, Node};
 
-pub use syntax::split_port;
 use syntax::Ctx;
+pub use syntax::{name_problem, split_port};
 
 /// The metric keys `[metrics]` accepts (see [`schema::METRICS`]).
 pub const METRIC_KEYS: &[&str] = schema::METRICS.keys;
@@ -265,6 +265,14 @@ pub fn load_with_distributions(
             ));
         }
     });
+    for (k, _) in root
+        .get("variants")
+        .and_then(Node::as_table)
+        .into_iter()
+        .flatten()
+    {
+        syntax::check_name(&mut cx, "variant", &k.name, &k.span);
+    }
     let (mut params, params_span) = params::read_params(&mut cx, &root);
     let Ok(variant) = overlay::select(&mut cx, &root, opts.variant.as_deref()) else {
         return Err(Diagnostics(cx.errors));
@@ -346,6 +354,7 @@ fn resolve(
             loops.push(d);
         }
     }
+    loops::check_duplicates(cx, &loops);
     let metrics = sections::parse_metrics(cx, &parts.metrics);
     let record = sections::parse_record(cx, root.get("record"), &parts.removed);
     (run, blocks, wires, loops, metrics, record)

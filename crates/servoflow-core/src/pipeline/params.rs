@@ -17,7 +17,20 @@ pub(super) fn read_params(cx: &mut Ctx, root: &Node) -> (Vec<(Key, Node)>, Range
         .unwrap_or(0..0);
     let params = match root.get("params") {
         Some(n) => match n.as_table() {
-            Some(t) => t.clone(),
+            Some(t) => {
+                for (k, v) in t {
+                    if let Some(s) = v.as_str().filter(|s| s.starts_with('$')) {
+                        cx.err(
+                            &v.span,
+                            format!(
+                                "`{} = \"{s}\"`: [params] values are literal, a `$name` reference works only outside [params] (in [run], blocks and loops); write the value itself",
+                                k.name
+                            ),
+                        );
+                    }
+                }
+                t.clone()
+            }
             None => {
                 cx.err(&n.span, "[params] must be a table of named values");
                 vec![]
@@ -57,6 +70,12 @@ pub(super) fn apply_sets(
                 non_finite.get_or_insert(x);
             }
         });
+        // A number TOML cannot hold (`1e400`) arrives as text: it is a number all the same.
+        if let (Value::Str(_), Ok(x)) = (&value, text.trim().parse::<f64>()) {
+            if !x.is_finite() {
+                non_finite = Some(x);
+            }
+        }
         match params.iter_mut().find(|(k, _)| &k.name == name) {
             Some((k, _)) if non_finite.is_some() => cx.err(
                 &k.span,

@@ -35,6 +35,13 @@ pub const TOP: Section = Section {
     ],
 };
 
+/// `[record]`.
+pub const RECORD: Section = Section {
+    noun: "key",
+    place: " in [record]",
+    keys: &["signals"],
+};
+
 /// `[run]`.
 pub const RUN: Section = Section {
     noun: "key",

@@ -7,7 +7,7 @@ use crate::doc::{Key, Node, Value};
 
 use super::params::substitute;
 use super::schema;
-use super::syntax::{port_ref, split_port, string_list, Ctx};
+use super::syntax::{check_name, port_ref, split_port, string_list, Ctx};
 use super::{BlockDef, PortRef, RecordDef, RunDef, WireDef, MAX_TICKS, MAX_WIRE_DELAY};
 /// Parses `[run]` (already substituted): `dt`, `duration` and `seed`, and the tick count.
 pub(super) fn parse_run(cx: &mut Ctx, r: &Node, seed_override: Option<u64>) -> Option<RunDef> {
@@ -103,6 +103,8 @@ pub(super) fn parse_blocks(
                     k.name
                 ),
             );
+        } else {
+            check_name(cx, "block", &k.name, &k.span);
         }
         let Some(tv) = node.get("type") else {
             cx.err(&node.span, format!("block `{}` has no `type`: add type = \"<block type>\" (see `servoflow blocks`)", k.name));
@@ -232,6 +234,7 @@ pub(super) fn parse_record(cx: &mut Ctx, record: Option<&Node>, removed: &[Strin
     let Some(r) = record else {
         return RecordDef::All;
     };
+    schema::RECORD.check_table(cx, r);
     match r.get("signals") {
         None => {
             cx.err(

@@ -8,6 +8,39 @@ use crate::doc::Node;
 
 use super::PortRef;
 
+/// Why `name` cannot be a block, loop or variant name (`None` if it can): such names become
+/// folder names (`runs/<variant>...`) and CSV headers (`block.port`, `loop.NAME.iterations`),
+/// so they may not be empty, `.` or `..`, hold a path separator, `,`, `"` or a control
+/// character. Unicode letters, digits, spaces and any other punctuation are fine.
+pub fn name_problem(name: &str) -> Option<&'static str> {
+    if name.is_empty() {
+        Some("is empty")
+    } else if name == "." || name == ".." {
+        Some("is `.` or `..`, which name folders")
+    } else if name.contains('/') || name.contains('\\') {
+        Some("holds a path separator (`/` or `\\`)")
+    } else if name.contains(',') || name.contains('"') {
+        Some("holds `,` or `\"`, which would break the CSV files")
+    } else if name.chars().any(char::is_control) {
+        Some("holds a newline or another control character")
+    } else {
+        None
+    }
+}
+
+/// Reports `name` (a `what` name, at `span`) if [`name_problem`] refuses it.
+pub(super) fn check_name(cx: &mut Ctx, what: &str, name: &str, span: &Range<usize>) {
+    if let Some(p) = name_problem(name) {
+        cx.err(
+            span,
+            format!(
+                "{what} name \"{}\" {p}: rename it (letters, digits, spaces, `_` and `-` are fine)",
+                name.escape_debug()
+            ),
+        );
+    }
+}
+
 /// The file being loaded and the errors found so far (every stage adds to them).
 pub(super) struct Ctx<'a> {
     pub(super) src: &'a Source,
