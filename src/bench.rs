@@ -10,6 +10,11 @@
 //!   its recorded outputs (camera model, observers, fusion, law, recording);
 //! - `fused_proposed_us_per_tick`: the same math and plant calls hand-written in one loop
 //!   ([`crate::fused`]), and `framework_overhead_ratio` = proposed / fused;
+//! - `guarded_proposed_us_per_tick`: the proposed pipeline's own blocks called directly in one
+//!   hand-ordered loop, recording the same columns ([`crate::fused_guarded`]), and
+//!   `framework_overhead_ratio_guarded` = proposed / guarded: the framework's own cost;
+//! - `scheduler_ns_per_block`: (engine − hand-written) / 10 ns per tick of a 10-block chain of
+//!   standard blocks (a constant and nine gains on a 3-vector, nothing recorded);
 //! - `plant_pose_update_us_per_tick`, `plant_step_us_per_tick`: the plant block alone with
 //!   `physics = "pose_update"` and `"step"`; `geometric_proposed_step_us_per_tick`: the
 //!   proposed tick with a rapier step per tick;
@@ -103,6 +108,72 @@ pub fn fused_us_per_tick(reps: usize) -> f64 {
         })
         .collect();
     times.into_iter().fold(f64::INFINITY, f64::min)
+}
+
+/// µs per tick of the R1 `proposed` blocks called directly (fastest of `reps`, as [`us_per_tick`]).
+pub fn guarded_us_per_tick(text: &str, reg: &Registry, reps: usize) -> Result<f64, String> {
+    let opts = LoadOptions {
+        variant: Some("proposed".into()),
+        ..Default::default()
+    };
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let model = load_model_from_source(&Source::new("r1.toml", text), &opts, reg)
+            .map_err(|d| d.to_string())?;
+        let mut g = crate::fused_guarded::GuardedLoop::new(model)?;
+        let t0 = Instant::now();
+        g.run();
+        best = best.min(t0.elapsed().as_secs_f64() * 1e6 / g.ticks() as f64);
+        std::hint::black_box(&g.data);
+    }
+    Ok(best)
+}
+
+/// The 10-block chain of [`scheduler_ns_per_block`]: constant [1, 2, 3] → g1 → … → g9.
+fn gain_chain_text(ticks: u64) -> String {
+    let mut s = format!(
+        "[run]\ndt = 1.0\nduration = {ticks}.0\n[record]\nsignals = []\n\
+         [blocks.c]\ntype = \"constant\"\nvalue = [1.0, 2.0, 3.0]\n"
+    );
+    let mut prev = "c".to_string();
+    for (i, k) in CHAIN_GAINS.iter().enumerate() {
+        let name = format!("g{}", i + 1);
+        s += &format!("[blocks.{name}]\ntype = \"gain\"\nk = {k:?}\n");
+        s += &format!("[[wire]]\nfrom = \"{prev}.out\"\nto = \"{name}.in\"\n");
+        prev = name;
+    }
+    s
+}
+
+const CHAIN_GAINS: [f64; 9] = [1.01, 0.99, 1.02, 0.98, 1.03, 0.97, 1.01, 0.99, 1.0];
+
+/// Scheduler overhead per block per tick (ns): the 10-block chain through the engine against the
+/// same arithmetic written by hand, fastest of `reps` for each.
+pub fn scheduler_ns_per_block(reg: &Registry, reps: usize) -> Result<f64, String> {
+    let ticks = 200_000u64;
+    let text = gain_chain_text(ticks);
+    let mut engine = f64::INFINITY;
+    let mut hand = f64::INFINITY;
+    for _ in 0..reps {
+        let mut sim = build(&text, None, &[], reg)?;
+        let t0 = Instant::now();
+        for _ in 0..ticks {
+            std::hint::black_box(sim.step()).map_err(|e| e.to_string())?;
+        }
+        engine = engine.min(t0.elapsed().as_secs_f64() * 1e9 / ticks as f64);
+        let t0 = Instant::now();
+        for _ in 0..ticks {
+            let mut v = std::hint::black_box([1.0f64, 2.0, 3.0]);
+            for k in std::hint::black_box(&CHAIN_GAINS) {
+                for x in v.iter_mut() {
+                    *x *= k;
+                }
+            }
+            std::hint::black_box(v);
+        }
+        hand = hand.min(t0.elapsed().as_secs_f64() * 1e9 / ticks as f64);
+    }
+    Ok((engine - hand) / 10.0)
 }
 
 /// A stand-in for `kinematic_plant` that replays recorded outputs (to time the control blocks alone).
@@ -233,6 +304,16 @@ pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
     m.insert(
         "framework_overhead_ratio".into(),
         json!(proposed / fused_us),
+    );
+    let guarded = guarded_us_per_tick(&r1, &reg, reps)?;
+    m.insert("guarded_proposed_us_per_tick".into(), json!(guarded));
+    m.insert(
+        "framework_overhead_ratio_guarded".into(),
+        json!(proposed / guarded),
+    );
+    m.insert(
+        "scheduler_ns_per_block".into(),
+        json!(scheduler_ns_per_block(&reg, reps)?),
     );
 
     // Control blocks alone: replay the plant's recorded outputs.

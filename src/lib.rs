@@ -12,6 +12,7 @@ pub mod bench;
 pub mod cli;
 pub mod describe;
 pub mod fused;
+pub mod fused_guarded;
 pub mod plot;
 pub mod run;
 

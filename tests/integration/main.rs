@@ -11,6 +11,7 @@ mod alloc;
 mod cli;
 mod docs;
 mod experiments;
+mod guarded;
 mod kit;
 mod paper;
 mod r1;

@@ -99,12 +99,33 @@ impl Inputs for View<'_> {
     }
 }
 
+/// What the hot loop needs of one block, in one place (one bounds check, one cache line).
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    /// Its outputs are `signals[start..end]`.
+    start: usize,
+    end: usize,
+    /// Its event flags are `event_flags[e0..e1]` (the last one is the framework's non-finite event).
+    e0: usize,
+    e1: usize,
+    /// Its input sources are `flat_sources[s0..s1]`.
+    s0: usize,
+    s1: usize,
+    /// The latches its outputs feed are `flat_latches[l0..l1]`.
+    l0: usize,
+    l1: usize,
+    /// Sample period in base ticks, and in seconds.
+    period: u64,
+    dt: f64,
+}
+
 /// Everything that changes during a run (kept apart from the plan so the tick can borrow both).
 struct State {
     blocks: Vec<Box<dyn Block>>,
+    slots: Vec<Slot>,
+    flat_sources: Vec<InputSource>,
+    flat_latches: Vec<usize>,
     periods: Vec<u64>,
-    /// Each block's sample period in seconds (base dt × period).
-    block_dt: Vec<f64>,
     /// Time of the current tick, t_k = k·dt (s).
     t: f64,
     /// Blocks with a non-trivial `update`, in file order.
@@ -112,12 +133,9 @@ struct State {
     dt: f64,
     signals: Vec<Signal>,
     offsets: Vec<usize>,
-    sources: Vec<Vec<InputSource>>,
     delays: Vec<DelayLine>,
     zeros: Vec<Signal>,
     latches: Vec<Latch>,
-    latch_of_block: Vec<Vec<usize>>,
-    event_offsets: Vec<usize>,
     event_flags: Vec<bool>,
     event_counts: Vec<u64>,
     loop_scratch: Vec<Vec<Signal>>,
@@ -135,16 +153,8 @@ struct Profile {
 impl State {
     fn active(&self, b: usize) -> bool {
         // Most blocks run every tick: skip the 64-bit division (it dominated the tick's overhead).
-        let p = self.periods[b];
+        let p = self.slots[b].period;
         p == 1 || self.k.is_multiple_of(p)
-    }
-
-    fn tick(&self, b: usize) -> Tick {
-        Tick {
-            k: self.k,
-            t: self.t,
-            dt: self.block_dt[b],
-        }
     }
 
     fn output(&mut self, b: usize) {
@@ -159,23 +169,26 @@ impl State {
     }
 
     fn output_inner(&mut self, b: usize) {
-        let tick = self.tick(b);
-        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
-        let (lo, rest) = self.signals.split_at_mut(start);
-        let (mine, hi) = rest.split_at_mut(end - start);
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at_mut(slot.start);
+        let (mine, hi) = rest.split_at_mut(slot.end - slot.start);
         let view = View {
             lo,
             hi,
-            start,
-            end,
-            srcs: &self.sources[b],
+            start: slot.start,
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
             delays: &self.delays,
             zeros: &self.zeros,
             latches: &self.latches,
             k: self.k,
         };
-        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
-        let flags = &mut self.event_flags[e0..e1];
+        let flags = &mut self.event_flags[slot.e0..slot.e1];
         self.blocks[b].output(
             &tick,
             &view,
@@ -183,14 +196,21 @@ impl State {
             &mut Events::new(flags),
         );
         // The framework's own event, last in the block's list: a non-finite number on an output.
-        let finite = mine
-            .iter()
-            .all(|s| s.as_vector().iter().fold(true, |ok, x| ok & x.is_finite()));
-        if !finite {
+        // (x − x is 0 for every finite x and NaN for NaN and ±inf: one subtraction per element,
+        // no branch, vectorisable.)
+        let mut acc = 0.0f64;
+        for sig in mine.iter() {
+            if let Signal::Vector(v) = sig {
+                for x in v {
+                    acc += x - x;
+                }
+            }
+        }
+        if acc.is_nan() {
             flags[flags.len() - 1] = true;
         }
-        for &l in &self.latch_of_block[b] {
-            let src = self.latches[l].src - start;
+        for &l in &self.flat_latches[slot.l0..slot.l1] {
+            let src = self.latches[l].src - slot.start;
             self.latches[l].value.copy_from(&mine[src]);
         }
     }
@@ -207,26 +227,29 @@ impl State {
     }
 
     fn update_inner(&mut self, b: usize) {
-        let tick = self.tick(b);
-        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
-        let (lo, rest) = self.signals.split_at(start);
-        let hi = &rest[end - start..];
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at(slot.start);
+        let hi = &rest[slot.end - slot.start..];
         let view = View {
             lo,
             hi,
-            start,
-            end,
-            srcs: &self.sources[b],
+            start: slot.start,
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
             delays: &self.delays,
             zeros: &self.zeros,
             latches: &self.latches,
             k: self.k,
         };
-        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
         self.blocks[b].update(
             &tick,
             &view,
-            &mut Events::new(&mut self.event_flags[e0..e1]),
+            &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
         );
     }
 }
@@ -392,24 +415,44 @@ impl Simulation {
         let updating = (0..blocks.len())
             .filter(|&b| blocks[b].has_update())
             .collect();
-        let block_dt = periods.iter().map(|p| dt * *p as f64).collect();
+        let block_dt: Vec<f64> = periods.iter().map(|p| dt * *p as f64).collect();
+        let mut flat_sources = Vec::new();
+        let mut flat_latches = Vec::new();
+        let slots = (0..blocks.len())
+            .map(|b| {
+                let (s0, l0) = (flat_sources.len(), flat_latches.len());
+                flat_sources.extend_from_slice(&sources[b]);
+                flat_latches.extend_from_slice(&latch_of_block[b]);
+                Slot {
+                    start: offsets[b],
+                    end: offsets[b + 1],
+                    e0: event_offsets[b],
+                    e1: event_offsets[b + 1],
+                    s0,
+                    s1: flat_sources.len(),
+                    l0,
+                    l1: flat_latches.len(),
+                    period: periods[b],
+                    dt: block_dt[b],
+                }
+            })
+            .collect();
         let state = State {
             blocks,
+            slots,
+            flat_sources,
+            flat_latches,
             updating,
-            block_dt,
             t: 0.0,
             periods,
             dt,
             signals,
             offsets,
-            sources,
             delays,
             zeros,
             latches,
-            latch_of_block,
             event_flags: vec![false; event_names.len()],
             event_counts: vec![0; event_names.len()],
-            event_offsets,
             loop_scratch,
             k: 0,
             profile: None,
@@ -691,8 +734,7 @@ mod tests {
         // 0, 4, 8, … only. At its active tick m it outputs what it stored at its previous active
         // tick, ramp(m − 4) (0 at m = 0), and holds that output until tick m + 3. Checks values, not
         // determinism: a scheduler that never updated slower blocks would output zeros throughout.
-        let mut s = sim(
-            "[run]\ndt = 0.01\nduration = 0.2\n\
+        let mut s = sim("[run]\ndt = 0.01\nduration = 0.2\n\
              [blocks.c]\ntype = \"constant\"\nvalue = 1.0\n\
              [blocks.acc]\ntype = \"unit_delay\"\n\
              [blocks.sum]\ntype = \"sum\"\n\
@@ -700,8 +742,7 @@ mod tests {
              [[wire]]\nfrom = \"c.out\"\nto = \"sum.a\"\n\
              [[wire]]\nfrom = \"acc.out\"\nto = \"sum.b\"\n\
              [[wire]]\nfrom = \"sum.out\"\nto = \"acc.in\"\n\
-             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n",
-        );
+             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n");
         s.run(&mut |_, _| {}).unwrap();
         let cols = s.columns();
         let col = |name: &str| cols.iter().position(|c| c == name).unwrap();
