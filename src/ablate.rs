@@ -387,6 +387,8 @@ pub struct AblateReport {
     pub dir: PathBuf,
     /// Runs that failed (their messages).
     pub failures: Vec<String>,
+    /// The text of `ablation.csv` (or `sweep.csv`) as written; `None` for a shard.
+    pub csv: Option<String>,
 }
 
 /// Builds the plan from the arguments, checking everything that can be checked before running
@@ -586,13 +588,15 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             ),
             dir,
             failures,
+            csv: None,
         });
     }
-    let text = write_outputs(&plan, &results, &dir)?;
+    let (text, csv) = write_outputs(&plan, &results, &dir)?;
     Ok(AblateReport {
         text,
         dir,
         failures,
+        csv: Some(csv),
     })
 }
 
@@ -990,7 +994,12 @@ fn describe_plan(plan: &Plan) -> String {
     s
 }
 
-fn write_outputs(plan: &Plan, results: &[RunResult], dir: &Path) -> Result<String, Failure> {
+/// Writes the tables, `runs.json` and the figures; returns the Markdown table and the CSV text.
+fn write_outputs(
+    plan: &Plan,
+    results: &[RunResult],
+    dir: &Path,
+) -> Result<(String, String), Failure> {
     let rows = rows(plan, results);
     let csv = table_csv(plan, &rows);
     let md_table = table_md(plan, &rows);
@@ -1044,7 +1053,7 @@ fn write_outputs(plan: &Plan, results: &[RunResult], dir: &Path) -> Result<Strin
     )?;
     w("ablation.md", md.as_bytes())?;
     plot_ablation(dir, plan, results).map_err(Failure)?;
-    Ok(md_table)
+    Ok((md_table, csv))
 }
 
 /// Draws an ablation's figures from its `runs.json` and run folders; returns the files written.
@@ -1432,7 +1441,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
                 .map(|m| format!("{}: {m}", plan.run_name(r.index)))
         })
         .collect();
-    let text = write_outputs(&plan, &results, out)?;
+    let (text, _) = write_outputs(&plan, &results, out)?;
     Ok(MergeReport { text, failures })
 }
 

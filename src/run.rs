@@ -18,6 +18,10 @@ pub struct RunOutcome {
     pub error: Option<String>,
     /// Why the figures could not be drawn, if they could not (the data files are written anyway).
     pub plot_error: Option<String>,
+    /// The resolved pipeline that ran, as written to `pipeline.toml`.
+    pub resolved: String,
+    /// The variant that ran (empty for the base pipeline): the figures' label.
+    pub label: String,
 }
 
 /// What [`run_model_with`] writes into the output folder.
@@ -58,13 +62,24 @@ pub fn run_model(
 }
 
 /// [`run_model`] choosing what is written. A figure that cannot be drawn is reported in
-/// [`RunOutcome::plot_error`]; it never leaves a half-written PNG.
+/// [`RunOutcome::plot_error`]; it never leaves a half-written PNG. A run that stopped early is
+/// written too, with `"completed": false` and its error in `summary.json`.
 pub fn run_model_with(
     model: Model,
     out: Option<&Path>,
     progress: &mut dyn FnMut(u64, u64),
     write: WriteOptions,
 ) -> Result<RunOutcome, String> {
+    let mut outcome = execute(model, progress)?;
+    if let Some(dir) = out {
+        write_outcome(&mut outcome, dir, write)?;
+    }
+    Ok(outcome)
+}
+
+/// Runs a built model and writes nothing: the outcome holds the summary and the recording, and
+/// [`write_outcome`] writes them when wanted (the Python front end writes only complete runs).
+pub fn execute(model: Model, progress: &mut dyn FnMut(u64, u64)) -> Result<RunOutcome, String> {
     let resolved = resolved_pipeline_toml(&model);
     let def = model.def.clone();
     let mut sim = Simulation::new(model)?;
@@ -76,42 +91,50 @@ pub fn run_model_with(
     if let (Some(e), Some(obj)) = (&error, summary.as_object_mut()) {
         obj.insert("error".into(), Value::String(e.clone()));
     }
-    if let Some(dir) = out {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
-        let w = |name: &str, bytes: &[u8]| {
-            write_atomic(&dir.join(name), bytes)
-                .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
-        };
-        w("pipeline.toml", resolved.as_bytes())?;
-        if write.signals {
-            w("signals.csv", signals_csv(&sim).as_bytes())?;
-        }
-        // The summary goes last: its presence (with "completed": true) marks a complete run.
-        w(
-            "summary.json",
-            (serde_json::to_string_pretty(&summary).unwrap_or_default() + "\n").as_bytes(),
-        )?;
-    }
-    let mut plot_error = None;
-    if let (Some(dir), true) = (out, write.plots) {
-        let table = crate::plot::SignalTable {
-            columns: sim.columns(),
-            data: sim.data(),
-        };
-        let label = def.variant.clone().unwrap_or_default();
-        if let Err(e) =
-            crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
-        {
-            plot_error = Some(e);
-        }
-    }
     Ok(RunOutcome {
         summary,
         sim,
         error,
-        plot_error,
+        plot_error: None,
+        resolved,
+        label: def.variant.clone().unwrap_or_default(),
     })
+}
+
+/// Writes a run's outputs into `dir` (created if missing): `pipeline.toml`, `signals.csv` (when
+/// `write.signals`), then `summary.json` last, each atomically, then the figures (when
+/// `write.plots`; a figure that cannot be drawn sets [`RunOutcome::plot_error`]).
+pub fn write_outcome(
+    outcome: &mut RunOutcome,
+    dir: &Path,
+    write: WriteOptions,
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
+    let w = |name: &str, bytes: &[u8]| {
+        write_atomic(&dir.join(name), bytes)
+            .map_err(|e| format!("cannot write {}: {e}", dir.join(name).display()))
+    };
+    w("pipeline.toml", outcome.resolved.as_bytes())?;
+    if write.signals {
+        w("signals.csv", signals_csv(&outcome.sim).as_bytes())?;
+    }
+    // The summary goes last: its presence (with "completed": true) marks a complete run.
+    w(
+        "summary.json",
+        (serde_json::to_string_pretty(&outcome.summary).unwrap_or_default() + "\n").as_bytes(),
+    )?;
+    if write.plots {
+        let table = crate::plot::SignalTable {
+            columns: outcome.sim.columns(),
+            data: outcome.sim.data(),
+        };
+        let metrics = crate::plot::metrics_of(&outcome.resolved);
+        if let Err(e) = crate::plot::plot_run(dir, &outcome.label, &table, &metrics) {
+            outcome.plot_error = Some(e);
+        }
+    }
+    Ok(())
 }
 
 /// A short human-readable summary for the terminal.

@@ -154,6 +154,8 @@ pub struct Setup {
     pub output_shapes: Vec<Shape>,
     /// Which inputs are wired.
     pub connected: Vec<bool>,
+    /// The block's instance name in the pipeline (for the block's own messages).
+    pub name: String,
 }
 
 /// A box of a block diagram. Object safe: pipelines hold `Box<dyn Block>`.

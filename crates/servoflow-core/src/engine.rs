@@ -33,6 +33,29 @@ struct Latch {
     value: Signal,
 }
 
+thread_local! {
+    static STOP_REQUEST: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Asks the simulation running on this thread to stop with a [`RunError`] carrying `message`,
+/// at the end of the current tick's update phase (the tick is not recorded). For blocks whose
+/// `output`/`update` cannot compute, e.g. a block written in Python whose code raised: the
+/// [`Block`](crate::Block) methods return nothing, and the block must still leave its outputs in a
+/// defined state. The first request of a tick wins; later ones are dropped.
+pub fn request_stop(message: String) {
+    STOP_REQUEST.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.is_none() {
+            *s = Some(message);
+        }
+    });
+}
+
+/// Takes the pending stop request of this thread, if any (see [`request_stop`]).
+fn take_stop_request() -> Option<String> {
+    STOP_REQUEST.with(|s| s.borrow_mut().take())
+}
+
 /// Per-loop iteration statistics of a fixed-point loop.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoopStats {
@@ -244,6 +267,8 @@ pub struct Simulation {
 impl Simulation {
     /// Allocates every signal and calls each block's `allocate`. After this, ticks allocate nothing.
     pub fn new(model: Model) -> Result<Self, String> {
+        // A stale request (from a run on this thread that stopped elsewhere) must not stop this one.
+        take_stop_request();
         let Model {
             def,
             instances,
@@ -323,6 +348,7 @@ impl Simulation {
                 input_shapes: inst.input_shapes.clone(),
                 output_shapes: inst.output_shapes.clone(),
                 connected: connected[b].clone(),
+                name: inst.name.clone(),
             };
             block
                 .allocate(&setup)
@@ -515,6 +541,15 @@ impl Simulation {
                 st.update(b);
             }
         }
+        // A block that could not compute this tick (e.g. a Python block that raised) stops the
+        // run here, before the tick is recorded.
+        if let Some(message) = take_stop_request() {
+            return Err(RunError {
+                tick: st.k,
+                t: st.k as f64 * st.dt,
+                message,
+            });
+        }
         // 3. Delays, events, recording, metrics.
         for d in st.delays.iter_mut() {
             let slot = (st.k % d.ring.len() as u64) as usize;
@@ -597,6 +632,12 @@ impl Simulation {
     /// The recording, row-major (one row per tick run so far).
     pub fn data(&self) -> &[f64] {
         &self.data
+    }
+
+    /// Moves the recording out (row-major, as [`data`](Simulation::data)), leaving it empty: for
+    /// handing it to another owner (a NumPy array) without a copy.
+    pub fn take_data(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.data)
     }
 
     /// Event names (`block.event`) and counts (ticks in which each happened).

@@ -88,6 +88,7 @@ impl Harness {
             input_shapes: ins.clone(),
             output_shapes: outs.clone(),
             connected: connected.clone(),
+            name: "block".into(),
         };
         block.allocate(&setup)?;
         let flags = vec![false; block.events().len()];
