@@ -267,7 +267,10 @@ impl PyBlock {
         self.failed = true;
         let tb = py
             .import("traceback")
-            .and_then(|m| m.call_method1("format_exception", (err.value(py),)))
+            .and_then(|m| {
+                let args = (err.get_type(py), err.value(py), err.traceback(py));
+                m.call_method1("format_exception", args)
+            })
             .and_then(|l| l.extract::<Vec<String>>())
             .map(|l| l.concat())
             .unwrap_or_else(|_| err.to_string());
