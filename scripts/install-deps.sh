@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Installs the Debian packages servoflow's build needs (system OpenCV for the `opencv` crate,
-# clang/libclang for its binding generator, pkg-config), only when they are missing.
+# clang/libclang for its binding generator, pkg-config; python3-venv for the Python package's
+# build and tests), only when they are missing.
 # Idempotent: a second run does nothing. Used by the README's commands and by .ci/run.
 set -euo pipefail
 
-PACKAGES=(libopencv-dev clang libclang-dev pkg-config)
+PACKAGES=(libopencv-dev clang libclang-dev pkg-config python3-venv)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
