@@ -718,6 +718,79 @@ mod tests {
         Simulation::new(model).unwrap()
     }
 
+    /// A source that asks the engine to stop at tick `at` (as a Python block that raised does).
+    struct Stopper {
+        at: u64,
+        out: Vec<crate::PortSpec>,
+    }
+    impl crate::Block for Stopper {
+        fn inputs(&self) -> &[crate::PortSpec] {
+            &[]
+        }
+        fn outputs(&self) -> &[crate::PortSpec] {
+            &self.out
+        }
+        fn feedthrough(&self, _: usize, _: usize) -> bool {
+            false
+        }
+        fn output(
+            &mut self,
+            t: &crate::Tick,
+            _: &dyn crate::Inputs,
+            out: &mut crate::Outputs,
+            _: &mut crate::Events,
+        ) {
+            out.set_scalar(0, t.k as f64);
+            if t.k == self.at {
+                super::request_stop(format!("stopper gave up at {}", t.k));
+                super::request_stop("a second request is dropped".into());
+            }
+        }
+        fn has_update(&self) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn a_stop_request_ends_the_run_before_the_tick_is_recorded() {
+        #[derive(serde::Deserialize)]
+        struct P {
+            at: u64,
+        }
+        let mut reg = Registry::new();
+        reg.register(crate::BlockType::new::<P, _>(
+            "stopper",
+            "test",
+            vec![crate::ParamSpec::uint("at", 0, "-", "tick")],
+            |p| {
+                Ok(Stopper {
+                    at: p.at,
+                    out: vec![crate::PortSpec::vector("out", 1, "k")],
+                })
+            },
+        ));
+        let text = "[run]\ndt = 0.1\nduration = 1.0\n[blocks.s]\ntype = \"stopper\"\nat = 3\n";
+        let load = || {
+            let src = Source::new("t.toml", text);
+            Simulation::new(load_model_from_source(&src, &LoadOptions::default(), &reg).unwrap())
+                .unwrap()
+        };
+        let mut s = load();
+        let e = s.run(&mut |_, _| {}).unwrap_err();
+        assert_eq!((e.tick, e.message.as_str()), (3, "stopper gave up at 3"));
+        assert_eq!(
+            s.data().len(),
+            3 * s.columns().len(),
+            "ticks 0..2 recorded, not 3"
+        );
+        // A pending request never leaks into the next simulation on this thread.
+        super::request_stop("stale".into());
+        let mut s = load();
+        assert_eq!(s.run(&mut |_, _| {}).unwrap_err().tick, 3);
+        assert_eq!(s.take_data().len(), 3 * s.columns().len());
+        assert!(s.data().is_empty());
+    }
+
     #[test]
     fn a_slower_block_runs_every_m_ticks_and_holds_its_output() {
         // A 25 Hz sine in a 100 Hz loop: its output changes only on ticks 0, 4, 8, ... and is held
