@@ -25,6 +25,9 @@ def test_rows_equal_the_clis_ablation_csv(root, cli, tmp_path):
     expected = _rows(tmp_path / "cli" / "ablation.csv")
     assert len(rows) == len(expected) == 2
     assert [r["variant"] for r in rows] == ["classical", "proposed"]
+    # Classical IBVS is noise-free: both seeds give the single run's mean error.
+    assert round(rows[0]["error_mean_px"], 4) == 56.1738 and rows[0]["failed_runs"] == 0
+    assert rows[1]["error_mean_px"] < rows[0]["error_mean_px"]
     for got, want in zip(rows, expected):
         assert list(got) == list(want)
         for k in want:
@@ -60,3 +63,8 @@ def test_python_blocks_run_inside_parallel_ablate(tmp_path):
                  '[variants.a]\nparams = { k = 1.5 }\n[variants.b]\nparams = { k = -3.0 }\n')
     rows = servoflow.ablate(p, seeds=3, jobs=2)
     assert [r["variant"] for r in rows] == ["a", "b"]
+    assert all(r["failed_runs"] == 0 and r["samples"] == 200 for r in rows)
+    # ‖g.out‖ scales with |k|: 3.0 / 1.5 = 2 (same sine source), to the CSV's 6 decimals.
+    assert abs(rows[1]["error_mean_px"] - 2.0 * rows[0]["error_mean_px"]) <= 2e-6
+    # The same grid on one thread gives the same table: the runs share no state.
+    assert servoflow.ablate(p, seeds=3, jobs=1) == rows

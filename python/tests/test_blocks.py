@@ -37,6 +37,9 @@ to = "g.in"
 [[wire]]
 from = "src.out"
 to = "rust.in"
+
+[metrics]
+error = "g.out"
 """
 
 
