@@ -1,6 +1,7 @@
 //! Building a pipeline: instantiate each block from its type and params, resolve port shapes,
 //! check the wiring, and analyse the loops. The result, a [`Model`], is ready to allocate and run.
 
+use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
 use crate::block::{Block, PortSpec};
@@ -29,22 +30,8 @@ pub struct Instance {
     pub output_shapes: Vec<Shape>,
 }
 
-/// A resolved wire between two instances, by index.
-#[derive(Clone, Debug)]
-pub struct Wire {
-    /// Source block index.
-    pub from_block: usize,
-    /// Source output index.
-    pub from_port: usize,
-    /// Destination block index.
-    pub to_block: usize,
-    /// Destination input index.
-    pub to_port: usize,
-    /// Ticks of delay (a `delay` loop policy adds one).
-    pub delay: u64,
-    /// Index of the wire in [`PipelineDef::wires`].
-    pub def: usize,
-}
+/// A resolved wire between two instances (defined with the scheduler's topology).
+pub use crate::graph::Wire;
 
 /// A port by index.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -92,6 +79,42 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     let mut errors: Vec<Diagnostic> = Vec::new();
     let mut err = |span: &Range<usize>, msg: String| errors.push(src.diag(span.start, msg));
 
+    let mut instances = instantiate(&def, registry, &mut err);
+    let (mut wires, wired) = resolve_wires(&def, &instances, &mut err);
+    check_shapes(&def, &mut instances, &wires, &wired, &mut err);
+    if !errors.is_empty() {
+        return Err(Diagnostics(errors));
+    }
+    let instances: Vec<Instance> = instances
+        .into_iter()
+        .map(|i| i.expect("no errors"))
+        .collect();
+
+    // 5. Loops and order.
+    let topology: Vec<graph::BlockTopology> = instances
+        .iter()
+        .map(|i| graph::BlockTopology::of(&i.name, i.block.as_ref()))
+        .collect();
+    let plan = graph::plan(&def, &topology, &mut wires)?;
+
+    let (metrics, record) = metrics_and_record(&def, &instances)?;
+    Ok(Model {
+        def,
+        instances,
+        wires,
+        plan,
+        metrics,
+        record,
+    })
+}
+
+/// Step 1: each block instantiated from the registry with its checked params (`None` where it
+/// failed, with the error reported).
+fn instantiate(
+    def: &PipelineDef,
+    registry: &Registry,
+    err: &mut dyn FnMut(&Range<usize>, String),
+) -> Vec<Option<Instance>> {
     // 1. Instantiate.
     let mut instances: Vec<Option<Instance>> = Vec::new();
     for b in &def.blocks {
@@ -125,7 +148,7 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
                         ),
                     );
                 }
-                Some(spec) => match spec.kind.check(v) {
+                Some(spec) => match spec.check(v) {
                     Ok(()) => given.push((k.name.clone(), v.to_toml())),
                     Err(e) => {
                         ok = false;
@@ -157,8 +180,15 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
                 }))
             }
             Err(e) => {
+                // A fault of one parameter is reported at its value (or at the block's header
+                // when the parameter took its default).
+                let span = e
+                    .param
+                    .as_deref()
+                    .and_then(|p| b.params.iter().find(|(k, _)| k.name == p))
+                    .map_or(&b.name.span, |(_, v)| &v.span);
                 err(
-                    &b.name.span,
+                    span,
                     format!("block `{}` ({}): {e}", b.name.name, b.type_name),
                 );
                 instances.push(None);
@@ -166,8 +196,24 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         }
     }
 
+    instances
+}
+
+/// Step 2: wires resolved to block and port indices, and for each input the wire that feeds it.
+#[allow(clippy::type_complexity)]
+fn resolve_wires(
+    def: &PipelineDef,
+    instances: &[Option<Instance>],
+    mut err: &mut dyn FnMut(&Range<usize>, String),
+) -> (Vec<Wire>, Vec<Vec<Option<usize>>>) {
+    let src = &def.source;
     // 2. Resolve wires.
-    let find_block = |name: &str| def.blocks.iter().position(|b| b.name.name == name);
+    // Name → index, first declaration wins (a hash map keeps resolution linear in the wire count).
+    let mut block_index: HashMap<&str, usize> = HashMap::with_capacity(def.blocks.len());
+    for (bi, b) in def.blocks.iter().enumerate() {
+        block_index.entry(b.name.name.as_str()).or_insert(bi);
+    }
+    let find_block = |name: &str| block_index.get(name).copied();
     let mut wires: Vec<Wire> = Vec::new();
     let mut wired: Vec<Vec<Option<usize>>> = instances
         .iter()
@@ -252,6 +298,17 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         });
     }
 
+    (wires, wired)
+}
+
+/// Steps 3 and 4: unwired inputs, then vector lengths inferred along the wires and checked.
+fn check_shapes(
+    def: &PipelineDef,
+    instances: &mut [Option<Instance>],
+    wires: &[Wire],
+    wired: &[Vec<Option<usize>>],
+    err: &mut dyn FnMut(&Range<usize>, String),
+) {
     // 3. Unwired inputs.
     for (bi, inst) in instances.iter().enumerate() {
         let Some(inst) = inst else { continue };
@@ -269,35 +326,8 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     }
 
     // 4. Shapes: propagate vector lengths along wires and within groups until nothing changes.
-    let mut changed = true;
-    while changed {
-        changed = false;
-        for w in &wires {
-            let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
-                continue;
-            };
-            let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
-            if let (Shape::Vector(x), Shape::Vector(y)) = (sa, sb) {
-                match (x, y) {
-                    (Some(n), None) => {
-                        set_len(instances[w.to_block].as_mut().unwrap(), false, w.to_port, n);
-                        changed = true;
-                    }
-                    (None, Some(n)) => {
-                        set_len(
-                            instances[w.from_block].as_mut().unwrap(),
-                            true,
-                            w.from_port,
-                            n,
-                        );
-                        changed = true;
-                    }
-                    _ => {}
-                }
-            }
-        }
-    }
-    for w in &wires {
+    propagate_shapes(instances, wires);
+    for w in wires {
         let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
             continue;
         };
@@ -345,23 +375,24 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
             }
         }
     }
+}
 
-    if !errors.is_empty() {
-        return Err(Diagnostics(errors));
-    }
-    let instances: Vec<Instance> = instances
-        .into_iter()
-        .map(|i| i.expect("no errors"))
-        .collect();
-
-    // 5. Loops and order.
-    let plan = graph::plan(&def, &instances, &mut wires)?;
-
+/// Step 6: the `[metrics]` and `[record]` ports resolved and checked.
+#[allow(clippy::type_complexity)]
+fn metrics_and_record(
+    def: &PipelineDef,
+    instances: &[Instance],
+) -> Result<(Vec<(String, PortId)>, Vec<PortId>), Diagnostics> {
+    let src = &def.source;
     // 6. Metrics and record.
     let mut errors = Vec::new();
+    let mut instance_index: HashMap<&str, usize> = HashMap::with_capacity(instances.len());
+    for (bi, i) in instances.iter().enumerate() {
+        instance_index.entry(i.name.as_str()).or_insert(bi);
+    }
     let find_output =
         |r: &PortRef, span: &Range<usize>, errors: &mut Vec<Diagnostic>| -> Option<PortId> {
-            let Some(bi) = instances.iter().position(|i| i.name == r.block) else {
+            let Some(bi) = instance_index.get(r.block.as_str()).copied() else {
                 errors.push(src.diag(
                     span.start,
                     format!(
@@ -449,14 +480,58 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
     if !errors.is_empty() {
         return Err(Diagnostics(errors));
     }
-    Ok(Model {
-        def,
-        instances,
-        wires,
-        plan,
-        metrics,
-        record,
-    })
+    Ok((metrics, record))
+}
+
+/// Fills unknown vector lengths from the other end of each wire (and within port groups) until
+/// nothing changes. Equivalent to sweeping all wires in file order until a sweep changes nothing,
+/// but a wire is only looked at again once one of its blocks changed: a worklist ordered as the
+/// sweeps would visit it, so the result is the same and the cost is near-linear in the wire count
+/// (the plain sweep was quadratic on a chain wired in reverse order).
+fn propagate_shapes(instances: &mut [Option<Instance>], wires: &[Wire]) {
+    let mut wires_of: Vec<Vec<usize>> = vec![Vec::new(); instances.len()];
+    for (wi, w) in wires.iter().enumerate() {
+        wires_of[w.from_block].push(wi);
+        if w.to_block != w.from_block {
+            wires_of[w.to_block].push(wi);
+        }
+    }
+    // The wires still to visit in the current sweep (after the current position) and the next.
+    let mut current: BTreeSet<usize> = (0..wires.len()).collect();
+    let mut next: BTreeSet<usize> = BTreeSet::new();
+    while !current.is_empty() {
+        while let Some(wi) = current.pop_first() {
+            let w = &wires[wi];
+            let (Some(a), Some(b)) = (&instances[w.from_block], &instances[w.to_block]) else {
+                continue;
+            };
+            let (sa, sb) = (a.output_shapes[w.from_port], b.input_shapes[w.to_port]);
+            let changed_block = match (sa, sb) {
+                (Shape::Vector(Some(n)), Shape::Vector(None)) => {
+                    set_len(instances[w.to_block].as_mut().unwrap(), false, w.to_port, n);
+                    w.to_block
+                }
+                (Shape::Vector(None), Shape::Vector(Some(n))) => {
+                    set_len(
+                        instances[w.from_block].as_mut().unwrap(),
+                        true,
+                        w.from_port,
+                        n,
+                    );
+                    w.from_block
+                }
+                _ => continue,
+            };
+            for &other in &wires_of[changed_block] {
+                if other > wi {
+                    current.insert(other);
+                } else {
+                    next.insert(other);
+                }
+            }
+        }
+        std::mem::swap(&mut current, &mut next);
+    }
 }
 
 fn set_len(inst: &mut Instance, output: bool, port: usize, n: usize) {
