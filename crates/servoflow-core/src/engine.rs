@@ -710,17 +710,12 @@ mod tests {
     /// A source that asks the engine to stop at tick `at` (as a Python block that raised does).
     struct Stopper {
         at: u64,
-        out: Vec<crate::PortSpec>,
+        ports: crate::block::Ports,
+        out: crate::block::Out,
     }
     impl crate::Block for Stopper {
-        fn inputs(&self) -> &[crate::PortSpec] {
-            &[]
-        }
-        fn outputs(&self) -> &[crate::PortSpec] {
-            &self.out
-        }
-        fn feedthrough(&self, _: usize, _: usize) -> bool {
-            false
+        fn ports(&self) -> &crate::block::Ports {
+            &self.ports
         }
         fn output(
             &mut self,
@@ -729,7 +724,7 @@ mod tests {
             out: &mut crate::Outputs,
             _: &mut crate::Events,
         ) {
-            out.set_scalar(0, t.k as f64);
+            out.set_scalar(self.out, t.k as f64);
             if t.k == self.at {
                 super::request_stop(format!("stopper gave up at {}", t.k));
                 super::request_stop("a second request is dropped".into());
@@ -742,23 +737,18 @@ mod tests {
 
     #[test]
     fn a_stop_request_ends_the_run_before_the_tick_is_recorded() {
-        #[derive(serde::Deserialize)]
-        struct P {
-            at: u64,
-        }
         let mut reg = Registry::new();
-        reg.register(crate::BlockType::new::<P, _>(
+        reg.register(crate::BlockType::with_schema(
             "stopper",
             "test",
-            vec![crate::ParamSpec::uint("at", 0, "-", "tick")],
-            |p| {
-                Ok(Stopper {
-                    at: p.at,
-                    out: vec![crate::PortSpec::vector("out", 1, "k")],
-                })
+            vec![],
+            |_| {
+                let mut ports = crate::block::Ports::new();
+                let out = ports.output(crate::block::Port::scalar("out", "k"), &[]);
+                Ok(Box::new(Stopper { at: 3, ports, out }) as Box<dyn crate::Block>)
             },
         ));
-        let text = "[run]\ndt = 0.1\nduration = 1.0\n[blocks.s]\ntype = \"stopper\"\nat = 3\n";
+        let text = "[run]\ndt = 0.1\nduration = 1.0\n[blocks.s]\ntype = \"stopper\"\n";
         let load = || {
             let src = Source::new("t.toml", text);
             Simulation::new(load_model_from_source(&src, &LoadOptions::default(), &reg).unwrap())

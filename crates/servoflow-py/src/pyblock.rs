@@ -20,8 +20,10 @@ use numpy::{PyArray1, PyArrayDyn, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
-use servoflow_core::block::{Block, Events, Inputs, Outputs, PortSpec, Setup, Tick};
-use servoflow_core::params::{ParamKind, ParamSpec, ParamValues};
+use servoflow_core::block::{
+    AnyInput, Block, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+};
+use servoflow_core::params::{Bounds, ParamKind, ParamSpec, ParamValues};
 use servoflow_core::{BlockType, Registry};
 
 /// A registered Python block type: its declaration, checked once at registration.
@@ -66,14 +68,14 @@ pub fn registry(py: Python<'_>) -> Registry {
     let _ = py; // the GIL guards the registration list's Python objects
     for d in decls {
         let decl = Arc::clone(&d);
-        reg.register(BlockType {
-            name: d.name,
-            doc: d.doc,
-            params: d.params.clone(),
-            build: Box::new(move |values: &ParamValues| {
+        reg.register(BlockType::with_schema(
+            d.name,
+            d.doc,
+            d.params.clone(),
+            move |values: &ParamValues| {
                 Ok(Box::new(PyBlock::new(Arc::clone(&decl), values)) as Box<dyn Block>)
-            }),
-        });
+            },
+        ));
     }
     reg
 }
@@ -112,9 +114,10 @@ fn param_spec(name: &str, default: &Bound<'_, PyAny>) -> PyResult<ParamSpec> {
     Ok(ParamSpec {
         name: leak(name),
         kind,
-        default: value,
+        default: Some(value),
         unit: "-",
         doc: "",
+        bounds: Bounds::default(),
     })
 }
 
@@ -182,8 +185,10 @@ struct Live {
 struct PyBlock {
     decl: Arc<Decl>,
     params: Vec<(String, toml::Value)>,
-    ports_in: Vec<PortSpec>,
-    ports_out: Vec<PortSpec>,
+    /// The declaration of `inputs`, `outputs` and `feedthrough`, and its handles.
+    ports: Ports,
+    ins: Vec<In>,
+    outs: Vec<Out>,
     /// Instance name (from `allocate`).
     name: String,
     live: Option<Live>,
@@ -196,15 +201,35 @@ impl PyBlock {
         let params = decl
             .params
             .iter()
-            .map(|p| {
-                let v = values.get(p.name).cloned().unwrap_or(p.default.clone());
-                (p.name.to_string(), v)
+            .filter_map(|p| {
+                let v = values.get(p.name).cloned().or_else(|| p.default.clone())?;
+                Some((p.name.to_string(), v))
             })
             .collect();
-        let port = |(n, len): &(String, usize)| PortSpec::vector(n, *len, "");
+        let mut ports = Ports::new();
+        let ins: Vec<In> = decl
+            .inputs
+            .iter()
+            .map(|(n, len)| ports.input(Port::vector(n, *len, "")))
+            .collect();
+        let outs = decl
+            .outputs
+            .iter()
+            .zip(&decl.feedthrough)
+            .map(|((n, len), ft)| {
+                let deps: Vec<&dyn AnyInput> = ins
+                    .iter()
+                    .zip(ft)
+                    .filter(|(_, on)| **on)
+                    .map(|(h, _)| h as &dyn AnyInput)
+                    .collect();
+                ports.output(Port::vector(n, *len, ""), &deps)
+            })
+            .collect();
         PyBlock {
-            ports_in: decl.inputs.iter().map(port).collect(),
-            ports_out: decl.outputs.iter().map(port).collect(),
+            ports,
+            ins,
+            outs,
             decl,
             params,
             name: String::new(),
@@ -257,7 +282,10 @@ impl PyBlock {
     ) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (i, n) in live.in_names.iter().enumerate() {
-            d.set_item(n.bind(py), PyArray1::from_slice(py, inputs.vector(i)))?;
+            d.set_item(
+                n.bind(py),
+                PyArray1::from_slice(py, inputs.vector(self.ins[i])),
+            )?;
         }
         Ok(d)
     }
@@ -339,14 +367,8 @@ fn write_output(value: &Bound<'_, PyAny>, dst: &mut [f64]) -> Result<(), String>
 }
 
 impl Block for PyBlock {
-    fn inputs(&self) -> &[PortSpec] {
-        &self.ports_in
-    }
-    fn outputs(&self) -> &[PortSpec] {
-        &self.ports_out
-    }
-    fn feedthrough(&self, input: usize, output: usize) -> bool {
-        self.decl.feedthrough[output][input]
+    fn ports(&self) -> &Ports {
+        &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.name = setup.name.clone();
@@ -380,7 +402,7 @@ impl Block for PyBlock {
                             n.bind(py)
                         ))
                     })?;
-                    write_output(&v, outputs.vector(o)).map_err(|m| {
+                    write_output(&v, outputs.vector(self.outs[o])).map_err(|m| {
                         PyValueError::new_err(format!("output() returned `{}` that {m}", n.bind(py)))
                     })?;
                 }
