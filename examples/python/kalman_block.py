@@ -45,13 +45,14 @@ class KalmanVelocityEstimator:
 
     inputs = {"feature": 2, "depth": 1, "twist": 6, "visible": 1}
     outputs = {"velocity": 3, "image_velocity": 2}
+    P = servoflow.param
     params = {
-        "focal_px": 800.0,  # λ, px
-        "q": 1000.0,  # process noise PSD, px²/s³
-        "r": 0.25,  # measurement noise variance, px²
-        "initial_velocity_std": 100.0,  # px/s
-        "z_min": 0.05,  # depth floor, m
-        "lost_time_constant": 1.0,  # s
+        "focal_px": P(800.0, unit="px", doc="focal length λ", gt=0),
+        "q": P(1000.0, unit="px²/s³", doc="process noise: PSD of the image-plane acceleration", min=0),
+        "r": P(0.25, unit="px²", doc="measurement noise: variance of the measured feature", gt=0),
+        "initial_velocity_std": P(100.0, unit="px/s", doc="initial velocity std", min=0),
+        "z_min": P(0.05, unit="m", doc="depth floor if the depth input is not positive", gt=0),
+        "lost_time_constant": P(1.0, unit="s", doc="decay of the held estimate when lost", gt=0),
     }
     # The innovation uses this tick's feature and visibility; J_v† this tick's depth; the twist
     # enters only the prediction (update).
@@ -61,10 +62,8 @@ class KalmanVelocityEstimator:
     }
 
     def __init__(self):
-        if not (self.focal_px > 0 and self.r > 0 and self.z_min > 0 and self.lost_time_constant > 0):
-            raise ValueError("focal_px, r, z_min and lost_time_constant must be > 0")
-        if self.q < 0 or self.initial_velocity_std < 0:
-            raise ValueError("q and initial_velocity_std must be ≥ 0")
+        # The params' bounds were checked with the pipeline (a bad value is a PipelineError at its
+        # position in the file); the attributes are set before __init__ runs.
         self.reset()
 
     def reset(self):

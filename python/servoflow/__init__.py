@@ -34,6 +34,7 @@ __all__ = [
     "validate",
     "blocks",
     "block",
+    "param",
     "RunResult",
     "PipelineError",
     "RunError",
@@ -256,6 +257,41 @@ def _default(v: Any) -> Any:
     return v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v
 
 
+class param:
+    """A declared parameter of a Python block, with its unit, doc and bounds (checked when the
+    pipeline is validated, so a value out of range is a :class:`PipelineError` at its position in
+    the TOML file). A plain default in ``params`` is ``param(default)``.
+
+    Args:
+        default: the value when the pipeline omits the key; its kind (bool, int, float, str, list
+            of numbers, list of lists) is the kind the TOML value must have.
+        unit: the physical unit, as ``servoflow.blocks()`` shows it ("-" for none).
+        doc: what the parameter is for.
+        min, max: inclusive bounds (≥, ≤) of a number or of each element of an array.
+        gt, lt: strict bounds (>, <).
+        max_len: most elements an array may hold.
+    """
+
+    __slots__ = ("default", "unit", "doc", "min", "gt", "max", "lt", "max_len")
+
+    def __init__(self, default: Any, *, unit: str = "-", doc: str = "", min: Optional[float] = None,
+                 gt: Optional[float] = None, max: Optional[float] = None,
+                 lt: Optional[float] = None, max_len: Optional[int] = None):
+        self.default, self.unit, self.doc = default, str(unit), str(doc)
+        self.min, self.gt, self.max, self.lt, self.max_len = min, gt, max, lt, max_len
+
+    def _decl(self, name: str) -> tuple:
+        def num(v: Optional[float]) -> Optional[float]:
+            return None if v is None else float(v)
+
+        bounds = [num(self.min), num(self.gt), num(self.max), num(self.lt)]
+        max_len = None if self.max_len is None else int(self.max_len)
+        return (name, _default(self.default), self.unit, self.doc, bounds, max_len)
+
+    def __repr__(self) -> str:
+        return f"servoflow.param({self.default!r}, unit={self.unit!r})"
+
+
 def block(name: str) -> Callable[[type], type]:
     """Registers a class as the block type ``name``, usable by name in any pipeline run from
     Python (:func:`run`, :func:`ablate`, :func:`validate`).
@@ -265,6 +301,7 @@ def block(name: str) -> Callable[[type], type]:
     the kind the TOML value must have), optionally ``feedthrough`` (``{output: [inputs]}``, or
     False/True; undeclared, every output depends on every input), and the methods
     ``output(self, t, inputs) -> {output: value}`` and optionally ``update(self, t, inputs)``.
+    A param declared with :class:`param` carries its unit, doc and bounds.
     ``inputs`` maps each input name to a fresh float64 array. Before ``__init__()`` (called with
     no arguments) runs, each param is set as an attribute (arrays as NumPy arrays), and so are
     ``dt`` (the block's sample period, s), ``seed`` and ``name`` (the instance name).
@@ -293,7 +330,7 @@ def block(name: str) -> Callable[[type], type]:
             cls,
             ins,
             outs,
-            [(p, _default(d)) for p, d in params.items()],
+            [(d if isinstance(d, param) else param(d))._decl(p) for p, d in params.items()],
             _feedthrough(cls, ins, outs),
             callable(getattr(cls, "update", None)),
             doc,

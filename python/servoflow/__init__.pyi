@@ -41,10 +41,32 @@ def ablate(
 def validate(path: PathLike) -> int: ...
 def blocks() -> List[Dict[str, Any]]: ...
 
+class param:
+    default: Any
+    unit: str
+    doc: str
+    min: Optional[float]
+    gt: Optional[float]
+    max: Optional[float]
+    lt: Optional[float]
+    max_len: Optional[int]
+    def __init__(
+        self,
+        default: ParamValue,
+        *,
+        unit: str = "-",
+        doc: str = "",
+        min: Optional[float] = None,
+        gt: Optional[float] = None,
+        max: Optional[float] = None,
+        lt: Optional[float] = None,
+        max_len: Optional[int] = None,
+    ) -> None: ...
+
 class BlockClass(Protocol):
     inputs: Mapping[str, int]
     outputs: Mapping[str, int]
-    params: Mapping[str, ParamValue]
+    params: Mapping[str, Union[ParamValue, param]]
     def output(self, t: float, inputs: Dict[str, npt.NDArray[np.float64]]) -> Mapping[str, Any]: ...
 
 _C = TypeVar("_C", bound=type)

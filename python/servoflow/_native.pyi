@@ -31,7 +31,7 @@ def register_block(
     class_: Any,
     inputs: List[Tuple[str, int]],
     outputs: List[Tuple[str, int]],
-    params: List[Tuple[str, Any]],
+    params: List[Tuple[str, Any, str, str, List[Optional[float]], Optional[int]]],
     feedthrough: List[Tuple[str, str]],
     has_update: bool,
     doc: str,

@@ -1,6 +1,9 @@
 """The NumPy Kalman block of examples/python equals the Rust one of examples/kalman-estimator."""
 
+import re
+
 import numpy as np
+import pytest
 
 import servoflow
 from conftest import read_signals_csv
@@ -32,3 +35,16 @@ def test_cost_of_r1_with_one_python_block(root, tmp_path, record_property):
     record_property("r1_all_rust_s", rust)
     print(f"\nR1 (3000 ticks): all-Rust proposed {rust * 1e3:.1f} ms, with the NumPy Kalman {py * 1e3:.1f} ms")
     assert py > 0 and rust > 0
+
+
+def test_kalman_param_bounds_are_reported_at_their_toml_position(root, tmp_path):
+    p = tmp_path / "r1_kalman.toml"
+    text = r1_with_kalman((root / "pipelines/r1.toml").read_text(), r=0.0)
+    p.write_text(text)
+    line = text.splitlines().index("r = 0.0") + 1
+    with pytest.raises(servoflow.PipelineError) as e:
+        servoflow.validate(p)
+    assert re.search(rf"r1_kalman\.toml:{line}:5: .*`r`.*must be > 0", str(e.value)), str(e.value)
+    kf = {b["type"]: b for b in servoflow.blocks()}["kalman_py"]
+    r = next(x for x in kf["params"] if x["name"] == "r")
+    assert r["unit"] == "px²" and r["default"] == 0.25

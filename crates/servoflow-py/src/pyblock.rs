@@ -80,8 +80,20 @@ pub fn registry(py: Python<'_>) -> Registry {
     reg
 }
 
+/// One declared parameter as `servoflow.block` passes it: name, default, unit, doc, and the
+/// bounds `min` (≥), `gt` (>), `max` (≤), `lt` (<), `max_len` (array elements).
+pub type ParamDecl<'py> = (
+    String,
+    Bound<'py, PyAny>,
+    String,
+    String,
+    [Option<f64>; 4],
+    Option<usize>,
+);
+
 /// The parameter kind of a default value (bool, int, float, str, list of numbers, list of lists).
-fn param_spec(name: &str, default: &Bound<'_, PyAny>) -> PyResult<ParamSpec> {
+fn param_spec(decl: &ParamDecl<'_>) -> PyResult<ParamSpec> {
+    let (name, default, unit, doc, [min, gt, max, lt], max_len) = decl;
     let bad = |what: &str| {
         PyValueError::new_err(format!(
             "param `{name}`: the default must be a bool, an int, a float, a str, a list of numbers or a list of lists of numbers; {what}"
@@ -115,9 +127,15 @@ fn param_spec(name: &str, default: &Bound<'_, PyAny>) -> PyResult<ParamSpec> {
         name: leak(name),
         kind,
         default: Some(value),
-        unit: "-",
-        doc: "",
-        bounds: Bounds::default(),
+        unit: leak(unit),
+        doc: leak(doc),
+        bounds: Bounds {
+            min: *min,
+            gt: *gt,
+            max: *max,
+            lt: *lt,
+            max_len: *max_len,
+        },
     })
 }
 
@@ -130,7 +148,7 @@ pub fn register_block(
     class: Bound<'_, PyAny>,
     inputs: Vec<(String, usize)>,
     outputs: Vec<(String, usize)>,
-    params: Vec<(String, Bound<'_, PyAny>)>,
+    params: Vec<ParamDecl<'_>>,
     feedthrough: Vec<(String, String)>,
     has_update: bool,
     doc: String,
@@ -153,7 +171,7 @@ pub fn register_block(
     }
     let specs = params
         .iter()
-        .map(|(n, d)| param_spec(n, d))
+        .map(param_spec)
         .collect::<PyResult<Vec<_>>>()?;
     let decl = Decl {
         name: leak(&name),
