@@ -37,6 +37,29 @@ struct Latch {
     value: Signal,
 }
 
+thread_local! {
+    static STOP_REQUEST: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Asks the simulation running on this thread to stop with a [`RunError`] carrying `message`,
+/// at the end of the current tick's update phase (the tick is not recorded). For blocks whose
+/// `output`/`update` cannot compute, e.g. a block written in Python whose code raised: the
+/// [`Block`](crate::Block) methods return nothing, and the block must still leave its outputs in a
+/// defined state. The first request of a tick wins; later ones are dropped.
+pub fn request_stop(message: String) {
+    STOP_REQUEST.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.is_none() {
+            *s = Some(message);
+        }
+    });
+}
+
+/// Takes the pending stop request of this thread, if any (see [`request_stop`]).
+fn take_stop_request() -> Option<String> {
+    STOP_REQUEST.with(|s| s.borrow_mut().take())
+}
+
 /// Per-loop iteration statistics of a fixed-point loop.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoopStats {
@@ -271,6 +294,8 @@ pub struct Simulation {
 impl Simulation {
     /// Allocates every signal and calls each block's `allocate`. After this, ticks allocate nothing.
     pub fn new(model: Model) -> Result<Self, String> {
+        // A stale request (from a run on this thread that stopped elsewhere) must not stop this one.
+        take_stop_request();
         let Model {
             def,
             instances,
@@ -350,6 +375,7 @@ impl Simulation {
                 input_shapes: inst.input_shapes.clone(),
                 output_shapes: inst.output_shapes.clone(),
                 connected: connected[b].clone(),
+                name: inst.name.clone(),
             };
             block
                 .allocate(&setup)
@@ -562,6 +588,15 @@ impl Simulation {
                 st.update(b);
             }
         }
+        // A block that could not compute this tick (e.g. a Python block that raised) stops the
+        // run here, before the tick is recorded.
+        if let Some(message) = take_stop_request() {
+            return Err(RunError {
+                tick: st.k,
+                t: st.k as f64 * st.dt,
+                message,
+            });
+        }
         // 3. Delays, events, recording, metrics.
         for d in st.delays.iter_mut() {
             let slot = (st.k % d.ring.len() as u64) as usize;
@@ -646,6 +681,12 @@ impl Simulation {
         &self.data
     }
 
+    /// Moves the recording out (row-major, as [`data`](Simulation::data)), leaving it empty: for
+    /// handing it to another owner (a NumPy array) without a copy.
+    pub fn take_data(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.data)
+    }
+
     /// Event names (`block.event`) and counts (ticks in which each happened).
     pub fn events(&self) -> impl Iterator<Item = (&str, u64)> {
         self.event_names
@@ -707,6 +748,69 @@ mod tests {
             load_model_from_source(&Source::new("t.toml", text), &LoadOptions::default(), &reg)
                 .unwrap_or_else(|d| panic!("{d}"));
         Simulation::new(model).unwrap()
+    }
+
+    /// A source that asks the engine to stop at tick `at` (as a Python block that raised does).
+    struct Stopper {
+        at: u64,
+        ports: crate::block::Ports,
+        out: crate::block::Out,
+    }
+    impl crate::Block for Stopper {
+        fn ports(&self) -> &crate::block::Ports {
+            &self.ports
+        }
+        fn output(
+            &mut self,
+            t: &crate::Tick,
+            _: &dyn crate::Inputs,
+            out: &mut crate::Outputs,
+            _: &mut crate::Events,
+        ) {
+            out.set_scalar(self.out, t.k as f64);
+            if t.k == self.at {
+                super::request_stop(format!("stopper gave up at {}", t.k));
+                super::request_stop("a second request is dropped".into());
+            }
+        }
+        fn has_update(&self) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn a_stop_request_ends_the_run_before_the_tick_is_recorded() {
+        let mut reg = Registry::new();
+        reg.register(crate::BlockType::with_schema(
+            "stopper",
+            "test",
+            vec![],
+            |_| {
+                let mut ports = crate::block::Ports::new();
+                let out = ports.output(crate::block::Port::scalar("out", "k"), &[]);
+                Ok(Box::new(Stopper { at: 3, ports, out }) as Box<dyn crate::Block>)
+            },
+        ));
+        let text = "[run]\ndt = 0.1\nduration = 1.0\n[blocks.s]\ntype = \"stopper\"\n";
+        let load = || {
+            let src = Source::new("t.toml", text);
+            Simulation::new(load_model_from_source(&src, &LoadOptions::default(), &reg).unwrap())
+                .unwrap()
+        };
+        let mut s = load();
+        let e = s.run(&mut |_, _| {}).unwrap_err();
+        assert_eq!((e.tick, e.message.as_str()), (3, "stopper gave up at 3"));
+        assert_eq!(
+            s.data().len(),
+            3 * s.columns().len(),
+            "ticks 0..2 recorded, not 3"
+        );
+        // A pending request never leaks into the next simulation on this thread.
+        super::request_stop("stale".into());
+        let mut s = load();
+        assert_eq!(s.run(&mut |_, _| {}).unwrap_err().tick, 3);
+        assert_eq!(s.take_data().len(), 3 * s.columns().len());
+        assert!(s.data().is_empty());
     }
 
     #[test]
