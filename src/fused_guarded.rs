@@ -89,6 +89,7 @@ impl GuardedLoop {
                 sources[w.to_port] = Some((w.from_block, w.from_port));
             }
             let setup = servoflow_core::Setup {
+                name: inst.name.clone(),
                 dt,
                 seed: servoflow_core::seed::mix_seed(def.run.seed, &inst.name),
                 input_shapes: inst.input_shapes.clone(),
