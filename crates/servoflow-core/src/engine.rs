@@ -218,18 +218,17 @@ impl State {
             &mut Outputs::new(mine),
             &mut Events::new(flags),
         );
-        // The framework's own event, last in the block's list: a non-finite number on an output.
-        // (x − x is 0 for every finite x and NaN for NaN and ±inf: one subtraction per element,
-        // no branch, vectorisable.)
-        let mut acc = 0.0f64;
+        // The framework's own event, last in the block's list: a non-finite number on an output
+        // (accumulated without a branch per element).
+        let mut finite = true;
         for sig in mine.iter() {
             if let Signal::Vector(v) = sig {
                 for x in v {
-                    acc += x - x;
+                    finite &= x.is_finite();
                 }
             }
         }
-        if acc.is_nan() {
+        if !finite {
             flags[flags.len() - 1] = true;
         }
         for &l in &self.flat_latches[slot.l0..slot.l1] {
