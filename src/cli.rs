@@ -235,13 +235,21 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             })?;
             let dir = out.unwrap_or_else(|| default_out_dir(&file, variant.as_deref()));
             let show = !quiet && std::io::stderr().is_terminal();
-            let bar = progress_bar(show, model.def.run.ticks);
-            let outcome =
-                run_model(model, Some(&dir), &mut |k, _| bar.set_position(k)).map_err(|e| {
+            let bar = crate::run::progress_bar(show, model.def.run.ticks, "ticks");
+            let staged = servoflow_core::output::Staged::new(&dir).map_err(|e| {
+                eprintln!("cannot create the output folder {}: {e}", dir.display());
+                1u8
+            })?;
+            let outcome = run_model(model, Some(staged.path()), &mut |k, _| bar.set_position(k))
+                .map_err(|e| {
                     eprintln!("{}: {e}", file.display());
                     1u8
                 })?;
             bar.finish_and_clear();
+            staged.commit().map_err(|e| {
+                eprintln!("cannot write the output folder {}: {e}", dir.display());
+                1u8
+            })?;
             out!("{}", summary_text(&outcome.summary));
             outln!("outputs: {}", dir.display());
             if let Some(e) = &outcome.plot_error {
@@ -454,17 +462,4 @@ fn report_failures(failures: &[String]) -> Result<(), u8> {
         eprintln!("  {f}");
     }
     Err(1)
-}
-
-fn progress_bar(show: bool, ticks: u64) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(ticks);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("{spinner} {bar:40} {pos}/{len} ticks ({eta})")
-    {
-        bar.set_style(style);
-    }
-    bar
 }
