@@ -361,7 +361,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
                 .map(|m| format!("{}: {m}", plan.run_name(r.index)))
         })
         .collect();
-    let text = write_outputs(&plan, &results, &stage)?;
+    let (text, _) = write_outputs(&plan, &results, &stage)?;
     staged.commit().map_err(|e| {
         Failure(format!(
             "cannot write the output folder {}: {e}",

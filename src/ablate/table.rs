@@ -363,11 +363,12 @@ pub(super) fn describe_plan(plan: &Plan) -> String {
     s
 }
 
+/// Writes the tables, `runs.json` and the figures; returns the Markdown table and the CSV text.
 pub(super) fn write_outputs(
     plan: &Plan,
     results: &[RunResult],
     dir: &Path,
-) -> Result<String, Failure> {
+) -> Result<(String, String), Failure> {
     let rows = rows(plan, results);
     let csv = table_csv(plan, &rows);
     let md_table = table_md(plan, &rows);
@@ -421,5 +422,5 @@ pub(super) fn write_outputs(
     )?;
     w("ablation.md", md.as_bytes())?;
     plot_ablation(dir, plan, results).map_err(Failure)?;
-    Ok(md_table)
+    Ok((md_table, csv))
 }

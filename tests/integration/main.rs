@@ -11,6 +11,7 @@ mod alloc;
 mod cli;
 mod docs;
 mod experiments;
+mod guarded;
 mod kit;
 mod metrics;
 mod paper;
