@@ -58,7 +58,7 @@ fn samples(
     };
     let curves = if per_component { comps.len() } else { 1 };
     let mut out = vec![vec![]; curves];
-    for r in 0..t.len() {
+    for (r, &tr) in t.iter().enumerate() {
         let mut v = y(r);
         if let Some(rate) = rate {
             if r == 0 {
@@ -72,15 +72,15 @@ fn samples(
                 }
             }
         }
-        if t[r] < from - 1e-9 * dt || t[r] > to + 1e-9 * dt {
+        if tr < from - 1e-9 * dt || tr > to + 1e-9 * dt {
             continue;
         }
         if per_component {
             for (c, x) in v.into_iter().enumerate() {
-                out[c].push((t[r], x));
+                out[c].push((tr, x));
             }
         } else {
-            out[0].push((t[r], v.iter().map(|x| x * x).sum::<f64>().sqrt()));
+            out[0].push((tr, v.iter().map(|x| x * x).sum::<f64>().sqrt()));
         }
     }
     Some(out)
