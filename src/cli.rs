@@ -233,6 +233,10 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
                 print_diags(&d);
                 1u8
             })?;
+            crate::run::check_recording(&model).map_err(|d| {
+                print_diags(&d);
+                1u8
+            })?;
             let dir = out.unwrap_or_else(|| default_out_dir(&file, variant.as_deref()));
             let show = !quiet && std::io::stderr().is_terminal();
             let bar = crate::run::progress_bar(show, model.def.run.ticks, "ticks");
@@ -424,8 +428,14 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
 pub fn validate_file(file: &Path, reg: &Registry) -> Result<usize, Diagnostics> {
     let src = read_source(file)?;
     let mut errors = Vec::new();
-    if let Err(d) = load_model_from_source(&src, &LoadOptions::default(), reg) {
-        errors.extend(d.0);
+    match load_model_from_source(&src, &LoadOptions::default(), reg) {
+        Err(d) => errors.extend(d.0),
+        Ok(m) => errors.extend(
+            crate::run::check_recording(&m)
+                .err()
+                .into_iter()
+                .flat_map(|d| d.0),
+        ),
     }
     let variants = variant_names(&src);
     for v in &variants {
@@ -433,7 +443,9 @@ pub fn validate_file(file: &Path, reg: &Registry) -> Result<usize, Diagnostics> 
             variant: Some(v.clone()),
             ..Default::default()
         };
-        if let Err(d) = load_model_from_source(&src, &opts, reg) {
+        let r =
+            load_model_from_source(&src, &opts, reg).and_then(|m| crate::run::check_recording(&m));
+        if let Err(d) = r {
             for mut e in d.0 {
                 if !errors.contains(&e) {
                     e.message = format!("[variant {v}] {}", e.message);

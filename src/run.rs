@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde_json::Value;
+use servoflow_core::limits::MAX_RECORDED_VALUES;
 use servoflow_core::output::{resolved_pipeline_toml, signals_csv, summary_json, write_atomic};
-use servoflow_core::{Model, Simulation};
+use servoflow_core::{Diagnostics, Model, Shape, Simulation};
 
 /// What a finished (or stopped) run produced.
 pub struct RunOutcome {
@@ -45,6 +46,35 @@ pub fn default_out_dir(file: &Path, variant: Option<&str>) -> PathBuf {
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_else(|| "pipeline".into());
     PathBuf::from("runs").join(format!("{stem}-{}", variant.unwrap_or("base")))
+}
+
+/// Refuses up front a run whose recording (ticks × recorded columns: `t`, every element of the
+/// recorded ports, one per loop) would exceed [`MAX_RECORDED_VALUES`], at the `[run]` table.
+pub fn check_recording(model: &Model) -> Result<(), Diagnostics> {
+    let ports: u64 = model
+        .record
+        .iter()
+        .map(|p| match model.instances[p.block].output_shapes[p.port] {
+            Shape::Vector(n) => n.unwrap_or(1).max(1) as u64,
+            _ => 1,
+        })
+        .sum();
+    let columns = 1 + ports + model.plan.loops.len() as u64;
+    let ticks = model.def.run.ticks;
+    if ticks.saturating_mul(columns) <= MAX_RECORDED_VALUES {
+        return Ok(());
+    }
+    let src = &model.def.source;
+    let at = src.text.find("[run]").unwrap_or(0);
+    Err(src
+        .diag(
+            at,
+            format!(
+                "the run would record {ticks} ticks × {columns} columns, more than the {MAX_RECORDED_VALUES} values \
+                 a run may record: record fewer signals ([record] signals = [...]), use a larger dt or a shorter duration"
+            ),
+        )
+        .into())
 }
 
 /// The progress bar of every long command (`run`: ticks, `ablate`: runs, `merge`: runs

@@ -377,7 +377,9 @@ pub(super) fn plan_of(
     let s = plan.n_seeds();
     for vp in 0..plan.variants.len() * plan.n_points() {
         let opts = plan.load_options(vp * s);
-        let r = load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg));
+        let r = load_with_distributions(src, &opts, dsrc)
+            .and_then(|d| model::build(d, reg))
+            .and_then(|m| crate::run::check_recording(&m));
         if let Err(d) = r {
             for e in d.0 {
                 let mut line = e.to_string();
