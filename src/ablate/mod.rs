@@ -99,6 +99,8 @@ pub struct AblateReport {
     pub dir: PathBuf,
     /// Runs that failed (their messages).
     pub failures: Vec<String>,
+    /// The text of `ablation.csv` (or `sweep.csv`) as written; `None` for a shard.
+    pub csv: Option<String>,
 }
 
 /// Runs `servoflow ablate`.
@@ -157,13 +159,15 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             ),
             dir,
             failures,
+            csv: None,
         });
     }
-    let text = table::write_outputs(&plan, &results, &stage)?;
+    let (text, csv) = table::write_outputs(&plan, &results, &stage)?;
     commit(staged, &dir)?;
     Ok(AblateReport {
         text,
         dir,
         failures,
+        csv: Some(csv),
     })
 }

@@ -37,6 +37,29 @@ struct Latch {
     value: Signal,
 }
 
+thread_local! {
+    static STOP_REQUEST: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Asks the simulation running on this thread to stop with a [`RunError`] carrying `message`,
+/// at the end of the current tick's update phase (the tick is not recorded). For blocks whose
+/// `output`/`update` cannot compute, e.g. a block written in Python whose code raised: the
+/// [`Block`](crate::Block) methods return nothing, and the block must still leave its outputs in a
+/// defined state. The first request of a tick wins; later ones are dropped.
+pub fn request_stop(message: String) {
+    STOP_REQUEST.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.is_none() {
+            *s = Some(message);
+        }
+    });
+}
+
+/// Takes the pending stop request of this thread, if any (see [`request_stop`]).
+fn take_stop_request() -> Option<String> {
+    STOP_REQUEST.with(|s| s.borrow_mut().take())
+}
+
 /// Per-loop iteration statistics of a fixed-point loop.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct LoopStats {
@@ -99,12 +122,33 @@ impl Inputs for View<'_> {
     }
 }
 
+/// What the hot loop needs of one block, in one place (one bounds check, one cache line).
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    /// Its outputs are `signals[start..end]`.
+    start: usize,
+    end: usize,
+    /// Its event flags are `event_flags[e0..e1]` (the last one is the framework's non-finite event).
+    e0: usize,
+    e1: usize,
+    /// Its input sources are `flat_sources[s0..s1]`.
+    s0: usize,
+    s1: usize,
+    /// The latches its outputs feed are `flat_latches[l0..l1]`.
+    l0: usize,
+    l1: usize,
+    /// Sample period in base ticks, and in seconds.
+    period: u64,
+    dt: f64,
+}
+
 /// Everything that changes during a run (kept apart from the plan so the tick can borrow both).
 struct State {
     blocks: Vec<Box<dyn Block>>,
+    slots: Vec<Slot>,
+    flat_sources: Vec<InputSource>,
+    flat_latches: Vec<usize>,
     periods: Vec<u64>,
-    /// Each block's sample period in seconds (base dt × period).
-    block_dt: Vec<f64>,
     /// Time of the current tick, t_k = k·dt (s).
     t: f64,
     /// Blocks with a non-trivial `update`, in file order.
@@ -112,12 +156,9 @@ struct State {
     dt: f64,
     signals: Vec<Signal>,
     offsets: Vec<usize>,
-    sources: Vec<Vec<InputSource>>,
     delays: Vec<DelayLine>,
     zeros: Vec<Signal>,
     latches: Vec<Latch>,
-    latch_of_block: Vec<Vec<usize>>,
-    event_offsets: Vec<usize>,
     event_flags: Vec<bool>,
     event_counts: Vec<u64>,
     loop_scratch: Vec<Vec<Signal>>,
@@ -135,16 +176,8 @@ struct Profile {
 impl State {
     fn active(&self, b: usize) -> bool {
         // Most blocks run every tick: skip the 64-bit division (it dominated the tick's overhead).
-        let p = self.periods[b];
+        let p = self.slots[b].period;
         p == 1 || self.k.is_multiple_of(p)
-    }
-
-    fn tick(&self, b: usize) -> Tick {
-        Tick {
-            k: self.k,
-            t: self.t,
-            dt: self.block_dt[b],
-        }
     }
 
     fn output(&mut self, b: usize) {
@@ -159,38 +192,47 @@ impl State {
     }
 
     fn output_inner(&mut self, b: usize) {
-        let tick = self.tick(b);
-        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
-        let (lo, rest) = self.signals.split_at_mut(start);
-        let (mine, hi) = rest.split_at_mut(end - start);
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at_mut(slot.start);
+        let (mine, hi) = rest.split_at_mut(slot.end - slot.start);
         let view = View {
             lo,
             hi,
-            start,
-            end,
-            srcs: &self.sources[b],
+            start: slot.start,
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
             delays: &self.delays,
             zeros: &self.zeros,
             latches: &self.latches,
             k: self.k,
         };
-        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
-        let flags = &mut self.event_flags[e0..e1];
+        let flags = &mut self.event_flags[slot.e0..slot.e1];
         self.blocks[b].output(
             &tick,
             &view,
             &mut Outputs::new(mine),
             &mut Events::new(flags),
         );
-        // The framework's own event, last in the block's list: a non-finite number on an output.
-        let finite = mine
-            .iter()
-            .all(|s| s.as_vector().iter().fold(true, |ok, x| ok & x.is_finite()));
+        // The framework's own event, last in the block's list: a non-finite number on an output
+        // (accumulated without a branch per element).
+        let mut finite = true;
+        for sig in mine.iter() {
+            if let Signal::Vector(v) = sig {
+                for x in v {
+                    finite &= x.is_finite();
+                }
+            }
+        }
         if !finite {
             flags[flags.len() - 1] = true;
         }
-        for &l in &self.latch_of_block[b] {
-            let src = self.latches[l].src - start;
+        for &l in &self.flat_latches[slot.l0..slot.l1] {
+            let src = self.latches[l].src - slot.start;
             self.latches[l].value.copy_from(&mine[src]);
         }
     }
@@ -207,26 +249,29 @@ impl State {
     }
 
     fn update_inner(&mut self, b: usize) {
-        let tick = self.tick(b);
-        let (start, end) = (self.offsets[b], self.offsets[b + 1]);
-        let (lo, rest) = self.signals.split_at(start);
-        let hi = &rest[end - start..];
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at(slot.start);
+        let hi = &rest[slot.end - slot.start..];
         let view = View {
             lo,
             hi,
-            start,
-            end,
-            srcs: &self.sources[b],
+            start: slot.start,
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
             delays: &self.delays,
             zeros: &self.zeros,
             latches: &self.latches,
             k: self.k,
         };
-        let (e0, e1) = (self.event_offsets[b], self.event_offsets[b + 1]);
         self.blocks[b].update(
             &tick,
             &view,
-            &mut Events::new(&mut self.event_flags[e0..e1]),
+            &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
         );
     }
 }
@@ -248,6 +293,8 @@ pub struct Simulation {
 impl Simulation {
     /// Allocates every signal and calls each block's `allocate`. After this, ticks allocate nothing.
     pub fn new(model: Model) -> Result<Self, String> {
+        // A stale request (from a run on this thread that stopped elsewhere) must not stop this one.
+        take_stop_request();
         let Model {
             def,
             instances,
@@ -327,6 +374,7 @@ impl Simulation {
                 input_shapes: inst.input_shapes.clone(),
                 output_shapes: inst.output_shapes.clone(),
                 connected: connected[b].clone(),
+                name: inst.name.clone(),
             };
             block
                 .allocate(&setup)
@@ -401,24 +449,44 @@ impl Simulation {
         let updating = (0..blocks.len())
             .filter(|&b| blocks[b].has_update())
             .collect();
-        let block_dt = periods.iter().map(|p| dt * *p as f64).collect();
+        let block_dt: Vec<f64> = periods.iter().map(|p| dt * *p as f64).collect();
+        let mut flat_sources = Vec::new();
+        let mut flat_latches = Vec::new();
+        let slots = (0..blocks.len())
+            .map(|b| {
+                let (s0, l0) = (flat_sources.len(), flat_latches.len());
+                flat_sources.extend_from_slice(&sources[b]);
+                flat_latches.extend_from_slice(&latch_of_block[b]);
+                Slot {
+                    start: offsets[b],
+                    end: offsets[b + 1],
+                    e0: event_offsets[b],
+                    e1: event_offsets[b + 1],
+                    s0,
+                    s1: flat_sources.len(),
+                    l0,
+                    l1: flat_latches.len(),
+                    period: periods[b],
+                    dt: block_dt[b],
+                }
+            })
+            .collect();
         let state = State {
             blocks,
+            slots,
+            flat_sources,
+            flat_latches,
             updating,
-            block_dt,
             t: 0.0,
             periods,
             dt,
             signals,
             offsets,
-            sources,
             delays,
             zeros,
             latches,
-            latch_of_block,
             event_flags: vec![false; event_names.len()],
             event_counts: vec![0; event_names.len()],
-            event_offsets,
             loop_scratch,
             k: 0,
             profile: None,
@@ -528,6 +596,15 @@ impl Simulation {
                 st.update(b);
             }
         }
+        // A block that could not compute this tick (e.g. a Python block that raised) stops the
+        // run here, before the tick is recorded.
+        if let Some(message) = take_stop_request() {
+            return Err(RunError {
+                tick: st.k,
+                t: st.k as f64 * st.dt,
+                message,
+            });
+        }
         // 3. Delays, events, recording, metrics.
         for d in st.delays.iter_mut() {
             let slot = (st.k % d.ring.len() as u64) as usize;
@@ -612,6 +689,12 @@ impl Simulation {
         &self.data
     }
 
+    /// Moves the recording out (row-major, as [`data`](Simulation::data)), leaving it empty: for
+    /// handing it to another owner (a NumPy array) without a copy.
+    pub fn take_data(&mut self) -> Vec<f64> {
+        std::mem::take(&mut self.data)
+    }
+
     /// Event names (`block.event`) and counts (ticks in which each happened).
     pub fn events(&self) -> impl Iterator<Item = (&str, u64)> {
         self.event_names
@@ -675,6 +758,69 @@ mod tests {
         Simulation::new(model).unwrap()
     }
 
+    /// A source that asks the engine to stop at tick `at` (as a Python block that raised does).
+    struct Stopper {
+        at: u64,
+        ports: crate::block::Ports,
+        out: crate::block::Out,
+    }
+    impl crate::Block for Stopper {
+        fn ports(&self) -> &crate::block::Ports {
+            &self.ports
+        }
+        fn output(
+            &mut self,
+            t: &crate::Tick,
+            _: &dyn crate::Inputs,
+            out: &mut crate::Outputs,
+            _: &mut crate::Events,
+        ) {
+            out.set_scalar(self.out, t.k as f64);
+            if t.k == self.at {
+                super::request_stop(format!("stopper gave up at {}", t.k));
+                super::request_stop("a second request is dropped".into());
+            }
+        }
+        fn has_update(&self) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn a_stop_request_ends_the_run_before_the_tick_is_recorded() {
+        let mut reg = Registry::new();
+        reg.register(crate::BlockType::with_schema(
+            "stopper",
+            "test",
+            vec![],
+            |_| {
+                let mut ports = crate::block::Ports::new();
+                let out = ports.output(crate::block::Port::scalar("out", "k"), &[]);
+                Ok(Box::new(Stopper { at: 3, ports, out }) as Box<dyn crate::Block>)
+            },
+        ));
+        let text = "[run]\ndt = 0.1\nduration = 1.0\n[blocks.s]\ntype = \"stopper\"\n";
+        let load = || {
+            let src = Source::new("t.toml", text);
+            Simulation::new(load_model_from_source(&src, &LoadOptions::default(), &reg).unwrap())
+                .unwrap()
+        };
+        let mut s = load();
+        let e = s.run(&mut |_, _| {}).unwrap_err();
+        assert_eq!((e.tick, e.message.as_str()), (3, "stopper gave up at 3"));
+        assert_eq!(
+            s.data().len(),
+            3 * s.columns().len(),
+            "ticks 0..2 recorded, not 3"
+        );
+        // A pending request never leaks into the next simulation on this thread.
+        super::request_stop("stale".into());
+        let mut s = load();
+        assert_eq!(s.run(&mut |_, _| {}).unwrap_err().tick, 3);
+        assert_eq!(s.take_data().len(), 3 * s.columns().len());
+        assert!(s.data().is_empty());
+    }
+
     #[test]
     fn a_slower_block_runs_every_m_ticks_and_holds_its_output() {
         // A 25 Hz sine in a 100 Hz loop: its output changes only on ticks 0, 4, 8, ... and is held
@@ -691,6 +837,34 @@ mod tests {
             let want = (10.0 * held_k as f64 * 0.01).sin();
             assert!((r[1] - want).abs() < 1e-12, "tick {k}: {} vs {want}", r[1]);
             assert!((r[2] - 2.0 * want).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn a_stateful_block_at_a_slower_period_updates_on_its_own_ticks_only() {
+        // A unit delay at 25 Hz in a 100 Hz loop samples a 100 Hz ramp: it is active on ticks
+        // 0, 4, 8, … only. At its active tick m it outputs what it stored at its previous active
+        // tick, ramp(m − 4) (0 at m = 0), and holds that output until tick m + 3. Checks values, not
+        // determinism: a scheduler that never updated slower blocks would output zeros throughout.
+        let mut s = sim("[run]\ndt = 0.01\nduration = 0.2\n\
+             [blocks.c]\ntype = \"constant\"\nvalue = 1.0\n\
+             [blocks.acc]\ntype = \"unit_delay\"\n\
+             [blocks.sum]\ntype = \"sum\"\n\
+             [blocks.slow]\ntype = \"unit_delay\"\nsample_period = 0.04\n\
+             [[wire]]\nfrom = \"c.out\"\nto = \"sum.a\"\n\
+             [[wire]]\nfrom = \"acc.out\"\nto = \"sum.b\"\n\
+             [[wire]]\nfrom = \"sum.out\"\nto = \"acc.in\"\n\
+             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n");
+        s.run(&mut |_, _| {}).unwrap();
+        let cols = s.columns();
+        let col = |name: &str| cols.iter().position(|c| c == name).unwrap();
+        let (ramp, slow) = (col("acc.out"), col("slow.out"));
+        let rows: Vec<&[f64]> = s.data().chunks(cols.len()).collect();
+        for (k, r) in rows.iter().enumerate() {
+            assert_eq!(r[ramp], k as f64, "ramp at tick {k}");
+            let m = (k / 4) * 4; // its last active tick
+            let want = if m < 4 { 0.0 } else { (m - 4) as f64 };
+            assert_eq!(r[slow], want, "slow delay at tick {k}");
         }
     }
 
