@@ -386,7 +386,9 @@ pub(super) fn plan_of(
     let s = plan.n_seeds();
     for vp in 0..plan.variants.len() * plan.n_points() {
         let opts = plan.load_options(vp * s);
-        let r = load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg));
+        let r = load_with_distributions(src, &opts, dsrc)
+            .and_then(|d| model::build(d, reg))
+            .and_then(|m| crate::run::check_recording(&m).map(|()| m));
         if let Ok(m) = &r {
             for metric in &m.metrics {
                 for c in metric.spec.table_columns(&metric.components) {

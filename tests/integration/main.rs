@@ -16,3 +16,4 @@ mod kit;
 mod metrics;
 mod paper;
 mod r1;
+mod reliability;
