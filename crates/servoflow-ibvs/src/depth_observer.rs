@@ -40,15 +40,19 @@ servoflow_core::params! {
         initial_depth: f64 = 1.0, unit = "m", gt = 0.0;
         /// which estimate the `depth` output carries
         mode: Mode = Mode::APriori;
+        /// target points [x, y, z] (only their number N is used: one independent observer per point, multipoint.md §4)
+        points: Vec<Vec<f64>> = vec![vec![0.0, 0.0, 0.0]], unit = "m", max_len = crate::ibvs_law::MAX_POINTS;
     }
 }
 
-/// The depth observer of §3 as a block.
+/// The depth observer of §3 as a block: N independent observers (one per point, `multipoint.md`
+/// §4) sharing the input u = (v_c − v̂_P, ω_c).
 pub struct DepthObserver {
     p: Params,
-    x: Vector3<f64>,
-    initialised: bool,
-    excitation: f64,
+    n: usize,
+    x: Vec<Vector3<f64>>,
+    initialised: Vec<bool>,
+    excitation: Vec<f64>,
     a_posteriori: bool,
     ports: Ports,
     feature: In,
@@ -110,10 +114,14 @@ impl DepthObserver {
                 format!("must be > z_min = {}, got {}", p.z_min, p.z_max),
             ));
         }
+        let n = crate::target_geometry::read_points("points", &p.points)?.len();
         let a_posteriori = p.mode == Mode::APosteriori;
-        let x = Vector3::new(0.0, 0.0, 1.0 / p.initial_depth.clamp(p.z_min, p.z_max));
         let mut ports = Ports::new();
-        let feature = ports.input(Port::vector("feature", 2, "measured feature y = f (px)"));
+        let feature = ports.input(Port::vector(
+            "feature",
+            2 * n,
+            "measured features y = f = (f_u,1, f_v,1, …) (px)",
+        ));
         let twist = ports.input(Port::vector(
             "twist",
             6,
@@ -128,39 +136,46 @@ impl DepthObserver {
             .optional(),
         );
         let visible = ports.input(
-            Port::scalar(
+            Port::vector(
                 "visible",
-                "1 when the feature is measured; 0 holds the state",
+                n,
+                "per point: 1 when the feature is measured; 0 holds that point's state",
             )
             .optional(),
         );
         // a posteriori: depth and state already include this tick's step (feature, twist, v̂_P).
         let step_inputs: &[&dyn servoflow_core::block::AnyInput] = if a_posteriori {
-            &[&feature, &twist, &target_velocity]
+            &[&feature, &twist, &target_velocity, &visible]
         } else {
             &[]
         };
-        let depth_out = ports.output(Port::scalar("depth", "depth estimate Ẑ (m)"), step_inputs);
+        let depth_out = ports.output(
+            Port::vector("depth", n, "depth estimates Ẑ_i (m)"),
+            step_inputs,
+        );
         let state_out = ports.output(
             Port::vector(
                 "state",
-                3,
-                "observer state x̂ = (f̂_u [px], f̂_v [px], 1/Ẑ [1/m])",
+                3 * n,
+                "observer states x̂_i = (f̂_u [px], f̂_v [px], 1/Ẑ [1/m]), point after point",
             ),
             step_inputs,
         );
         let excitation_out = ports.output(
-            Port::scalar(
+            Port::vector(
                 "excitation",
-                "‖c‖ of the input over the last sample (px·m/s): persistent excitation when > 0",
+                n,
+                "‖c_i‖ of the input over the last sample (px·m/s): persistent excitation when > 0",
             ),
             &[],
         );
+        let x0 = Vector3::new(0.0, 0.0, 1.0 / p.initial_depth.clamp(p.z_min, p.z_max));
         Ok(DepthObserver {
             p,
-            x,
-            initialised: false,
-            excitation: 0.0,
+            n,
+            x: vec![x0; n],
+            initialised: vec![false; n],
+            excitation: vec![0.0; n],
             a_posteriori,
             feature,
             twist,
@@ -176,26 +191,33 @@ impl DepthObserver {
         })
     }
 
-    fn input(&self, inp: &dyn Inputs) -> Option<(Vector2<f64>, [f64; 6])> {
+    /// The shared input u and point i's measurement y_i, if finite.
+    fn input(&self, inp: &dyn Inputs, i: usize) -> Option<(Vector2<f64>, [f64; 6])> {
         let f = inp.vector(self.feature);
         let nu = inp.vector(self.twist);
         let mut u = [nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]];
         if inp.is_connected(self.target_velocity) {
             let vp = inp.vector(self.target_velocity);
-            for i in 0..3 {
-                u[i] -= vp[i];
+            for k in 0..3 {
+                u[k] -= vp[k];
             }
         }
-        let y = Vector2::new(f[0], f[1]);
+        let y = Vector2::new(f[2 * i], f[2 * i + 1]);
         (y.iter().all(|x| x.is_finite()) && u.iter().all(|x| x.is_finite())).then_some((y, u))
     }
 
-    /// x̂_{k+1} from this tick's inputs (clamped), and whether the clamp acted.
-    fn next_state(&self, y: &Vector2<f64>, u: &[f64; 6], dt: f64) -> (Vector3<f64>, f64, bool) {
-        let x0 = if self.initialised {
-            self.x
+    /// x̂_i,k+1 from this tick's inputs (clamped), and whether the clamp acted.
+    fn next_state(
+        &self,
+        i: usize,
+        y: &Vector2<f64>,
+        u: &[f64; 6],
+        dt: f64,
+    ) -> (Vector3<f64>, f64, bool) {
+        let x0 = if self.initialised[i] {
+            self.x[i]
         } else {
-            Vector3::new(y.x, y.y, self.x.z)
+            Vector3::new(y.x, y.y, self.x[i].z)
         };
         let (mut x1, c) = observer_step(&x0, y, u, &self.p, dt);
         let (lo, hi) = (1.0 / self.p.z_max, 1.0 / self.p.z_min);
@@ -210,8 +232,8 @@ impl DepthObserver {
         (x1, c, clamped)
     }
 
-    fn lost(&self, inp: &dyn Inputs) -> bool {
-        inp.is_connected(self.visible) && inp.scalar(self.visible) < 0.5
+    fn lost(&self, inp: &dyn Inputs, i: usize) -> bool {
+        inp.is_connected(self.visible) && inp.vector(self.visible)[i] < 0.5
     }
 }
 
@@ -220,46 +242,47 @@ impl Block for DepthObserver {
         &self.ports
     }
     fn allocate(&mut self, _: &Setup) -> Result<(), String> {
-        self.x = Vector3::new(
-            0.0,
-            0.0,
-            1.0 / self.p.initial_depth.clamp(self.p.z_min, self.p.z_max),
-        );
-        self.initialised = false;
-        self.excitation = 0.0;
+        let z0 = 1.0 / self.p.initial_depth.clamp(self.p.z_min, self.p.z_max);
+        self.x.iter_mut().for_each(|x| *x = Vector3::new(0.0, 0.0, z0));
+        self.initialised.iter_mut().for_each(|b| *b = false);
+        self.excitation.iter_mut().for_each(|c| *c = 0.0);
         Ok(())
     }
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
-        let x = if self.a_posteriori && !self.lost(inp) {
-            match self.input(inp) {
-                Some((y, u)) => self.next_state(&y, &u, tick.dt).0,
-                None => self.x,
-            }
-        } else {
-            self.x
-        };
-        out.set_scalar(self.depth_out, 1.0 / x.z);
-        out.set(self.state_out, x.as_slice());
-        out.set_scalar(self.excitation_out, self.excitation);
+        for i in 0..self.n {
+            let x = if self.a_posteriori && !self.lost(inp, i) {
+                match self.input(inp, i) {
+                    Some((y, u)) => self.next_state(i, &y, &u, tick.dt).0,
+                    None => self.x[i],
+                }
+            } else {
+                self.x[i]
+            };
+            out.vector(self.depth_out)[i] = 1.0 / x.z;
+            out.vector(self.state_out)[3 * i..3 * i + 3].copy_from_slice(x.as_slice());
+        }
+        out.set(self.excitation_out, &self.excitation);
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
-        if self.lost(inp) {
-            ev.raise(self.lost_ev);
-            // Re-initialise the feature part on re-acquisition; keep 1/Ẑ.
-            self.initialised = false;
-            return;
+        for i in 0..self.n {
+            if self.lost(inp, i) {
+                ev.raise(self.lost_ev);
+                // Re-initialise the feature part on re-acquisition; keep 1/Ẑ.
+                self.initialised[i] = false;
+                continue;
+            }
+            let Some((y, u)) = self.input(inp, i) else {
+                ev.raise(self.nonfinite_ev);
+                continue;
+            };
+            let (x1, c, clamped) = self.next_state(i, &y, &u, tick.dt);
+            if clamped {
+                ev.raise(self.clamped_ev);
+            }
+            self.x[i] = x1;
+            self.excitation[i] = c;
+            self.initialised[i] = true;
         }
-        let Some((y, u)) = self.input(inp) else {
-            ev.raise(self.nonfinite_ev);
-            return;
-        };
-        let (x1, c, clamped) = self.next_state(&y, &u, tick.dt);
-        if clamped {
-            ev.raise(self.clamped_ev);
-        }
-        self.x = x1;
-        self.excitation = c;
-        self.initialised = true;
     }
 }
 
@@ -277,6 +300,7 @@ mod tests {
             z_max: 20.0,
             initial_depth: 1.0,
             mode: Mode::APriori,
+            points: vec![vec![0.0; 3]],
         }
     }
 

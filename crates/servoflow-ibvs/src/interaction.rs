@@ -101,6 +101,29 @@ pub fn ibvs_command(
     Some(nu)
 }
 
+/// The stacked interaction matrix J(f, Z) of N points (`multipoint.md` §2), 2N × 6, row-major into
+/// `out` (length ≥ 12N): rows 2i, 2i+1 are J_f(f_i, Z_i) of eq. 2. `f` = (f_u,1, f_v,1, …) in px,
+/// `z` = (Z_1 … Z_N) in m.
+pub fn stacked_interaction(f: &[f64], z: &[f64], lambda: f64, out: &mut [f64]) {
+    for (i, zi) in z.iter().enumerate() {
+        let j = interaction_matrix(&Vector2::new(f[2 * i], f[2 * i + 1]), *zi, lambda);
+        for r in 0..2 {
+            for c in 0..6 {
+                out[(2 * i + r) * 6 + c] = j[(r, c)];
+            }
+        }
+    }
+}
+
+/// The stacked translational block J_v(f, Z) (2N × 3, row-major into `out`, length ≥ 6N).
+pub fn stacked_translational(f: &[f64], z: &[f64], lambda: f64, out: &mut [f64]) {
+    for (i, zi) in z.iter().enumerate() {
+        let (u, v) = (f[2 * i], f[2 * i + 1]);
+        let row = &mut out[6 * i..6 * i + 6];
+        row.copy_from_slice(&[-lambda / zi, 0.0, u / zi, 0.0, -lambda / zi, v / zi]);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -24,6 +24,8 @@ pub mod disturbance_observer;
 pub mod foe;
 pub mod ibvs_law;
 pub mod interaction;
+pub mod pinv;
+pub mod target_geometry;
 pub mod velocity_fusion;
 
 pub use depth_observer::DepthObserver;
