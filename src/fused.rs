@@ -88,6 +88,7 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         z_max: 20.0,
         initial_depth: cfg.depth_guess,
         mode: servoflow_ibvs::depth_observer::Mode::APriori,
+        points: vec![vec![0.0; 3]],
     };
     let n_side = cfg.patch.1;
     let offsets: Vec<Vector3<f64>> = (0..n_side * n_side)

@@ -1,6 +1,7 @@
-//! `ideal_camera`: exact pinhole projection (geometric mode, no images) of the target point and of
-//! a planar patch of points attached to the target (for the geometric FOE), with seeded Gaussian
-//! pixel noise, a latency in ticks and a visibility flag. f = λ (X/Z, Y/Z) in centred pixels.
+//! `ideal_camera`: exact pinhole projection (geometric mode, no images) of the target's N points
+//! (`multipoint.md` §1: cP_i = cMw · wMo · oP_i) and of a planar patch of points attached to the
+//! target (for the geometric FOE), with seeded Gaussian pixel noise, a latency in ticks, per-point
+//! visibility and true depths. f_i = λ (X_i/Z_i, Y_i/Z_i) in centred pixels.
 
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
@@ -13,6 +14,16 @@ use servoflow_core::{
 };
 
 use crate::se3::Pose;
+
+servoflow_core::choice! {
+    /// What the `feature` output carries for a point that is not visible.
+    pub enum Visibility {
+        /// hold the point's last visible measurement (the one-point design, §10)
+        Hold = "hold",
+        /// output its projection anyway (ViSP's geometric simulation, which has no image bounds)
+        Ignore = "ignore",
+    }
+}
 
 servoflow_core::params! {
     /// Parameters of [`IdealCamera`].
@@ -33,13 +44,17 @@ servoflow_core::params! {
         patch_size: f64 = 0.05, unit = "m", min = 0.0;
         /// points per side of the patch (0 = no patch; at most 100, i.e. 10 000 points)
         patch_points: u64 = 5, max = 100.0;
+        /// target points [x, y, z] in the target frame (N ≥ 1; the default is the target's origin)
+        points: Vec<Vec<f64>> = vec![vec![0.0, 0.0, 0.0]], unit = "m", max_len = 1024;
+        /// a point not visible: hold its last visible measurement, or ignore visibility (ViSP parity)
+        visibility: Visibility = Visibility::Hold;
     }
 }
 
 #[derive(Clone)]
 struct Frame {
-    feature: [f64; 2],
-    visible: bool,
+    feature: Vec<f64>,
+    visible: Vec<bool>,
     patch: Vec<[f64; 2]>,
     patch_ok: Vec<bool>,
 }
@@ -47,11 +62,12 @@ struct Frame {
 /// The ideal camera as a block.
 pub struct IdealCamera {
     p: Params,
+    points: Vec<Vector3<f64>>,
     offsets: Vec<Vector3<f64>>,
     ring: Vec<Frame>,
     frames: u64,
     measured_k: Option<u64>,
-    last_visible: [f64; 2],
+    last_visible: Vec<f64>,
     prev_out: Option<Frame>,
     rng: ChaCha8Rng,
     noise: Normal<f64>,
@@ -62,8 +78,10 @@ pub struct IdealCamera {
     feature: Out,
     feature_true: Out,
     visible: Out,
+    depth: Out,
     patch: Out<FlowKind>,
     lost_ev: Event,
+    hidden_ev: Event,
     nonfinite_ev: Event,
 }
 
@@ -71,8 +89,10 @@ pub struct IdealCamera {
 pub fn block_type() -> BlockType {
     BlockType::of(
         "ideal_camera",
-        "Ideal pinhole camera (geometric mode): f = λ(X/Z, Y/Z) of the target point and of a patch_points² grid on a square \
-         patch_size patch attached to the target; Gaussian pixel noise (seeded), latency in ticks, visibility (Z > 0 and inside W×H).",
+        "Ideal pinhole camera (geometric mode): f_i = λ(X_i/Z_i, Y_i/Z_i) of the target's N points (multipoint.md §1) and of a \
+         patch_points² grid on a square patch_size patch attached to the target; Gaussian pixel noise (seeded), latency in ticks, \
+         per-point visibility (Z > 0 and inside W×H; visibility = hold keeps a hidden point's last measurement, ignore \
+         outputs it anyway) and true depths Z_i.",
         IdealCamera::new,
     )
 }
@@ -84,6 +104,22 @@ impl IdealCamera {
             .map_err(|e| BuildError::param("noise_px", e.to_string()))?;
         let patch_noise = Normal::new(0.0, p.patch_noise_px)
             .map_err(|e| BuildError::param("patch_noise_px", e.to_string()))?;
+        if p.points.is_empty() {
+            return Err(BuildError::param("points", "needs at least one point [x, y, z]"));
+        }
+        let mut points = Vec::with_capacity(p.points.len());
+        for (i, r) in p.points.iter().enumerate() {
+            match r.as_slice() {
+                [x, y, z] => points.push(Vector3::new(*x, *y, *z)),
+                _ => {
+                    return Err(BuildError::param(
+                        "points",
+                        format!("point {i} must be [x, y, z] (m), got {} numbers", r.len()),
+                    ))
+                }
+            }
+        }
+        let np = points.len();
         let n = p.patch_points as usize;
         let mut offsets = Vec::with_capacity(n * n);
         for j in 0..n {
@@ -114,23 +150,32 @@ impl IdealCamera {
         let feature = ports.output(
             Port::vector(
                 "feature",
-                2,
-                "measured feature f (px, centred), held while not visible",
+                2 * np,
+                "measured features f = (f_u,1, f_v,1, …) (px, centred); a hidden point held (visibility = hold)",
             ),
             &both,
         );
         let feature_true = ports.output(
             Port::vector(
                 "feature_true",
-                2,
-                "noise-free, latency-free projection of the target point (px)",
+                2 * np,
+                "noise-free, latency-free projections of the points (px)",
             ),
             &both,
         );
         let visible = ports.output(
-            Port::scalar(
+            Port::vector(
                 "visible",
-                "1 when the target point is in front of the camera and inside the image",
+                np,
+                "per point: 1 when in front of the camera and inside the image (of the frame shown)",
+            ),
+            &both,
+        );
+        let depth = ports.output(
+            Port::vector(
+                "depth",
+                np,
+                "ground truth: depths Z_i of the points in the camera frame, this tick (m)",
             ),
             &both,
         );
@@ -143,11 +188,12 @@ impl IdealCamera {
             &both,
         );
         Ok(IdealCamera {
+            points,
             offsets,
             ring: Vec::new(),
             frames: 0,
             measured_k: None,
-            last_visible: [0.0; 2],
+            last_visible: vec![0.0; 2 * np],
             prev_out: None,
             rng: ChaCha8Rng::seed_from_u64(0),
             noise,
@@ -157,8 +203,10 @@ impl IdealCamera {
             feature,
             feature_true,
             visible,
+            depth,
             patch,
             lost_ev: ports.event("feature_lost"),
+            hidden_ev: ports.event("point_not_visible"),
             nonfinite_ev: ports.event("input_nonfinite"),
             ports,
             p,
@@ -173,7 +221,59 @@ impl IdealCamera {
     }
 }
 
+impl IdealCamera {
+    /// Projects the points (with noise) and the patch into the latency ring's next slot.
+    fn measure(
+        &mut self,
+        finite: bool,
+        cam: &(Matrix3<f64>, Vector3<f64>),
+        target: &Pose,
+        target_r: &Matrix3<f64>,
+    ) {
+        let j = self.frames;
+        let slot = (j % self.ring.len() as u64) as usize;
+        let fr = &mut self.ring[slot];
+        if !finite {
+            fr.visible.iter_mut().for_each(|x| *x = false);
+            fr.patch_ok.iter_mut().for_each(|x| *x = false);
+            return;
+        }
+        for (i, o) in self.points.iter().enumerate() {
+            let (t, visible) = project(&self.p, cam, &(target.translation + target_r * o));
+            fr.visible[i] = visible;
+            let f = if self.p.noise_px > 0.0 {
+                [
+                    t[0] + self.noise.sample(&mut self.rng),
+                    t[1] + self.noise.sample(&mut self.rng),
+                ]
+            } else {
+                t
+            };
+            fr.feature[2 * i..2 * i + 2].copy_from_slice(&f);
+        }
+        for (i, o) in self.offsets.iter().enumerate() {
+            let (mut q, ok) = project(&self.p, cam, &(target.translation + target_r * o));
+            if self.p.patch_noise_px > 0.0 {
+                q[0] += self.patch_noise.sample(&mut self.rng);
+                q[1] += self.patch_noise.sample(&mut self.rng);
+            }
+            fr.patch[i] = q;
+            fr.patch_ok[i] = ok;
+        }
+    }
+}
+
 fn project(p: &Params, cam: &(Matrix3<f64>, Vector3<f64>), x: &Vector3<f64>) -> ([f64; 2], bool) {
+    let (f, inside, _) = project_depth(p, cam, x);
+    (f, inside)
+}
+
+/// Projection, visibility and depth Z of a world point.
+fn project_depth(
+    p: &Params,
+    cam: &(Matrix3<f64>, Vector3<f64>),
+    x: &Vector3<f64>,
+) -> ([f64; 2], bool, f64) {
     let pc = cam.0 * (x - cam.1);
     let f = [p.focal_px * pc.x / pc.z, p.focal_px * pc.y / pc.z];
     let inside = pc.z > 0.0
@@ -181,7 +281,7 @@ fn project(p: &Params, cam: &(Matrix3<f64>, Vector3<f64>), x: &Vector3<f64>) -> 
         && f[1].abs() < 0.5 * p.height
         && f[0].is_finite()
         && f[1].is_finite();
-    (f, inside)
+    (f, inside, pc.z)
 }
 
 impl Block for IdealCamera {
@@ -190,9 +290,10 @@ impl Block for IdealCamera {
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         let n = self.offsets.len();
+        let np = self.points.len();
         let blank = Frame {
-            feature: [0.0; 2],
-            visible: false,
+            feature: vec![0.0; 2 * np],
+            visible: vec![false; np],
             patch: vec![[0.0; 2]; n],
             patch_ok: vec![false; n],
         };
@@ -200,63 +301,46 @@ impl Block for IdealCamera {
         self.prev_out = Some(blank);
         self.frames = 0;
         self.measured_k = None;
+        self.last_visible.iter_mut().for_each(|x| *x = 0.0);
         self.rng = ChaCha8Rng::seed_from_u64(setup.seed);
         Ok(())
     }
     fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
         let (cv, tv) = (inp.vector(self.camera_pose), inp.vector(self.target_pose));
         let finite = cv.iter().chain(tv).all(|x| x.is_finite());
+        if !finite {
+            ev.raise(self.nonfinite_ev);
+        }
         let cam = Pose::from_slice(cv).inverse_matrix();
         let target = Pose::from_slice(tv);
         let target_r = target.rotation.to_rotation_matrix().into_inner();
-        // The target point's exact projection: the `feature_true` output and, on a new tick, the
-        // measurement.
-        let projected = if finite {
-            Some(project(&self.p, &cam, &target.translation))
-        } else {
-            ev.raise(self.nonfinite_ev);
-            None
-        };
-        let truth = projected.map(|p| p.0).unwrap_or([f64::NAN; 2]);
+        // The points' exact projections: `feature_true` and `depth`, this tick.
+        for (i, o) in self.points.iter().enumerate() {
+            let (t, _, z) = project_depth(&self.p, &cam, &(target.translation + target_r * o));
+            let (t, z) = if finite { (t, z) } else { ([f64::NAN; 2], f64::NAN) };
+            out.vector(self.feature_true)[2 * i..2 * i + 2].copy_from_slice(&t);
+            out.vector(self.depth)[i] = z;
+        }
         if self.measured_k != Some(tick.k) {
             // First call in this tick: take a new measurement into the latency ring.
-            let j = self.frames;
-            let slot = (j % self.ring.len() as u64) as usize;
-            let fr = &mut self.ring[slot];
-            if let Some((t, visible)) = projected {
-                fr.visible = visible;
-                fr.feature = if self.p.noise_px > 0.0 {
-                    [
-                        t[0] + self.noise.sample(&mut self.rng),
-                        t[1] + self.noise.sample(&mut self.rng),
-                    ]
-                } else {
-                    t
-                };
-                for (i, o) in self.offsets.iter().enumerate() {
-                    let (mut q, ok) = project(&self.p, &cam, &(target.translation + target_r * o));
-                    if self.p.patch_noise_px > 0.0 {
-                        q[0] += self.patch_noise.sample(&mut self.rng);
-                        q[1] += self.patch_noise.sample(&mut self.rng);
-                    }
-                    fr.patch[i] = q;
-                    fr.patch_ok[i] = ok;
-                }
-            } else {
-                fr.visible = false;
-                fr.patch_ok.iter_mut().for_each(|x| *x = false);
-            }
+            self.measure(finite, &cam, &target, &target_r);
             self.measured_k = Some(tick.k);
         }
         let fr = &self.ring[self.shown_slot(self.frames)];
-        if fr.visible {
-            self.last_visible = fr.feature;
-        } else {
-            ev.raise(self.lost_ev);
+        let hold = self.p.visibility == Visibility::Hold;
+        for (i, vis) in fr.visible.iter().enumerate() {
+            if *vis || !hold {
+                self.last_visible[2 * i..2 * i + 2].copy_from_slice(&fr.feature[2 * i..2 * i + 2]);
+            }
+            if !*vis {
+                if hold {
+                    ev.raise(self.lost_ev);
+                }
+                ev.raise(self.hidden_ev);
+            }
+            out.vector(self.visible)[i] = if *vis { 1.0 } else { 0.0 };
         }
         out.set(self.feature, &self.last_visible);
-        out.set(self.feature_true, &truth);
-        out.set_scalar(self.visible, if fr.visible { 1.0 } else { 0.0 });
         let prev = self.prev_out.as_ref();
         {
             let flow = out.flow(self.patch);

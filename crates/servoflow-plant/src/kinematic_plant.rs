@@ -30,6 +30,8 @@ servoflow_core::choice! {
         Sinusoid = "sinusoid",
         /// P = offset + velocity·t
         ConstantVelocity = "constant_velocity",
+        /// P = start + velocity·t + amplitude⊙(sin(ω⊙t + phase) − sin phase), start = target_initial_pose's translation (else offset)
+        Displacement = "displacement",
         /// piecewise linear through `waypoints`
         Waypoints = "waypoints",
         /// piecewise linear through the rows of the `csv` file
@@ -68,6 +70,8 @@ servoflow_core::params! {
         csv: String = String::new();
         /// constant target angular velocity (world frame)
         target_angular_velocity: [f64; 3] = [0.0; 3], unit = "rad/s";
+        /// target pose at t = 0 in the world [tx, ty, tz, θux, θuy, θuz] (m, rad, theta-u); empty = at offset, identity orientation. With the world = the initial camera frame it is cMo(0)
+        target_initial_pose: Vec<f64> = Vec::new(), unit = "m, rad", max_len = 6;
         /// camera position at t = 0 (world; orientation identity)
         camera_position: [f64; 3] = [0.0; 3], unit = "m";
         /// pose_update: set poses only; step: full rapier step with contact detection
@@ -90,6 +94,7 @@ pub struct KinematicPlant {
     camera_collider: ColliderHandle,
     target_collider: ColliderHandle,
     step_physics: bool,
+    target_rotation0: Option<UnitQuaternion<f64>>,
     ports: Ports,
     twist: In,
     camera_pose: Out,
@@ -161,7 +166,27 @@ impl KinematicPlant {
                     .collect();
                 Trajectory::waypoints(&rows?)?
             }
+            TrajectoryKind::Displacement => Trajectory::Displacement {
+                start: match p.target_initial_pose.as_slice() {
+                    [x, y, z, ..] => Vector3::new(*x, *y, *z),
+                    _ => v3(&p.offset),
+                },
+                velocity: v3(&p.velocity),
+                amplitude: v3(&p.amplitude),
+                omega: v3(&p.omega),
+                phase: v3(&p.phase),
+            },
             TrajectoryKind::Csv => Trajectory::from_csv(&p.csv)?,
+        };
+        let target_rotation0 = match p.target_initial_pose.as_slice() {
+            [] => None,
+            [_, _, _, a, b, c] => Some(UnitQuaternion::from_scaled_axis(Vector3::new(*a, *b, *c))),
+            other => {
+                return Err(format!(
+                    "target_initial_pose must be [tx, ty, tz, θux, θuy, θuz] (m, rad), got {} numbers",
+                    other.len()
+                ))
+            }
         };
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::ZERO;
@@ -226,6 +251,7 @@ impl KinematicPlant {
         );
         Ok(KinematicPlant {
             step_physics: p.physics == Physics::Step,
+            target_rotation0,
             p,
             trajectory,
             camera: Pose::identity(),
@@ -248,7 +274,10 @@ impl KinematicPlant {
 
     fn target_pose(&self, t: f64) -> (Pose, Vector3<f64>) {
         let (p, v) = self.trajectory.at(t);
-        let rot = UnitQuaternion::from_scaled_axis(v3(&self.p.target_angular_velocity) * t);
+        let mut rot = UnitQuaternion::from_scaled_axis(v3(&self.p.target_angular_velocity) * t);
+        if let Some(r0) = self.target_rotation0 {
+            rot *= r0;
+        }
         (
             Pose {
                 rotation: rot,

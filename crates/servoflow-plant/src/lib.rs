@@ -14,6 +14,7 @@ pub mod ideal_camera;
 pub mod kinematic_plant;
 pub mod se3;
 pub mod trajectory;
+pub mod twist_saturation;
 
 use servoflow_core::Registry;
 
@@ -21,4 +22,5 @@ use servoflow_core::Registry;
 pub fn register(reg: &mut Registry) {
     reg.register(kinematic_plant::block_type());
     reg.register(ideal_camera::block_type());
+    reg.register(twist_saturation::block_type());
 }

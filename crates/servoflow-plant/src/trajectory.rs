@@ -23,6 +23,20 @@ pub enum Trajectory {
         /// Velocity, m/s.
         velocity: Vector3<f64>,
     },
+    /// A displacement from a start position (`multipoint.md`, interface.md `four_points.toml`):
+    /// P(t) = start + velocity·t + amplitude ⊙ (sin(ω ⊙ t + phase) − sin(phase)), so P(0) = start.
+    Displacement {
+        /// Position at t = 0, m.
+        start: Vector3<f64>,
+        /// Constant velocity, m/s.
+        velocity: Vector3<f64>,
+        /// Sinusoid amplitude, m.
+        amplitude: Vector3<f64>,
+        /// Angular frequency, rad/s.
+        omega: Vector3<f64>,
+        /// Phase, rad.
+        phase: Vector3<f64>,
+    },
     /// Piecewise-linear through timed points (t [s], x, y, z [m]), held constant outside their span.
     /// A CSV of timed positions loads into this form.
     Waypoints {
@@ -53,6 +67,22 @@ impl Trajectory {
                 (p, v)
             }
             Trajectory::ConstantVelocity { offset, velocity } => (offset + velocity * t, *velocity),
+            Trajectory::Displacement {
+                start,
+                velocity,
+                amplitude,
+                omega,
+                phase,
+            } => {
+                let mut d = velocity * t;
+                let mut v = *velocity;
+                for i in 0..3 {
+                    let a = omega[i] * t + phase[i];
+                    d[i] += amplitude[i] * (a.sin() - phase[i].sin());
+                    v[i] += amplitude[i] * omega[i] * a.cos();
+                }
+                (start + d, v)
+            }
             Trajectory::Waypoints { t: ts, p } => {
                 if t <= ts[0] {
                     return (p[0], Vector3::zeros());
@@ -137,6 +167,23 @@ mod tests {
         let (p, v) = t.at(0.0);
         assert!((p - Vector3::new(0.0, 0.0, 1.226)).norm() < 1e-15);
         assert!((v - Vector3::new(0.12, 0.12, 0.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn displacement_starts_at_its_start_and_adds_both_motions() {
+        let t = Trajectory::Displacement {
+            start: Vector3::new(0.15, -0.1, 1.0),
+            velocity: Vector3::new(0.05, 0.0, 0.0),
+            amplitude: Vector3::new(0.1, 0.05, 0.0),
+            omega: Vector3::new(1.0, 1.5, 0.0),
+            phase: Vector3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0),
+        };
+        let (p, v) = t.at(0.0);
+        assert!((p - Vector3::new(0.15, -0.1, 1.0)).norm() < 1e-15);
+        assert!((v - Vector3::new(0.15, 0.0, 0.0)).norm() < 1e-15);
+        let (p, _) = t.at(2.0);
+        let want_x = 0.15 + 0.1 + 0.1 * 2f64.sin();
+        assert!((p.x - want_x).abs() < 1e-15);
     }
 
     #[test]
