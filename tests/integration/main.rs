@@ -11,6 +11,7 @@ mod alloc;
 mod cli;
 mod docs;
 mod experiments;
+mod four_points;
 mod kit;
 mod paper;
 mod r1;
