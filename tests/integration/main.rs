@@ -12,6 +12,7 @@ mod cli;
 mod docs;
 mod experiments;
 mod four_points;
+mod guarded;
 mod kit;
 mod paper;
 mod r1;

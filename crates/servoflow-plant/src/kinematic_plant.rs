@@ -183,9 +183,9 @@ impl KinematicPlant {
             [_, _, _, a, b, c] => Some(UnitQuaternion::from_scaled_axis(Vector3::new(*a, *b, *c))),
             other => {
                 return Err(format!(
-                    "target_initial_pose must be [tx, ty, tz, θux, θuy, θuz] (m, rad), got {} numbers",
-                    other.len()
-                ))
+                "target_initial_pose must be [tx, ty, tz, θux, θuy, θuz] (m, rad), got {} numbers",
+                other.len()
+            ))
             }
         };
         let mut world = PhysicsWorld::new();
