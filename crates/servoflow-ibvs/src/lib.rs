@@ -25,6 +25,8 @@ pub mod foe;
 pub mod ibvs_law;
 pub mod interaction;
 pub mod metrics;
+pub mod pinv;
+pub mod target_geometry;
 pub mod velocity_fusion;
 
 pub use depth_observer::DepthObserver;
