@@ -511,6 +511,22 @@ pub trait Block: Send {
     fn update(&mut self, tick: &Tick, inputs: &dyn Inputs, events: &mut Events) {
         let _ = (tick, inputs, events);
     }
+    /// Checks the parameters against the block's sample period `dt` (s), when the pipeline is
+    /// loaded (so `validate` reports it at the parameter's position): a transport delay in seconds
+    /// that is not a whole number of ticks, say. The default accepts every period.
+    fn check_period(&self, dt: f64) -> Result<(), PeriodMismatch> {
+        let _ = dt;
+        Ok(())
+    }
+}
+
+/// A parameter that does not fit the block's sample period (returned by [`Block::check_period`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PeriodMismatch {
+    /// The parameter at fault (its value's position is reported).
+    pub param: &'static str,
+    /// What is wrong and what to change.
+    pub message: String,
 }
 
 impl dyn Block + '_ {

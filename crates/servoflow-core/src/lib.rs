@@ -35,8 +35,8 @@ pub mod testkit;
 pub use toml as __toml;
 
 pub use block::{
-    Block, Event, Events, FlowKind, ImageKind, In, Inputs, Out, Outputs, Port, PortSpec, Ports,
-    Setup, Tick, Vector,
+    Block, Event, Events, FlowKind, ImageKind, In, Inputs, Out, Outputs, PeriodMismatch, Port,
+    PortSpec, Ports, Setup, Tick, Vector,
 };
 pub use diag::{Diagnostic, Diagnostics};
 pub use engine::{RunError, Simulation};

@@ -9,7 +9,7 @@ use crate::diag::{hint, Diagnostic, Diagnostics};
 use crate::graph::{self, Plan};
 use crate::params::ParamValues;
 use crate::pipeline::{PipelineDef, PortRef, RecordDef};
-use crate::registry::Registry;
+use crate::registry::{BuildError, Registry};
 use crate::signal::Shape;
 
 /// A block instance in a built model.
@@ -165,7 +165,14 @@ fn instantiate(
             continue;
         }
         let values = ParamValues::from_checked(&bt.params, &given);
-        match (bt.build)(&values) {
+        // A parameter that does not fit the sample period (a delay in seconds that is not a whole
+        // number of ticks) is a build error at that parameter too.
+        let dt = def.run.dt * b.period as f64;
+        let built = (bt.build)(&values).and_then(|block| match block.check_period(dt) {
+            Ok(()) => Ok(block),
+            Err(e) => Err(BuildError::param(e.param, e.message)),
+        });
+        match built {
             Ok(block) => {
                 let input_shapes = block.inputs().iter().map(|p| p.shape).collect();
                 let output_shapes = block.outputs().iter().map(|p| p.shape).collect();

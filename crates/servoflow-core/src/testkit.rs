@@ -70,16 +70,26 @@ fn resolve(s: &Shape, inferred_len: usize) -> Shape {
 
 impl Harness {
     /// Wraps a built block: every input wired (optional ones too), inferred lengths 3, dt as given.
-    pub fn new(mut block: Box<dyn Block>, dt: f64, seed: u64) -> Result<Self, String> {
+    pub fn new(block: Box<dyn Block>, dt: f64, seed: u64) -> Result<Self, String> {
+        Self::with_len(block, dt, seed, 3)
+    }
+
+    /// As [`Harness::new`], with inferred vector ports of length `inferred_len`.
+    pub fn with_len(
+        mut block: Box<dyn Block>,
+        dt: f64,
+        seed: u64,
+        inferred_len: usize,
+    ) -> Result<Self, String> {
         let ins: Vec<Shape> = block
             .inputs()
             .iter()
-            .map(|p| resolve(&p.shape, 3))
+            .map(|p| resolve(&p.shape, inferred_len))
             .collect();
         let outs: Vec<Shape> = block
             .outputs()
             .iter()
-            .map(|p| resolve(&p.shape, 3))
+            .map(|p| resolve(&p.shape, inferred_len))
             .collect();
         let connected = vec![true; ins.len()];
         let setup = Setup {
