@@ -12,12 +12,25 @@ fn count() -> u64 {
 fn every_shipped_block_passes_the_kit() {
     let reg = servoflow::registry();
     // Params that make each block representative (defaults otherwise).
-    let params = |t: &str| match t {
+    let params = |t: &str| {
+        match t {
         "kinematic_plant" => {
             "trajectory = \"sinusoid\"\namplitude = [0.1, 0.1, 0.1]\nomega = [1.0, 1.0, 1.0]"
         }
         "velocity_fusion" => "max_tracks = 49",
+        "integrator" => "method = \"trapezoidal\"\nlower = -5.0\nupper = 5.0",
+        "transfer_function" => "num = [0.2, 0.3, -0.1]\nden = [2.0, -0.5, 0.1]",
+        "state_space" => "a = [[0.9, 0.1], [0.0, 0.8]]\nb = [[0.0, 1.0], [1.0, 0.0]]\nc = [[1.0, 0.0]]\nd = [[0.5, 0.0]]",
+        "transport_delay" => "delay = 0.03",
+        "pid" => "kp = 2.0\nki = 1.0\nkd = 0.1\ntau = 0.05\nlower = -10.0\nupper = 10.0",
+        "relay" => "on_threshold = 1.0\noff_threshold = 0.95",
+        "derivative" => "tau = 0.05",
+        "low_pass_filter" => "method = \"backward_euler\"",
+        "white_noise" => "size = 3",
+        "lookup_table" => "x = [0.0, 1.0, 2.0]\ny = [0.0, 2.0, -1.0]",
+        "switch" => "threshold = 1.0",
         _ => "",
+    }
     };
     let mut failures = vec![];
     for name in reg.names() {

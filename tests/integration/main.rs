@@ -14,3 +14,4 @@ mod experiments;
 mod kit;
 mod paper;
 mod r1;
+mod std_blocks;
