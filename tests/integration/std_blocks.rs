@@ -421,5 +421,86 @@ fn a_loop_through_a_strictly_proper_transfer_function_needs_no_loop_entry() {
     assert!(err.to_string().contains("algebraic loop"), "{err}");
 }
 
+// ---------------------------------------------------------------------------------------------
+// The example pipelines and the documentation's snippets.
+
+fn load_file(path: &str, variant: Option<&str>) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(path))
+        .expect("the example exists");
+    let opts = LoadOptions {
+        variant: variant.map(str::to_string),
+        ..Default::default()
+    };
+    let model = load_model_from_source(&Source::new(path, text), &opts, &servoflow::registry())
+        .unwrap_or_else(|d| panic!("{path} {variant:?} loads:\n{d}"));
+    let mut sim = Simulation::new(model).expect("allocates");
+    sim.run(&mut |_, _| {}).expect("runs");
+    let cols = sim.columns().to_vec();
+    let rows = sim.data().chunks(cols.len()).map(<[f64]>::to_vec).collect();
+    (cols, rows)
+}
+
+#[test]
+fn the_pid_example_behaves_as_control_theory_says() {
+    let f = "pipelines/examples/mass_spring_pid.toml";
+    let final_error = |v: &str| *col(&load_file(f, Some(v)), "error.out").last().unwrap();
+    // P: the steady state of k·x = kp·(1 − x) leaves an error k/(k + kp) = 1/11.
+    assert!((final_error("p") - 1.0 / 11.0).abs() < 1e-4, "{}", final_error("p"));
+    // The integral removes it (PI still converges slowly on its integral mode at t = 20 s).
+    assert!(final_error("pi").abs() < 5e-3, "pi: {}", final_error("pi"));
+    for v in ["pid", "unsaturated"] {
+        assert!(final_error(v).abs() < 1e-4, "{v}: {}", final_error(v));
+    }
+    // The actuator limit holds in the saturated variants and is exceeded without it.
+    let u = |v: &str| {
+        col(&load_file(f, Some(v)), "actuator.out")
+            .iter()
+            .fold(0.0f64, |m, x| m.max(x.abs()))
+    };
+    assert!(u("pid") <= 2.0 && u("pid") == 2.0);
+    assert!(u("unsaturated") > 2.0);
+}
+
+#[test]
+fn the_low_pass_example_trades_noise_for_lag() {
+    let f = "pipelines/examples/noisy_first_order.toml";
+    let rms = |v: &str| {
+        let e = col(&load_file(f, Some(v)), "estimation_error.out");
+        (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let (raw, base, slow) = (rms("raw"), rms("base"), rms("slow"));
+    assert!(base < raw && base < slow, "raw {raw}, base {base}, slow {slow}");
+}
+
+/// The ```toml blocks of a Markdown file.
+fn toml_blocks(md: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(md))
+        .expect("the doc exists");
+    let mut blocks = Vec::new();
+    let mut cur: Option<String> = None;
+    for line in text.lines() {
+        match (&mut cur, line.trim_start()) {
+            (None, l) if l.starts_with("```toml") => cur = Some(String::new()),
+            (Some(_), l) if l.starts_with("```") => blocks.extend(cur.take()),
+            (Some(b), _) => {
+                b.push_str(line);
+                b.push('\n');
+            }
+            _ => {}
+        }
+    }
+    blocks
+}
+
+#[test]
+fn the_standard_library_page_examples_run() {
+    let blocks = toml_blocks("docs/standard-library.md");
+    assert!(blocks.len() >= 4);
+    for b in &blocks {
+        let r = run(b);
+        assert!(r.1.len() > 10);
+    }
+}
+
 #[path = "std_blocks_bad.rs"]
 mod bad;
