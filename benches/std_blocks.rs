@@ -10,7 +10,7 @@
 //!
 //! Run: `cargo bench --bench std_blocks` (criterion's engine timings per type, then the table from
 //! a separate best-of-5 timing); `cargo bench --bench std_blocks -- --warm-up-time 0.5
-//! --measurement-time 1` for a quick run, `-- TYPE` for one type.
+//! --measurement-time 1` for a quick run; `STD_BLOCKS_TABLE=TYPE` limits the table.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -176,9 +176,7 @@ fn benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("std_blocks");
     for (ty, params) in TYPES {
         let text = pipeline(ty, params, INSTANCES);
-        g.bench_function(*ty, |b| {
-            b.iter_custom(|iters| engine(&text, iters))
-        });
+        g.bench_function(*ty, |b| b.iter_custom(|iters| engine(&text, iters)));
     }
     g.finish();
 }
@@ -195,9 +193,8 @@ fn figures(ty: &str, params: &str) -> (f64, f64, f64) {
 }
 
 fn main() {
-    let filter: Option<String> = std::env::args()
-        .skip(1)
-        .find(|a| !a.starts_with('-') && a != "std_blocks");
+    // `STD_BLOCKS_TABLE=TYPE` limits the table to the types whose name contains TYPE.
+    let filter = std::env::var("STD_BLOCKS_TABLE").ok();
     let mut c = Criterion::default().configure_from_args();
     benches(&mut c);
     c.final_summary();

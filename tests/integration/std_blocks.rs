@@ -445,7 +445,11 @@ fn the_pid_example_behaves_as_control_theory_says() {
     let f = "pipelines/examples/mass_spring_pid.toml";
     let final_error = |v: &str| *col(&load_file(f, Some(v)), "error.out").last().unwrap();
     // P: the steady state of k·x = kp·(1 − x) leaves an error k/(k + kp) = 1/11.
-    assert!((final_error("p") - 1.0 / 11.0).abs() < 1e-4, "{}", final_error("p"));
+    assert!(
+        (final_error("p") - 1.0 / 11.0).abs() < 1e-4,
+        "{}",
+        final_error("p")
+    );
     // The integral removes it (PI still converges slowly on its integral mode at t = 20 s).
     assert!(final_error("pi").abs() < 5e-3, "pi: {}", final_error("pi"));
     for v in ["pid", "unsaturated"] {
@@ -469,7 +473,10 @@ fn the_low_pass_example_trades_noise_for_lag() {
         (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
     };
     let (raw, base, slow) = (rms("raw"), rms("base"), rms("slow"));
-    assert!(base < raw && base < slow, "raw {raw}, base {base}, slow {slow}");
+    assert!(
+        base < raw && base < slow,
+        "raw {raw}, base {base}, slow {slow}"
+    );
 }
 
 /// The ```toml blocks of a Markdown file.
