@@ -130,8 +130,8 @@ impl Block for Integrator {
     fn update(&mut self, t: &Tick, inp: &dyn Inputs, ev: &mut Events) {
         let u = inp.vector(self.x);
         let mut hit = false;
-        for i in 0..self.state.len() {
-            let v = self.advance(i, u[i], t.dt);
+        for (i, &ui) in u.iter().enumerate().take(self.state.len()) {
+            let v = self.advance(i, ui, t.dt);
             let c = v.clamp(self.lower, self.upper);
             hit |= c != v && !v.is_nan();
             self.state[i] = c;
