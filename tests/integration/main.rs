@@ -18,3 +18,4 @@ mod metrics;
 mod paper;
 mod r1;
 mod reliability;
+mod std_blocks;
