@@ -1,32 +1,41 @@
 //! `software_camera`: renders an 8-bit grey image of the target card posed by the plant.
 //!
 //! The card is a square of side `card_size` (m) in the target body's x-y plane, centred on the
-//! target point P (like `ideal_camera`'s patch). It carries a black dot of radius `dot_radius` at
-//! P on a white disc of radius `ring_radius` (so the dot tracker sees only dot and white), and a
-//! seeded texture of smoothed random grey cells around it (corners for Lucas–Kanade). The
-//! background is uniform grey.
+//! target frame's origin. It carries N black dots of radius `dot_radius`, one at each point of
+//! `points` (m, in the target frame, on the card: z = 0; the default is the single dot at the
+//! origin, the target point P of `paper.toml`), each on a white disc of radius `ring_radius` (so
+//! the dot tracker sees only dot and white). Around them the card is either a seeded texture of
+//! smoothed random grey cells (corners for Lucas–Kanade; `texture_cells ≥ 1`) or plain white
+//! (`texture_cells = 0`, like ViSP's `target_square` image). The background is uniform grey.
 //!
 //! Each pixel `(c, r)` is sampled at its centre, centred coordinates `(c − W/2, r − H/2)` (see
 //! the crate docs), inverse-mapped through the plane homography to card coordinates; the texture
-//! is sampled bilinearly, the dot and the card edge are anti-aliased analytically (coverage of a
+//! is sampled bilinearly, the dots and the card edge are anti-aliased analytically (coverage of a
 //! one-pixel-wide ramp), so sub-pixel motion changes the grey levels continuously. Only the card's
-//! bounding box is rendered, and only the previous frame's box is cleared.
+//! bounding box is rendered, and only the previous frame's box is cleared (see [`render`] for the
+//! plain card's faster row loop).
+//!
+//! Outputs: `feature_true` (2N: `λ (X_i/Z_i, Y_i/Z_i)` of every point, in the order of `points`)
+//! and `visible` (N: point i in front of the camera, inside the image and not occluded).
 //!
 //! Optional: sensor noise (seeded, approximately Gaussian, σ in grey levels, applied inside the
 //! rendered box), a blur (binomial [1 2 1]/4 passes), an exposure gain, a latency in frames, an
-//! occlusion time window (the dot is hidden) and dropped frames (no new frame is produced: the
-//! previous image and its frame number are held).
+//! occlusion time window (the dots of `occluded_points`, or all, are hidden) and dropped frames (no
+//! new frame is produced: the previous image and its frame number are held).
 
-use nalgebra::{Matrix3, Vector3};
-use servoflow_core::block::ImageKind;
-use servoflow_core::limits::{MAX_HISTORY, MAX_IMAGE_SIDE};
+mod render;
+
+use nalgebra::Matrix3;
+use servoflow_core::block::{AnyInput, ImageKind};
+use servoflow_core::limits::{MAX_HISTORY, MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
-    Block, BlockType, BuildError, Event, Events, Image, In, Inputs, Out, Outputs, Port, Ports,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports,
     Setup, Tick,
 };
 
 use crate::geometry::card_homography;
 use crate::rng::Rng;
+use render::TEX_N;
 
 servoflow_core::params! {
     /// Parameters of [`SoftwareCamera`].
@@ -37,14 +46,16 @@ servoflow_core::params! {
         width: u64 = 640, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
         /// image height H
         height: u64 = 480, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
-        /// side of the square target card (in the target's x-y plane, centred on P)
+        /// the N dots [x, y, z] in the target frame (on the card: z = 0), in feature order
+        points: Vec<Vec<f64>> = vec![vec![0.0, 0.0, 0.0]], unit = "m", max_len = MAX_POINTS;
+        /// side of the square target card (in the target's x-y plane, centred on its origin)
         card_size: f64 = 0.12, unit = "m", gt = 0.0;
-        /// radius of the black dot at P
+        /// radius of each black dot
         dot_radius: f64 = 0.006, unit = "m", gt = 0.0;
-        /// radius of the white disc around the dot (no texture inside)
+        /// radius of the white disc around each dot (no texture inside)
         ring_radius: f64 = 0.016, unit = "m", gt = 0.0;
-        /// texture cells per card side (seeded grey levels, smoothed)
-        texture_cells: u64 = 12, min = 1.0, max = TEX_N as f64;
+        /// texture cells per card side (seeded grey levels, smoothed); 0 = a plain white card
+        texture_cells: u64 = 12, min = 0.0, max = TEX_N as f64;
         /// background grey level before exposure
         background: f64 = 80.0, unit = "grey";
         /// gain on every grey level (saturates at 255)
@@ -55,8 +66,10 @@ servoflow_core::params! {
         blur_px: f64 = 0.0, unit = "px", min = 0.0, max = 50.0;
         /// the image shows the frame rendered this many frames ago
         latency: u64 = 0, unit = "frames", max = MAX_LATENCY_FRAMES as f64;
-        /// [t0, t1]: the dot is hidden for t0 ≤ t < t1; empty = never
+        /// [t0, t1]: the dots of `occluded_points` are hidden for t0 ≤ t < t1; empty = never
         occlusion: Vec<f64> = Vec::new(), unit = "s", max_len = 2;
+        /// indices (0-based, into `points`) of the dots the occlusion hides; empty = all
+        occluded_points: Vec<f64> = Vec::new(), max_len = MAX_POINTS;
         /// times of frames that are dropped (no new frame; the previous one is held)
         drop_frames: Vec<f64> = Vec::new(), unit = "s", max_len = MAX_HISTORY as usize;
     }
@@ -65,16 +78,12 @@ servoflow_core::params! {
 /// Most frames of latency: each frame of latency keeps one W×H image (at most 64 of them).
 pub const MAX_LATENCY_FRAMES: u64 = 64;
 
-const TEX_N: usize = 128;
-const WHITE: f32 = 0.94;
-const BLACK: f32 = 0.06;
-
 /// One rendered frame buffer with its bookkeeping (the output image itself when latency = 0).
 struct Slot {
     data: Vec<u8>,
     bbox: Option<[usize; 4]>,
-    truth: [f64; 2],
-    visible: bool,
+    truth: Vec<f64>,
+    visible: Vec<bool>,
     filled: bool,
 }
 
@@ -83,6 +92,15 @@ pub struct SoftwareCamera {
     p: Params,
     w: usize,
     h: usize,
+    /// Dot centres on the card (m), in the order of `points`.
+    dots: Vec<[f32; 2]>,
+    /// Which dots the occlusion window hides.
+    occludable: Vec<bool>,
+    /// Dots hidden in the frame being rendered.
+    hidden: Vec<bool>,
+    /// Per-frame image boxes of the dots (see `render`).
+    boxes: Vec<[usize; 4]>,
+    row_dots: Vec<usize>,
     tex: Vec<f32>,
     scratch: Vec<f32>,
     row_tmp: Vec<f32>,
@@ -90,7 +108,8 @@ pub struct SoftwareCamera {
     out_bbox: Option<[usize; 4]>,
     out_filled: bool,
     frames: u64,
-    last_truth: [f64; 2],
+    truth: Vec<f64>,
+    vis: Vec<bool>,
     rendered_k: Option<u64>,
     blur_passes: usize,
     rng: Rng,
@@ -110,12 +129,56 @@ pub struct SoftwareCamera {
 pub fn block_type() -> BlockType {
     BlockType::of(
         "software_camera",
-        "Software camera: renders an 8-bit grey W×H image of a planar card posed by the target body (black dot at the target \
-         point P on a white disc, seeded smoothed-cell texture, uniform background) by inverse-mapping each pixel centre through \
-         the plane homography; bilinear texture, anti-aliased dot and edge; only the card's bounding box is redrawn. Optional \
+        "Software camera: renders an 8-bit grey W×H image of a planar card posed by the target body (N black dots at the \
+         given points, each on a white disc; seeded smoothed-cell texture or a plain white card; uniform background) by \
+         inverse-mapping each pixel centre through the plane homography; bilinear texture, anti-aliased dots and edge; only \
+         the card's bounding box is redrawn. Outputs the true projections (2N) and per-point visibility (N). Optional \
          sensor noise, blur, exposure, latency (frames), occlusion window, dropped frames. Frame period = the block's sample_period.",
         SoftwareCamera::new,
     )
+}
+
+/// Checks the dots: on the card plane, inside the card with their white disc, discs apart.
+fn card_dots(p: &Params) -> Result<Vec<[f32; 2]>, BuildError> {
+    if p.points.is_empty() {
+        return Err(BuildError::param("points", "must hold at least one point"));
+    }
+    let half = 0.5 * p.card_size;
+    let mut dots: Vec<[f32; 2]> = Vec::with_capacity(p.points.len());
+    for (i, q) in p.points.iter().enumerate() {
+        if q.len() != 3 {
+            return Err(BuildError::param(
+                "points",
+                format!("point {i} must be [x, y, z] (m), got {} numbers", q.len()),
+            ));
+        }
+        if !q.iter().all(|x| x.is_finite()) || q[2] != 0.0 {
+            return Err(BuildError::param(
+                "points",
+                format!("point {i} must be finite and on the card plane (z = 0), got {q:?}"),
+            ));
+        }
+        if q[0].abs() + p.ring_radius > half || q[1].abs() + p.ring_radius > half {
+            return Err(BuildError::param(
+                "points",
+                format!(
+                    "point {i} {q:?}: its white disc (ring_radius {} m) must lie on the card \
+                     (|x|, |y| + ring_radius ≤ card_size/2 = {half} m)",
+                    p.ring_radius
+                ),
+            ));
+        }
+        for (j, d) in dots.iter().enumerate() {
+            if (q[0] - d[0] as f64).hypot(q[1] - d[1] as f64) < 2.0 * p.ring_radius {
+                return Err(BuildError::param(
+                    "points",
+                    format!("points {j} and {i} are closer than 2·ring_radius: their white discs overlap"),
+                ));
+            }
+        }
+        dots.push([q[0] as f32, q[1] as f32]);
+    }
+    Ok(dots)
 }
 
 impl SoftwareCamera {
@@ -133,6 +196,18 @@ impl SoftwareCamera {
         if !p.occlusion.is_empty() && p.occlusion.len() != 2 {
             return Err(BuildError::param("occlusion", "must be empty or [t0, t1]"));
         }
+        let dots = card_dots(&p)?;
+        let n = dots.len();
+        let mut occludable = vec![p.occluded_points.is_empty(); n];
+        for &i in &p.occluded_points {
+            if i.fract() != 0.0 || i < 0.0 || i >= n as f64 {
+                return Err(BuildError::param(
+                    "occluded_points",
+                    format!("{i} is not a point index (an integer in 0..{n})"),
+                ));
+            }
+            occludable[i as usize] = true;
+        }
         let (w, h) = (p.width as usize, p.height as usize);
         let blur_passes = (2.0 * p.blur_px * p.blur_px).round() as usize;
         let mut ports = Ports::new();
@@ -146,7 +221,7 @@ impl SoftwareCamera {
             7,
             "target body pose in the world [x, y, z (m), qw, qx, qy, qz]",
         ));
-        let both: [&dyn servoflow_core::block::AnyInput; 2] = [&camera_pose, &target_pose];
+        let both: [&dyn AnyInput; 2] = [&camera_pose, &target_pose];
         let image = ports.output(
             Port::image("image", w, h, "rendered 8-bit grey image"),
             &both,
@@ -154,21 +229,30 @@ impl SoftwareCamera {
         let feature_true = ports.output(
             Port::vector(
                 "feature_true",
-                2,
-                "true projection λ(X/Z, Y/Z) of P in the frame shown (centred px); held on non-finite input or Z = 0",
+                2 * n,
+                "true projections λ(X_i/Z_i, Y_i/Z_i) of the points in the frame shown (centred px, 2N); \
+                 held on non-finite input or Z = 0",
             ),
             &both,
         );
         let visible = ports.output(
-            Port::scalar(
+            Port::vector(
                 "visible",
-                "1 when P is in front of the camera, inside the image and not occluded",
+                n,
+                "per point: 1 when it is in front of the camera, inside the image and not occluded",
             ),
             &both,
         );
         Ok(SoftwareCamera {
             w,
             h,
+            hidden: vec![false; n],
+            boxes: vec![[0; 4]; n],
+            row_dots: Vec::with_capacity(n),
+            truth: vec![0.0; 2 * n],
+            vis: vec![false; n],
+            dots,
+            occludable,
             tex: Vec::new(),
             scratch: Vec::new(),
             row_tmp: Vec::new(),
@@ -176,7 +260,6 @@ impl SoftwareCamera {
             out_bbox: None,
             out_filled: false,
             frames: 0,
-            last_truth: [0.0; 2],
             rendered_k: None,
             blur_passes,
             rng: Rng::new(0),
@@ -197,6 +280,10 @@ impl SoftwareCamera {
     fn make_texture(&mut self, seed: u64) {
         let n = TEX_N;
         let cells = self.p.texture_cells as usize;
+        if cells == 0 {
+            self.tex = Vec::new(); // A plain white card.
+            return;
+        }
         let mut rng = Rng::new(seed ^ 0x7e57_u64);
         let vals: Vec<f32> = (0..cells * cells)
             .map(|_| (0.40 + 0.50 * rng.uniform()) as f32)
@@ -244,146 +331,6 @@ impl SoftwareCamera {
             .iter()
             .any(|&d| (t - d).abs() < 0.5 * period)
     }
-
-    /// Renders the card (homography `hm`) into `buf`, clearing `old` first; returns the new box.
-    fn render(
-        &mut self,
-        hm: Option<&Matrix3<f64>>,
-        occluded: bool,
-        buf_sel: Option<usize>,
-        out: &mut [u8],
-    ) -> Option<[usize; 4]> {
-        let (w, h) = (self.w, self.h);
-        let bg = (self.p.background * self.p.exposure)
-            .round()
-            .clamp(0.0, 255.0) as u8;
-        let (old, filled) = match buf_sel {
-            Some(s) => (self.ring[s].bbox, self.ring[s].filled),
-            None => (self.out_bbox, self.out_filled),
-        };
-        let buf: &mut [u8] = match buf_sel {
-            Some(s) => &mut self.ring[s].data,
-            None => out,
-        };
-        if !filled {
-            buf.fill(bg);
-        } else if let Some([x0, y0, x1, y1]) = old {
-            for r in y0..y1 {
-                buf[r * w + x0..r * w + x1].fill(bg);
-            }
-        }
-        let hm = hm?;
-        // Bounding box of the card's corners.
-        let half = 0.5 * self.p.card_size;
-        let mut lo = [f64::INFINITY; 2];
-        let mut hi = [f64::NEG_INFINITY; 2];
-        for (a, b) in [(-half, -half), (half, -half), (half, half), (-half, half)] {
-            let q = hm * Vector3::new(a, b, 1.0);
-            if q.z.is_nan() || q.z <= 1e-3 {
-                return None;
-            }
-            let f = [q.x / q.z, q.y / q.z];
-            for i in 0..2 {
-                lo[i] = lo[i].min(f[i]);
-                hi[i] = hi[i].max(f[i]);
-            }
-        }
-        let m = 2.0 + self.blur_passes as f64;
-        let cx = 0.5 * w as f64;
-        let cy = 0.5 * h as f64;
-        let x0 = (lo[0] + cx - m).floor().max(0.0);
-        let y0 = (lo[1] + cy - m).floor().max(0.0);
-        let x1 = (hi[0] + cx + m).ceil().min(w as f64);
-        let y1 = (hi[1] + cy + m).ceil().min(h as f64);
-        if !(x1 > x0 && y1 > y0) {
-            return None;
-        }
-        let (x0, y0, x1, y1) = (x0 as usize, y0 as usize, x1 as usize, y1 as usize);
-        let bw = x1 - x0;
-        let hinv = hm.try_inverse()?;
-        // Pixels per metre on the card, near P (the anti-aliasing ramp is one pixel wide).
-        let s = (self.p.focal_px / hm[(2, 2)].max(1e-6)) as f32;
-        let (rdot, rring) = (self.p.dot_radius as f32, self.p.ring_radius as f32);
-        let rring2 = rring * rring;
-        let half_f = half as f32;
-        let tex_scale = TEX_N as f32 / self.p.card_size as f32;
-        let bgf = (self.p.background / 255.0) as f32;
-        let n = TEX_N;
-        for r in y0..y1 {
-            let v = r as f64 - cy;
-            let u0 = x0 as f64 - cx;
-            let mut qx = hinv[(0, 0)] * u0 + hinv[(0, 1)] * v + hinv[(0, 2)];
-            let mut qy = hinv[(1, 0)] * u0 + hinv[(1, 1)] * v + hinv[(1, 2)];
-            let mut qz = hinv[(2, 0)] * u0 + hinv[(2, 1)] * v + hinv[(2, 2)];
-            let row = &mut self.scratch[(r - y0) * bw..(r - y0 + 1) * bw];
-            for px in row.iter_mut() {
-                let iz = 1.0 / qz;
-                let a = (qx * iz) as f32;
-                let b = (qy * iz) as f32;
-                qx += hinv[(0, 0)];
-                qy += hinv[(1, 0)];
-                qz += hinv[(2, 0)];
-                let edge = (a.abs().max(b.abs()) - half_f) * s;
-                if edge >= 0.5 {
-                    *px = bgf;
-                    continue;
-                }
-                let r2 = a * a + b * b;
-                let alb = if r2 < rring2 {
-                    if occluded {
-                        WHITE
-                    } else {
-                        let cov = (0.5 - (r2.sqrt() - rdot) * s).clamp(0.0, 1.0);
-                        WHITE + (BLACK - WHITE) * cov
-                    }
-                } else {
-                    let tu = ((a + half_f) * tex_scale - 0.5).clamp(0.0, (n - 1) as f32 - 1e-3);
-                    let tv = ((b + half_f) * tex_scale - 0.5).clamp(0.0, (n - 1) as f32 - 1e-3);
-                    let (iu, iv) = (tu as usize, tv as usize);
-                    let (fu, fv) = (tu - iu as f32, tv - iv as f32);
-                    let i0 = iv * n + iu;
-                    let t0 = self.tex[i0] + fu * (self.tex[i0 + 1] - self.tex[i0]);
-                    let t1 = self.tex[i0 + n] + fu * (self.tex[i0 + n + 1] - self.tex[i0 + n]);
-                    t0 + fv * (t1 - t0)
-                };
-                *px = if edge > -0.5 {
-                    let c = 0.5 - edge;
-                    bgf + c * (alb - bgf)
-                } else {
-                    alb
-                };
-            }
-        }
-        let bh = y1 - y0;
-        for _ in 0..self.blur_passes {
-            binomial_pass(&mut self.scratch[..bw * bh], bw, bh, &mut self.row_tmp);
-        }
-        let gain = (255.0 * self.p.exposure) as f32;
-        let sigma = self.p.noise as f32;
-        let buf: &mut [u8] = match buf_sel {
-            Some(s) => &mut self.ring[s].data,
-            None => out,
-        };
-        for r in 0..bh {
-            let src = &self.scratch[r * bw..(r + 1) * bw];
-            let dst = &mut buf[(r + y0) * w + x0..(r + y0) * w + x1];
-            if sigma > 0.0 {
-                for (d, &sv) in dst.iter_mut().zip(src) {
-                    // Irwin–Hall(4) of 16-bit uniforms: mean 2, variance 4/12 → scaled to σ.
-                    let z = self.rng.next_u64();
-                    let sum =
-                        (z & 0xffff) + ((z >> 16) & 0xffff) + ((z >> 32) & 0xffff) + (z >> 48);
-                    let g = (sum as f32 / 65536.0 - 2.0) * 1.732_050_8;
-                    *d = (sv * gain + sigma * g).round().clamp(0.0, 255.0) as u8;
-                }
-            } else {
-                for (d, &sv) in dst.iter_mut().zip(src) {
-                    *d = (sv * gain).round().clamp(0.0, 255.0) as u8;
-                }
-            }
-        }
-        Some([x0, y0, x1, y1])
-    }
 }
 
 /// One separable [1 2 1]/4 pass over a `bw` × `bh` buffer (edges replicated).
@@ -409,6 +356,31 @@ fn binomial_pass(buf: &mut [f32], bw: usize, bh: usize, tmp: &mut [f32]) {
     }
 }
 
+impl SoftwareCamera {
+    /// Updates `truth` and `vis` from homography `hm` (`None`: non-finite poses, truth held).
+    fn project_points(&mut self, hm: Option<&Matrix3<f64>>, occluded: bool) {
+        let (hw, hh) = (0.5 * self.w as f64, 0.5 * self.h as f64);
+        for (i, q) in self.p.points.iter().enumerate() {
+            let Some(hm) = hm else {
+                self.vis[i] = false;
+                continue;
+            };
+            let (a, b) = (q[0], q[1]);
+            let z = hm[(2, 0)] * a + hm[(2, 1)] * b + hm[(2, 2)];
+            let f = [
+                (hm[(0, 0)] * a + hm[(0, 1)] * b + hm[(0, 2)]) / z,
+                (hm[(1, 0)] * a + hm[(1, 1)] * b + hm[(1, 2)]) / z,
+            ];
+            let inside =
+                z > 0.0 && f[0] >= -hw && f[0] <= hw - 1.0 && f[1] >= -hh && f[1] <= hh - 1.0;
+            if z.abs() > 1e-9 {
+                self.truth[2 * i..2 * i + 2].copy_from_slice(&f);
+            }
+            self.vis[i] = inside && !(occluded && self.occludable[i]);
+        }
+    }
+}
+
 impl Block for SoftwareCamera {
     fn ports(&self) -> &Ports {
         &self.ports
@@ -422,19 +394,21 @@ impl Block for SoftwareCamera {
         } else {
             0
         };
+        let n = self.dots.len();
         self.ring = (0..slots)
             .map(|_| Slot {
                 data: vec![0; self.w * self.h],
                 bbox: None,
-                truth: [f64::NAN; 2],
-                visible: false,
+                truth: vec![f64::NAN; 2 * n],
+                visible: vec![false; n],
                 filled: false,
             })
             .collect();
         self.out_bbox = None;
         self.out_filled = false;
         self.frames = 0;
-        self.last_truth = [0.0; 2];
+        self.truth.fill(0.0);
+        self.vis.fill(false);
         self.rendered_k = None;
         self.rng = Rng::new(setup.seed);
         Ok(())
@@ -454,23 +428,18 @@ impl Block for SoftwareCamera {
         if occluded {
             ev.raise(self.occluded_ev);
         }
-        let (hm, truth, in_view) = if finite {
-            let hm = card_homography(cv, tv, self.p.focal_px);
-            let z = hm[(2, 2)];
-            let f = [hm[(0, 2)] / z, hm[(1, 2)] / z];
-            let (hw, hh) = (0.5 * self.w as f64, 0.5 * self.h as f64);
-            let inside =
-                z > 0.0 && f[0] >= -hw && f[0] <= hw - 1.0 && f[1] >= -hh && f[1] <= hh - 1.0;
-            let f = if z.abs() > 1e-9 { f } else { self.last_truth };
-            (Some(hm), f, inside)
+        let hm = if finite {
+            Some(card_homography(cv, tv, self.p.focal_px))
         } else {
             ev.raise(self.nonfinite_ev);
-            (None, self.last_truth, false)
+            None
         };
-        self.last_truth = truth;
-        let visible = in_view && !occluded;
-        if !visible {
+        self.project_points(hm.as_ref(), occluded);
+        if self.vis.iter().any(|v| !v) {
             ev.raise(self.not_visible_ev);
+        }
+        for (h, &o) in self.hidden.iter_mut().zip(&self.occludable) {
+            *h = occluded && o;
         }
         let img = out.image(self.image);
         let slot = if self.ring.is_empty() {
@@ -478,42 +447,39 @@ impl Block for SoftwareCamera {
         } else {
             Some((self.frames % self.ring.len() as u64) as usize)
         };
-        let bbox = self.render(hm.as_ref(), occluded, slot, &mut img.data);
-        let (shown_truth, shown_visible) = match slot {
+        let bbox = self.render(hm.as_ref(), slot, &mut img.data);
+        let shown = match slot {
             None => {
                 self.out_bbox = bbox;
                 self.out_filled = true;
-                (truth, visible)
+                None
             }
             Some(s) => {
                 let sl = &mut self.ring[s];
                 sl.bbox = bbox;
                 sl.filled = true;
-                sl.truth = truth;
-                sl.visible = visible;
+                sl.truth.copy_from_slice(&self.truth);
+                sl.visible.copy_from_slice(&self.vis);
                 let lat = self.p.latency;
                 let shown = if self.frames >= lat {
                     ((self.frames - lat) % self.ring.len() as u64) as usize
                 } else {
                     0
                 };
-                let sh = &self.ring[shown];
-                if sh.filled {
-                    img.data.copy_from_slice(&sh.data);
-                } else {
-                    img.data.copy_from_slice(&self.ring[s].data);
-                }
-                let sh = &self.ring[if sh.filled { shown } else { s }];
-                (sh.truth, sh.visible)
+                let shown = if self.ring[shown].filled { shown } else { s };
+                img.data.copy_from_slice(&self.ring[shown].data);
+                Some(shown)
             }
         };
-        bump(img);
+        img.frame += 1;
         self.frames += 1;
-        out.set(self.feature_true, &shown_truth);
-        out.set_scalar(self.visible, if shown_visible { 1.0 } else { 0.0 });
+        let (truth, vis) = match shown {
+            None => (&self.truth, &self.vis),
+            Some(s) => (&self.ring[s].truth, &self.ring[s].visible),
+        };
+        out.set(self.feature_true, truth);
+        for (o, &v) in out.vector(self.visible).iter_mut().zip(vis) {
+            *o = if v { 1.0 } else { 0.0 };
+        }
     }
-}
-
-fn bump(img: &mut Image) {
-    img.frame += 1;
 }
