@@ -1,7 +1,8 @@
-//! `dot_tracker`: sub-pixel centroid of a dark dot in a tracking window that follows it (in the
-//! manner of ViSP's `vpDot2`), with loss detection and re-acquisition.
+//! `dot_tracker`: sub-pixel centroids of N dark dots, each in a tracking window that follows it
+//! (in the manner of ViSP's `vpDot2`), with identities kept in the order of the desired features,
+//! loss detection and re-acquisition.
 //!
-//! Per new frame (a change of the image's frame number; held frames are ignored):
+//! Per new frame (a change of the image's frame number; held frames are ignored), for each dot:
 //! 1. the centroid of the pixels darker than `threshold` within 2ρ of the previous centroid gives a
 //!    coarse centre; the window is the disc of radius `ρ = window_factor·R̂ + 2` px around it (R̂ the
 //!    dot radius from the previous area), re-centred once on the refined centroid;
@@ -11,19 +12,30 @@
 //!    `Σ (W − I)/(W − I_min)` px² gives R̂;
 //! 3. loss: no pixel darker than `threshold` (`dot_not_found`), an area below `min_area_px`
 //!    (`dot_too_small`), or a dark pixel on the image border or still on the window rim after one
-//!    doubling of the window (`dot_at_border`). While lost, every frame is searched (a 2-px grid
-//!    over the whole image) for dark pixels, and tracking resumes on their centroid
-//!    (`dot_reacquired`, not raised for the first acquisition).
+//!    doubling of the window (`dot_at_border`).
 //!
-//! Output `feature` is centred px (`f = (x − W/2, y − H/2)`, see the crate docs), held while lost.
+//! One dot (`dots = 1`, the default): while lost, every frame is searched (a 2-px grid over the
+//! whole image) for dark pixels, and tracking resumes on their centroid (`dot_reacquired`, not
+//! raised for the first acquisition). N dots: the identities, the prediction of lost dots and the
+//! re-acquisition are described in [`multi`]; two tracks on one blob raise `dot_merged`.
+//! `dot_lost` counts the frames in which any dot is not tracked; `visible[i]` says which.
+//!
+//! Output `feature` is centred px (`f = (x − W/2, y − H/2)`, see the crate docs), 2N values in the
+//! order of the desired features, each dot's held while it is lost.
 
-use servoflow_core::block::ImageKind;
-use servoflow_core::limits::MAX_IMAGE_SIDE;
+mod detect;
+pub mod multi;
+
+use servoflow_core::block::{AnyInput, ImageKind};
+use servoflow_core::limits::{MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
-    Block, BlockType, Event, Events, Image, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+    Block, BlockType, BuildError, Event, Events, Image, In, Inputs, Out, Outputs, Port, Ports,
+    Setup, Tick,
 };
 
 use crate::rng::Rng;
+use detect::{Detector, Measure};
+use multi::Multi;
 
 servoflow_core::params! {
     /// Parameters of [`DotTracker`].
@@ -32,6 +44,12 @@ servoflow_core::params! {
         width: u64 = 640, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
         /// image height H
         height: u64 = 480, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
+        /// number N of dots tracked (the feature has 2N values)
+        dots: u64 = 1, min = 1.0, max = MAX_POINTS as f64;
+        /// N ≥ 2: initial guess of each dot [u, v] (centred px), in the order of the desired features; [] = the `guess` input
+        initial: Vec<Vec<f64>> = Vec::new(), unit = "px", max_len = MAX_POINTS;
+        /// N ≥ 2: a lost dot is re-acquired only on a blob this close to its predicted position
+        reacquire_px: f64 = 40.0, unit = "px", gt = 0.0;
         /// pixels darker than this belong to the dot
         threshold: f64 = 60.0, unit = "grey";
         /// smaller dots are lost (too small)
@@ -52,13 +70,15 @@ struct DotEvents {
     too_small: Event,
     at_border: Event,
     reacquired: Event,
+    merged: Event,
 }
 
-enum Measure {
-    Ok { x: f64, y: f64, radius: f64 },
-    NotFound,
-    TooSmall,
-    Border,
+/// The single dot's track (N = 1; image px).
+struct One {
+    tracking: bool,
+    ever: bool,
+    pos: [f64; 2],
+    radius: f64,
 }
 
 /// The dot tracker as a block.
@@ -66,17 +86,20 @@ pub struct DotTracker {
     p: Params,
     w: usize,
     h: usize,
-    tracking: bool,
-    ever_tracked: bool,
-    pos: [f64; 2],
-    radius: f64,
-    feature: [f64; 2],
-    visible: bool,
+    det: Detector,
+    one: One,
+    /// The N-dot state (N ≥ 2).
+    multi: Option<Multi>,
+    /// The initial guess in image px (2N; from `initial` or the `guess` input).
+    guess: Vec<f64>,
+    feature: Vec<f64>,
+    visible: Vec<bool>,
     last_frame: Option<u64>,
     done_k: Option<u64>,
     rng: Rng,
     ports: Ports,
     image: In<ImageKind>,
+    guess_in: In,
     feature_out: Out,
     visible_out: Out,
     evs: DotEvents,
@@ -86,36 +109,78 @@ pub struct DotTracker {
 pub fn block_type() -> BlockType {
     BlockType::of(
         "dot_tracker",
-        "Dark-dot tracker (like ViSP vpDot2): sub-pixel weighted centroid (weight = rim white level − grey) in a circular \
-         window that follows the dot; loss events (not found, too small, at the border) and a visible output; re-acquires \
-         by a coarse full-image search. Output in centred px, held while lost.",
-        |p: Params| Ok(DotTracker::new(p)),
+        "Dark-dot tracker (like ViSP vpDot2) for N dots: sub-pixel weighted centroid (weight = rim white level − grey) in a \
+         circular window that follows each dot; identities in the order of the desired features (fixed at the first \
+         acquisition by nearest-neighbour to the `initial` guess or the `guess` input); loss events (not found, too small, \
+         at the border, merged), per-dot visibility; re-acquires lost dots from a full-image blob search near their \
+         position predicted from the tracked dots' motion. Output in centred px, each dot held while lost.",
+        DotTracker::new,
     )
 }
 
 impl DotTracker {
     /// A tracker with the given params.
-    pub fn new(p: Params) -> Self {
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        let n = p.dots as usize;
+        if !p.initial.is_empty() && p.initial.len() != n {
+            return Err(BuildError::param(
+                "initial",
+                format!("must hold one [u, v] per dot: dots = {n}, got {} rows", p.initial.len()),
+            ));
+        }
+        if let Some((i, r)) = p.initial.iter().enumerate().find(|(_, r)| r.len() != 2) {
+            return Err(BuildError::param(
+                "initial",
+                format!("row {i} must be [u, v] (centred px), got {} numbers", r.len()),
+            ));
+        }
         let (w, h) = (p.width as usize, p.height as usize);
         let mut ports = Ports::new();
         let image = ports.input(Port::image("image", w, h, "8-bit grey image"));
+        let guess_in = ports.input(
+            Port::vector(
+                "guess",
+                2 * n,
+                "N ≥ 2 without `initial`: initial guess of the dots (centred px, 2N, in the order of the desired \
+                 features), read on the first frame only",
+            )
+            .optional(),
+        );
+        let deps: [&dyn AnyInput; 2] = [&image, &guess_in];
         let feature_out = ports.output(
-            Port::vector("feature", 2, "dot centroid f (centred px), held while lost"),
-            &[&image],
+            Port::vector(
+                "feature",
+                2 * n,
+                "dot centroids f (centred px, 2N, in the order of the desired features), each held while lost",
+            ),
+            &deps,
         );
         let visible_out = ports.output(
-            Port::scalar("visible", "1 while the dot is tracked"),
-            &[&image],
+            Port::vector("visible", n, "per dot: 1 while it is tracked"),
+            &deps,
         );
-        DotTracker {
+        let det = Detector {
             w,
             h,
-            tracking: false,
-            ever_tracked: false,
-            pos: [0.0; 2],
-            radius: 4.0,
-            feature: [0.0; 2],
-            visible: false,
+            threshold: p.threshold,
+            min_area_px: p.min_area_px,
+            window_factor: p.window_factor,
+            max_radius_px: p.max_radius_px,
+        };
+        Ok(DotTracker {
+            w,
+            h,
+            det,
+            one: One {
+                tracking: false,
+                ever: false,
+                pos: [0.0; 2],
+                radius: 4.0,
+            },
+            multi: None,
+            guess: vec![0.0; 2 * n],
+            feature: vec![0.0; 2 * n],
+            visible: vec![false; n],
             last_frame: None,
             done_k: None,
             rng: Rng::new(0),
@@ -125,189 +190,62 @@ impl DotTracker {
                 too_small: ports.event("dot_too_small"),
                 at_border: ports.event("dot_at_border"),
                 reacquired: ports.event("dot_reacquired"),
+                merged: ports.event("dot_merged"),
             },
             image,
+            guess_in,
             feature_out,
             visible_out,
             ports,
             p,
+        })
+    }
+
+    /// One new frame, N ≥ 2 dots.
+    fn process_multi(&mut self, img: &Image, guess: &[f64], ev: &mut Events) {
+        let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
+        if self.p.initial.is_empty() {
+            for (g, (i, &x)) in self.guess.iter_mut().zip(guess.iter().enumerate()) {
+                *g = x + if i % 2 == 0 { cx } else { cy };
+            }
+        }
+        let Some(m) = self.multi.as_mut() else {
+            return;
+        };
+        m.process(&self.det, img, &self.guess, self.p.reacquire_px, &self.evs, ev);
+        for (i, t) in m.tracks.iter().enumerate() {
+            self.visible[i] = t.tracking;
+            if t.tracking {
+                let mut f = [t.pos[0] - cx, t.pos[1] - cy];
+                if self.p.noise_px > 0.0 {
+                    f[0] += self.p.noise_px * self.rng.gauss();
+                    f[1] += self.p.noise_px * self.rng.gauss();
+                }
+                self.feature[2 * i..2 * i + 2].copy_from_slice(&f);
+            }
         }
     }
 
-    /// Weighted centroid in the disc of radius `rho` around `(cx, cy)` (pixel-centre coordinates).
-    fn measure(&self, img: &Image, cx: f64, cy: f64, rho: f64) -> (Measure, bool) {
-        let (w, h) = (self.w as i64, self.h as i64);
-        let d = &img.data;
-        let x0 = ((cx - rho).floor() as i64).max(0);
-        let x1 = ((cx + rho).ceil() as i64).min(w - 1);
-        let y0 = ((cy - rho).floor() as i64).max(0);
-        let y1 = ((cy + rho).ceil() as i64).min(h - 1);
-        if x1 < x0 || y1 < y0 {
-            return (Measure::NotFound, false);
-        }
-        let rho2 = rho * rho;
-        let rim2 = (rho - 1.5).max(0.0).powi(2);
-        let thr = self.p.threshold;
-        let (mut rim_sum, mut rim_n, mut dark, mut min_i) = (0.0, 0u32, 0u32, 255.0f64);
-        let mut dark_on_rim = false;
-        let mut dark_on_edge = false;
-        for y in y0..=y1 {
-            let dy = y as f64 - cy;
-            let row = &d[(y * w) as usize..((y + 1) * w) as usize];
-            for x in x0..=x1 {
-                let dx = x as f64 - cx;
-                let r2 = dx * dx + dy * dy;
-                if r2 > rho2 {
-                    continue;
-                }
-                let i = row[x as usize] as f64;
-                if i < thr {
-                    dark += 1;
-                    if r2 >= rim2 {
-                        dark_on_rim = true;
-                    }
-                    if x == 0 || y == 0 || x == w - 1 || y == h - 1 {
-                        dark_on_edge = true;
-                    }
-                } else if r2 >= rim2 {
-                    rim_sum += i;
-                    rim_n += 1;
-                }
-                min_i = min_i.min(i);
-            }
-        }
-        if dark == 0 {
-            return (Measure::NotFound, false);
-        }
-        if dark_on_edge {
-            return (Measure::Border, false);
-        }
-        if dark_on_rim || rim_n == 0 {
-            return (Measure::Border, true);
-        }
-        let white = rim_sum / rim_n as f64;
-        let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
-        for y in y0..=y1 {
-            let dy = y as f64 - cy;
-            let row = &d[(y * w) as usize..((y + 1) * w) as usize];
-            for x in x0..=x1 {
-                let dx = x as f64 - cx;
-                if dx * dx + dy * dy > rho2 {
-                    continue;
-                }
-                let wgt = white - row[x as usize] as f64;
-                s += wgt;
-                sx += wgt * dx;
-                sy += wgt * dy;
-            }
-        }
-        let contrast = white - min_i;
-        if !(s > 0.0 && contrast > 0.0) {
-            return (Measure::NotFound, false);
-        }
-        let area = s / contrast;
-        if area < self.p.min_area_px {
-            return (Measure::TooSmall, false);
-        }
-        let radius = (area / std::f64::consts::PI).sqrt();
-        if radius > self.p.max_radius_px {
-            return (Measure::NotFound, false);
-        }
-        (
-            Measure::Ok {
-                x: cx + sx / s,
-                y: cy + sy / s,
-                radius,
-            },
-            false,
-        )
-    }
-
-    /// Tracks around `(cx, cy)` with window radius `rho`, doubling it once if the dot reaches the rim.
-    /// Then re-centres the window on the centroid found (once, if it moved by more than 0.05 px), so
-    /// a fast dot does not bring the texture beyond the white disc into the window.
-    fn track(&self, img: &Image, cx: f64, cy: f64, rho: f64) -> Measure {
-        let (mut m, grow) = self.measure(img, cx, cy, rho);
-        if grow {
-            let (m2, grow2) = self.measure(img, cx, cy, 2.0 * rho);
-            if grow2 {
-                return Measure::Border;
-            }
-            m = m2;
-        }
-        if let Measure::Ok { x, y, radius } = m {
-            if (x - cx).hypot(y - cy) > 0.05 {
-                let rho2 = self.p.window_factor * radius + 2.0;
-                if let (m3 @ Measure::Ok { .. }, false) = self.measure(img, x, y, rho2) {
-                    return m3;
-                }
-            }
-        }
-        m
-    }
-
-    /// Centroid of the pixels darker than `threshold` in the square of half-size `r` around `(cx, cy)`.
-    fn dark_centroid(&self, img: &Image, cx: f64, cy: f64, r: f64) -> Option<[f64; 2]> {
-        let (w, h) = (self.w as i64, self.h as i64);
-        let x0 = ((cx - r).floor() as i64).max(0);
-        let x1 = ((cx + r).ceil() as i64).min(w - 1);
-        let y0 = ((cy - r).floor() as i64).max(0);
-        let y1 = ((cy + r).ceil() as i64).min(h - 1);
-        let thr = self.p.threshold;
-        let (mut n, mut sx, mut sy) = (0u64, 0i64, 0i64);
-        for y in y0..=y1 {
-            let row = &img.data[(y * w) as usize..((y + 1) * w) as usize];
-            for x in x0..=x1 {
-                if (row[x as usize] as f64) < thr {
-                    n += 1;
-                    sx += x;
-                    sy += y;
-                }
-            }
-        }
-        (n > 0).then(|| [sx as f64 / n as f64, sy as f64 / n as f64])
-    }
-
-    /// Coarse search (every second pixel and row) for dark pixels: their centroid and count.
-    fn search(&self, img: &Image) -> Option<([f64; 2], f64)> {
-        let thr = self.p.threshold as u8;
-        let (mut n, mut sx, mut sy) = (0u64, 0u64, 0u64);
-        for y in (0..self.h).step_by(2) {
-            let row = &img.data[y * self.w..(y + 1) * self.w];
-            for x in (0..self.w).step_by(2) {
-                if row[x] < thr {
-                    n += 1;
-                    sx += x as u64;
-                    sy += y as u64;
-                }
-            }
-        }
-        if n == 0 {
-            return None;
-        }
-        let c = [sx as f64 / n as f64, sy as f64 / n as f64];
-        Some((c, (4 * n) as f64))
-    }
-
-    fn process(&mut self, img: &Image, ev: &mut Events) {
-        let rho = self.p.window_factor * self.radius + 2.0;
-        let result = if self.tracking {
+    /// One new frame, single dot (N = 1).
+    fn process_one(&mut self, img: &Image, ev: &mut Events) {
+        let rho = self.p.window_factor * self.one.radius + 2.0;
+        let result = if self.one.tracking {
             // Coarse centre first (the dark pixels within 2ρ), so a dot that moved far within one
             // frame does not bring the texture into the fine window.
-            match self.dark_centroid(img, self.pos[0], self.pos[1], 2.0 * rho) {
-                Some(c) => self.track(img, c[0], c[1], rho),
+            match self.det.dark_centroid(img, self.one.pos[0], self.one.pos[1], 2.0 * rho) {
+                Some(c) => self.det.track(img, c[0], c[1], rho),
                 None => Measure::NotFound,
             }
         } else {
-            match self.search(img) {
+            match self.det.search(img) {
                 None => Measure::NotFound,
                 Some((c, area)) => {
                     let r = (area / std::f64::consts::PI).sqrt();
                     let rho0 = self.p.window_factor * r + 3.0;
-                    match self.track(img, c[0], c[1], rho0) {
+                    match self.det.track(img, c[0], c[1], rho0) {
                         // Refine once more around the found centroid.
                         Measure::Ok { x, y, radius } => {
-                            self.track(img, x, y, self.p.window_factor * radius + 2.0)
+                            self.det.track(img, x, y, self.p.window_factor * radius + 2.0)
                         }
                         other => other,
                     }
@@ -316,24 +254,24 @@ impl DotTracker {
         };
         match result {
             Measure::Ok { x, y, radius } => {
-                if !self.tracking && self.ever_tracked {
+                if !self.one.tracking && self.one.ever {
                     ev.raise(self.evs.reacquired);
                 }
-                self.tracking = true;
-                self.ever_tracked = true;
-                self.visible = true;
-                self.pos = [x, y];
-                self.radius = radius;
+                self.one.tracking = true;
+                self.one.ever = true;
+                self.visible[0] = true;
+                self.one.pos = [x, y];
+                self.one.radius = radius;
                 let mut f = [x - 0.5 * self.w as f64, y - 0.5 * self.h as f64];
                 if self.p.noise_px > 0.0 {
                     f[0] += self.p.noise_px * self.rng.gauss();
                     f[1] += self.p.noise_px * self.rng.gauss();
                 }
-                self.feature = f;
+                self.feature.copy_from_slice(&f);
             }
             other => {
-                self.tracking = false;
-                self.visible = false;
+                self.one.tracking = false;
+                self.visible[0] = false;
                 ev.raise(match other {
                     Measure::TooSmall => self.evs.too_small,
                     Measure::Border => self.evs.at_border,
@@ -349,11 +287,27 @@ impl Block for DotTracker {
         &self.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
-        self.tracking = false;
-        self.ever_tracked = false;
-        self.visible = false;
-        self.radius = 4.0;
-        self.feature = [0.0; 2];
+        let n = self.p.dots as usize;
+        if n >= 2 && self.p.initial.is_empty() && !setup.is_connected(self.guess_in) {
+            return Err(format!(
+                "dot_tracker with dots = {n} needs the initial association of its dots: set `initial` \
+                 (N rows [u, v], centred px, in the order of the desired features) or wire its `guess` input"
+            ));
+        }
+        let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
+        for (i, r) in self.p.initial.iter().enumerate() {
+            self.guess[2 * i] = r[0] + cx;
+            self.guess[2 * i + 1] = r[1] + cy;
+        }
+        self.one = One {
+            tracking: false,
+            ever: false,
+            pos: [0.0; 2],
+            radius: 4.0,
+        };
+        self.multi = (n >= 2).then(|| Multi::new(n, self.w, self.h));
+        self.visible.fill(false);
+        self.feature.fill(0.0);
         self.last_frame = None;
         self.done_k = None;
         self.rng = Rng::new(setup.seed);
@@ -365,13 +319,19 @@ impl Block for DotTracker {
             let img = inp.image(self.image);
             if img.data.len() == self.w * self.h && self.last_frame != Some(img.frame) {
                 self.last_frame = Some(img.frame);
-                self.process(img, ev);
+                if self.multi.is_some() {
+                    self.process_multi(img, inp.vector(self.guess_in), ev);
+                } else {
+                    self.process_one(img, ev);
+                }
             }
-            if !self.visible {
+            if self.visible.iter().any(|v| !v) {
                 ev.raise(self.evs.lost);
             }
         }
         out.set(self.feature_out, &self.feature);
-        out.set_scalar(self.visible_out, if self.visible { 1.0 } else { 0.0 });
+        for (o, &v) in out.vector(self.visible_out).iter_mut().zip(&self.visible) {
+            *o = if v { 1.0 } else { 0.0 };
+        }
     }
 }
