@@ -17,6 +17,8 @@ pub mod geometry;
 pub mod optical_flow;
 mod rng;
 pub mod software_camera;
+#[cfg(test)]
+mod tests;
 
 use servoflow_core::Registry;
 

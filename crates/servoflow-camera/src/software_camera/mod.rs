@@ -357,6 +357,13 @@ fn binomial_pass(buf: &mut [f32], bw: usize, bh: usize, tmp: &mut [f32]) {
 }
 
 impl SoftwareCamera {
+    /// Makes the texture uniformly white (after `allocate`): the textured row loop then shades
+    /// the same image as the plain card's span fill.
+    #[cfg(test)]
+    pub(crate) fn whiten_texture(&mut self) {
+        self.tex = vec![render::WHITE; TEX_N * TEX_N];
+    }
+
     /// Updates `truth` and `vis` from homography `hm` (`None`: non-finite poses, truth held).
     fn project_points(&mut self, hm: Option<&Matrix3<f64>>, occluded: bool) {
         let (hw, hh) = (0.5 * self.w as f64, 0.5 * self.h as f64);

@@ -1,0 +1,294 @@
+//! Unit tests of the N-dot image chain: the camera and the tracker driven by hand, frame by frame.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use servoflow_core::{Block, Events, Inputs, Outputs, Setup, Signal, Tick};
+
+use crate::dot_tracker::{self, DotTracker};
+use crate::software_camera::{self, SoftwareCamera};
+
+/// A block with its signals and per-event tick counts.
+struct Rig<B: Block> {
+    block: B,
+    inputs: Vec<Signal>,
+    outputs: Vec<Signal>,
+    connected: Vec<bool>,
+    counts: Vec<u64>,
+    k: u64,
+}
+
+struct View<'a>(&'a [Signal], &'a [bool]);
+
+impl Inputs for View<'_> {
+    fn signal_at(&self, i: usize) -> &Signal {
+        &self.0[i]
+    }
+    fn connected_at(&self, i: usize) -> bool {
+        self.1[i]
+    }
+}
+
+impl<B: Block> Rig<B> {
+    fn new(mut block: B, connected: Vec<bool>) -> Result<Self, String> {
+        let ins: Vec<_> = block.ports().inputs().iter().map(|p| p.shape).collect();
+        let outs: Vec<_> = block.ports().outputs().iter().map(|p| p.shape).collect();
+        block.allocate(&Setup {
+            dt: 0.01,
+            seed: 1,
+            input_shapes: ins.clone(),
+            output_shapes: outs.clone(),
+            connected: connected.clone(),
+        })?;
+        let counts = vec![0; block.ports().events().len()];
+        Ok(Rig {
+            block,
+            inputs: ins.iter().map(|s| s.allocate()).collect(),
+            outputs: outs.iter().map(|s| s.allocate()).collect(),
+            connected,
+            counts,
+            k: 0,
+        })
+    }
+    fn step(&mut self) {
+        let t = Tick {
+            k: self.k,
+            t: self.k as f64 * 0.01,
+            dt: 0.01,
+        };
+        let mut flags = vec![false; self.counts.len()];
+        let view = View(&self.inputs, &self.connected);
+        self.block.output(
+            &t,
+            &view,
+            &mut Outputs::new(&mut self.outputs),
+            &mut Events::new(&mut flags),
+        );
+        self.block.update(&t, &view, &mut Events::new(&mut flags));
+        for (c, f) in self.counts.iter_mut().zip(flags) {
+            *c += f as u64;
+        }
+        self.k += 1;
+    }
+    fn count(&self, name: &str) -> u64 {
+        let i = self.block.ports().events().iter().position(|e| *e == name);
+        self.counts[i.unwrap_or_else(|| panic!("no event {name}"))]
+    }
+}
+
+/// ViSP's tutorial square (±0.1 m), on a 0.3 m card.
+fn square() -> Vec<Vec<f64>> {
+    [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
+        .iter()
+        .map(|p| vec![p[0], p[1], 0.0])
+        .collect()
+}
+
+fn four_dot_camera(textured: bool, occlusion: Vec<f64>, occluded: Vec<f64>) -> Rig<SoftwareCamera> {
+    let p = software_camera::Params {
+        points: square(),
+        card_size: 0.3,
+        dot_radius: 0.01,
+        ring_radius: 0.025,
+        texture_cells: if textured { 12 } else { 0 },
+        occlusion,
+        occluded_points: occluded,
+        ..Default::default()
+    };
+    Rig::new(SoftwareCamera::new(p).unwrap(), vec![true; 2]).unwrap()
+}
+
+/// World pose `[x, y, z, qw, qx, qy, qz]` of translation `t` and rotation vector `r` (rad).
+fn pose(t: [f64; 3], r: [f64; 3]) -> Vec<f64> {
+    let q = UnitQuaternion::from_scaled_axis(Vector3::new(r[0], r[1], r[2]));
+    vec![t[0], t[1], t[2], q.w, q.i, q.j, q.k]
+}
+
+/// The target at frame `k`: drifting, tilting and turning 130° about the optical axis in 80 frames.
+fn target_at(k: usize) -> Vec<f64> {
+    let s = k as f64;
+    pose(
+        [0.03 - 0.001 * s, -0.02 + 0.0007 * s, 0.9 + 0.002 * s],
+        [0.15 + 0.002 * s, -0.1, 0.2 + 130f64.to_radians() * s / 80.0],
+    )
+}
+
+fn render(cam: &mut Rig<SoftwareCamera>, target: &[f64]) {
+    cam.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&pose([0.0; 3], [0.0; 3]));
+    cam.inputs[1].as_vector_mut().copy_from_slice(target);
+    cam.step();
+}
+
+fn tracker(n: usize, initial: Vec<Vec<f64>>, guess_wired: bool) -> Result<Rig<DotTracker>, String> {
+    let p = dot_tracker::Params {
+        dots: n as u64,
+        initial,
+        ..Default::default()
+    };
+    let t = DotTracker::new(p).map_err(|e| e.to_string())?;
+    Rig::new(t, vec![true, guess_wired])
+}
+
+/// Runs camera and tracker over `frames` frames (the guess input wired to the camera's truth);
+/// returns per frame the squared centroid errors of each tracked dot (NaN while not tracked).
+fn run(cam: &mut Rig<SoftwareCamera>, trk: &mut Rig<DotTracker>, frames: usize) -> Vec<Vec<f64>> {
+    let mut errs = Vec::new();
+    for k in 0..frames {
+        render(cam, &target_at(k));
+        trk.inputs[0].copy_from(&cam.outputs[0]);
+        trk.inputs[1].copy_from(&cam.outputs[1]);
+        trk.step();
+        let (f, vis) = (trk.outputs[0].as_vector(), trk.outputs[1].as_vector());
+        let truth = cam.outputs[1].as_vector();
+        errs.push(
+            (0..vis.len())
+                .map(|i| {
+                    if vis[i] > 0.5 {
+                        (f[2 * i] - truth[2 * i]).powi(2) + (f[2 * i + 1] - truth[2 * i + 1]).powi(2)
+                    } else {
+                        f64::NAN
+                    }
+                })
+                .collect(),
+        );
+    }
+    errs
+}
+
+fn rms(e: impl Iterator<Item = f64>) -> (f64, usize) {
+    let (s, n) = e.fold((0.0, 0), |(s, n), x| (s + x, n + 1));
+    ((s / n.max(1) as f64).sqrt(), n)
+}
+
+#[test]
+fn four_dots_are_tracked_at_their_true_projections() {
+    for textured in [false, true] {
+        let mut cam = four_dot_camera(textured, vec![], vec![]);
+        let mut trk = tracker(4, vec![], true).unwrap();
+        let errs = run(&mut cam, &mut trk, 80);
+        let (r, n) = rms(errs.iter().flatten().copied());
+        eprintln!("textured {textured}: 4-dot centroid RMS {r:.4} px over {n} dot-frames");
+        assert_eq!(n, 320, "every dot tracked in every frame");
+        assert!(r <= 0.1, "centroid RMS {r} px");
+        assert_eq!(trk.count("dot_lost"), 0);
+        assert_eq!(cam.count("target_not_visible"), 0);
+    }
+}
+
+#[test]
+fn plain_card_span_fill_matches_the_per_pixel_renderer() {
+    // The textured row loop with a uniformly white texture shades every pixel exactly; the plain
+    // card's span fill must give the same image (up to one grey level from the inverse mapping's
+    // rounding, on the card's anti-aliased edge).
+    let mut plain = four_dot_camera(false, vec![], vec![]);
+    let mut white = four_dot_camera(true, vec![], vec![]);
+    white.block.whiten_texture();
+    for k in [0, 40, 79] {
+        render(&mut plain, &target_at(k));
+        render(&mut white, &target_at(k));
+        let (a, b) = (
+            &plain.outputs[0].as_image().unwrap().data,
+            &white.outputs[0].as_image().unwrap().data,
+        );
+        let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+        assert!(worst <= 1 && differ < 50, "frame {k}: {differ} px differ, worst {worst}");
+    }
+}
+
+#[test]
+fn identities_are_kept_through_motion_and_a_lost_dot() {
+    // Dot 2 is hidden for frames 30..45 while the card keeps turning (130° in all, so the dots
+    // pass through each other's initial places): it is reported lost, re-acquired once, and every
+    // dot keeps its identity (its centroid matches its own true projection).
+    let mut cam = four_dot_camera(false, vec![0.30, 0.45], vec![2.0]);
+    let mut trk = tracker(4, vec![], true).unwrap();
+    let errs = run(&mut cam, &mut trk, 80);
+    for (k, e) in errs.iter().enumerate() {
+        let hidden = (30..45).contains(&k);
+        assert_eq!(e[2].is_nan(), hidden, "frame {k}: dot 2 tracked = {}", !e[2].is_nan());
+        for i in [0, 1, 3] {
+            assert!(e[i] <= 0.3 * 0.3, "frame {k}: dot {i} error {} px", e[i].sqrt());
+        }
+    }
+    assert_eq!(trk.count("dot_lost"), 15);
+    assert_eq!(trk.count("dot_not_found"), 1);
+    assert_eq!(trk.count("dot_reacquired"), 1);
+    assert_eq!(trk.count("dot_merged"), 0);
+    let (r, n) = rms(errs[45..].iter().map(|e| e[2]));
+    eprintln!("dot 2 after re-acquisition: RMS {r:.4} px over {n} frames");
+    assert!(r <= 0.1, "{r}");
+}
+
+#[test]
+fn initial_param_gives_the_identities_in_its_order() {
+    // The guess listed in reverse order: the outputs follow that order.
+    let mut cam = four_dot_camera(false, vec![], vec![]);
+    render(&mut cam, &target_at(0));
+    let t = cam.outputs[1].as_vector().to_vec();
+    let initial: Vec<Vec<f64>> = (0..4)
+        .rev()
+        .map(|i| vec![t[2 * i] + 3.0, t[2 * i + 1] - 2.0])
+        .collect();
+    let mut cam = four_dot_camera(false, vec![], vec![]);
+    let mut trk = tracker(4, initial, false).unwrap();
+    render(&mut cam, &target_at(0));
+    trk.inputs[0].copy_from(&cam.outputs[0]);
+    trk.step();
+    let f = trk.outputs[0].as_vector();
+    for i in 0..4 {
+        let j = 3 - i;
+        let e = (f[2 * i] - t[2 * j]).hypot(f[2 * i + 1] - t[2 * j + 1]);
+        assert!(e < 0.1, "dot {i}: {e} px from point {j}");
+    }
+}
+
+#[test]
+fn a_dot_that_leaves_the_image_is_reported_lost() {
+    let mut cam = four_dot_camera(false, vec![], vec![]);
+    let mut trk = tracker(4, vec![], true).unwrap();
+    let mut lost_frames = 0;
+    for k in 0..60 {
+        // Slide the card right until the right-hand dots leave the 640-px image.
+        let target = pose([0.006 * k as f64, 0.0, 0.8], [0.0; 3]);
+        render(&mut cam, &target);
+        trk.inputs[0].copy_from(&cam.outputs[0]);
+        trk.inputs[1].copy_from(&cam.outputs[1]);
+        trk.step();
+        let (tv, v) = (cam.outputs[2].as_vector(), trk.outputs[1].as_vector());
+        if v.iter().any(|x| *x < 0.5) {
+            lost_frames += 1;
+        }
+        // The left-hand dots (0 and 3) stay in view and tracked throughout; a right-hand dot
+        // outside the image is never reported tracked.
+        assert!(tv[0] > 0.5 && v[0] > 0.5 && v[3] > 0.5, "frame {k}");
+        for i in [1, 2] {
+            assert!(tv[i] > 0.5 || v[i] < 0.5, "frame {k}: dot {i} out of view but tracked");
+        }
+    }
+    assert!(lost_frames > 10, "{lost_frames}");
+    assert_eq!(trk.count("dot_lost"), lost_frames);
+    // Both right-hand dots leave in the same frame: one tick with a loss cause.
+    assert!(trk.count("dot_at_border") + trk.count("dot_not_found") >= 1);
+    assert!(cam.count("target_not_visible") > 0);
+}
+
+#[test]
+fn several_dots_need_an_initial_association() {
+    let e = tracker(4, vec![], false).err().expect("refused");
+    assert!(e.contains("initial") && e.contains("guess"), "{e}");
+    let e = tracker(4, vec![vec![0.0, 0.0]], true).err().expect("refused");
+    assert!(e.contains("one [u, v] per dot"), "{e}");
+    let bad = software_camera::Params {
+        points: vec![vec![0.0, 0.0, 0.1]],
+        ..Default::default()
+    };
+    let e = SoftwareCamera::new(bad).err().expect("refused").to_string();
+    assert!(e.contains("z = 0"), "{e}");
+    let bad = software_camera::Params {
+        points: square(),
+        ..Default::default()
+    };
+    let e = SoftwareCamera::new(bad).err().expect("refused").to_string();
+    assert!(e.contains("must lie on the card"), "{e}");
+}
