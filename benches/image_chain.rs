@@ -7,6 +7,10 @@
 //! (target card 1.226 m in front of the camera), with the target moving by sub-pixel steps so
 //! every frame is new. After criterion's report it prints the per-frame figures against the
 //! targets (render ≤ 0.3 ms, dot ≤ 10 µs, LK ≤ 0.15 ms, run ≥ 20× real time).
+//!
+//! The 4-dot card of `pipelines/four_points_paper.toml` (ViSP's ±0.1 m square on a plain white
+//! 0.3 m card) is measured at the tutorial's desired pose (0.75 m: the card's largest image,
+//! about 320×320 px): rendering, and tracking the four dots (target ≤ 10 µs per dot).
 
 use std::hint::black_box;
 use std::path::Path;
@@ -68,6 +72,51 @@ fn next_frame(h: &mut Harness, other: &mut Signal, n: &mut u64) {
     }
 }
 
+/// The 4-dot card at the tutorial's desired distance (0.75 m), plain or textured.
+fn four_dot_camera(textured: bool) -> Harness {
+    use servoflow_camera::software_camera::{Params, SoftwareCamera};
+    let points = [[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1], [-0.1, 0.1]]
+        .iter()
+        .map(|p| vec![p[0], p[1], 0.0])
+        .collect();
+    let p = Params {
+        points,
+        card_size: 0.3,
+        dot_radius: 0.004,
+        ring_radius: 0.012,
+        texture_cells: if textured { 12 } else { 0 },
+        ..Default::default()
+    };
+    Harness::new(Box::new(SoftwareCamera::new(p).expect("builds")), 0.01, 0).expect("allocates")
+}
+
+/// Renders frame `i` of the 4-dot card (a slow sub-pixel wobble at 0.75 m).
+fn render_four(cam: &mut Harness, i: u64) {
+    let mut t = target(i);
+    t[2] = 0.75;
+    cam.inputs[0].as_vector_mut().copy_from_slice(&CAMERA);
+    cam.inputs[1].as_vector_mut().copy_from_slice(&t);
+    cam.step();
+}
+
+/// A 4-dot tracker fed two 4-dot frames half a pixel apart (its `guess` input: the truth).
+fn four_dot_tracker() -> (Harness, Signal) {
+    use servoflow_camera::dot_tracker::{DotTracker, Params};
+    let mut cam = four_dot_camera(false);
+    render_four(&mut cam, 0);
+    let p = Params {
+        dots: 4,
+        ..Default::default()
+    };
+    let mut dot = Harness::new(Box::new(DotTracker::new(p).expect("builds")), 0.01, 0)
+        .expect("allocates");
+    dot.inputs[0] = cam.outputs[0].clone();
+    dot.inputs[1].copy_from(&cam.outputs[1]);
+    cam.inputs[1].as_vector_mut()[0] += 0.5 * 0.75 / 800.0;
+    cam.step();
+    (dot, cam.outputs[0].clone())
+}
+
 fn paper_model() -> servoflow::core::Model {
     let text =
         std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/paper.toml"))
@@ -112,6 +161,22 @@ fn benches(c: &mut Criterion) {
             next_frame(&mut lk, &mut other, &mut n);
             lk.step();
             black_box(&lk.outputs[0]);
+        })
+    });
+    let mut cam4 = four_dot_camera(false);
+    g.bench_function("render_four_dot_card_frame", |b| {
+        b.iter(|| {
+            i += 1;
+            render_four(&mut cam4, i);
+            black_box(&cam4.outputs[0]);
+        })
+    });
+    let (mut dot4, mut other4) = four_dot_tracker();
+    g.bench_function("dot_tracker_four_dots_frame", |b| {
+        b.iter(|| {
+            next_frame(&mut dot4, &mut other4, &mut n);
+            dot4.step();
+            black_box(&dot4.outputs[0]);
         })
     });
     g.sample_size(10);
@@ -175,7 +240,28 @@ fn summary() {
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min);
+    let mut cam4 = four_dot_camera(false);
+    let render4 = best_us(5, 2000, || {
+        i += 1;
+        render_four(&mut cam4, i);
+    });
+    let mut cam4t = four_dot_camera(true);
+    let render4t = best_us(5, 500, || {
+        i += 1;
+        render_four(&mut cam4t, i);
+    });
+    let (mut dot4, mut other4) = four_dot_tracker();
+    let dot4_us = best_us(5, 20000, || {
+        next_frame(&mut dot4, &mut other4, &mut n);
+        dot4.step();
+    });
+    let tracked = dot4.outputs[1].as_vector().iter().sum::<f64>();
     println!("  render 640×480 (card box only) {render:8.1} µs   (target ≤ 300)");
+    println!("  render 4-dot card, 0.75 m      {render4:8.1} µs   (target ≤ 300; textured card {render4t:.1} µs)");
+    println!(
+        "  dot tracker, 4 dots ({tracked} tracked) {dot4_us:8.2} µs = {:.2} µs per dot (target ≤ 10 per dot)",
+        dot4_us / 4.0
+    );
     println!("  dot tracker                    {dot_us:8.2} µs   (target ≤ 10)");
     println!("  LK on the ROI ({tracks:2} tracks)        {lk_us:8.1} µs   (target ≤ 150)");
     println!(

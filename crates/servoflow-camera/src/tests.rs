@@ -86,8 +86,8 @@ fn four_dot_camera(textured: bool, occlusion: Vec<f64>, occluded: Vec<f64>) -> R
     let p = software_camera::Params {
         points: square(),
         card_size: 0.3,
-        dot_radius: 0.01,
-        ring_radius: 0.025,
+        dot_radius: 0.004,
+        ring_radius: 0.012,
         texture_cells: if textured { 12 } else { 0 },
         occlusion,
         occluded_points: occluded,

@@ -153,17 +153,25 @@ impl Detector {
         let x1 = ((cx + r).ceil() as i64).min(w - 1);
         let y0 = ((cy - r).floor() as i64).max(0);
         let y1 = ((cy + r).ceil() as i64).min(h - 1);
-        let thr = self.threshold;
-        let (mut n, mut sx, mut sy) = (0u64, 0i64, 0i64);
+        // `(v as f64) < threshold` ⇔ `v < ⌈threshold⌉` for a grey level v: integer compares,
+        // integer sums (the same result as the float test, vectorisable).
+        let t = self.threshold.ceil().clamp(0.0, 256.0) as u16;
+        let (mut n, mut sx, mut sy) = (0i64, 0i64, 0i64);
+        if x1 < x0 {
+            return None;
+        }
         for y in y0..=y1 {
-            let row = &img.data[(y * w) as usize..((y + 1) * w) as usize];
-            for x in x0..=x1 {
-                if (row[x as usize] as f64) < thr {
-                    n += 1;
-                    sx += x;
-                    sy += y;
-                }
+            let start = (y * w + x0) as usize;
+            let row = &img.data[start..=start + (x1 - x0) as usize];
+            let (mut rn, mut rsx) = (0i64, 0i64);
+            for (i, &v) in row.iter().enumerate() {
+                let d = ((v as u16) < t) as i64;
+                rn += d;
+                rsx += d * i as i64;
             }
+            n += rn;
+            sx += rsx + rn * x0;
+            sy += rn * y;
         }
         (n > 0).then(|| [sx as f64 / n as f64, sy as f64 / n as f64])
     }

@@ -108,9 +108,9 @@ fn to_image(hm: &Matrix3<f64>, a: f64, b: f64, cx: f64, cy: f64) -> Option<[f64;
     Some([q.x / q.z + cx, q.y / q.z + cy])
 }
 
-/// The columns `[lo, hi)` whose pixel centres on row `v` lie inside the convex quad `quad`
-/// (image px) by at least one pixel; empty when none do.
-fn inner_span(quad: &[[f64; 2]; 4], v: f64) -> (f64, f64) {
+/// Where row `v` (image px) crosses the convex quad `quad` (image px): the leftmost and
+/// rightmost crossing abscissae, or `None` when it does not.
+fn span(quad: &[[f64; 2]; 4], v: f64) -> Option<(f64, f64)> {
     let (mut ul, mut ur) = (f64::INFINITY, f64::NEG_INFINITY);
     for i in 0..4 {
         let (p, q) = (quad[i], quad[(i + 1) % 4]);
@@ -120,7 +120,7 @@ fn inner_span(quad: &[[f64; 2]; 4], v: f64) -> (f64, f64) {
             ur = ur.max(u);
         }
     }
-    ((ul + 1.0).ceil(), (ur - 1.0).floor() + 1.0)
+    (ul <= ur).then_some((ul, ur))
 }
 
 impl SoftwareCamera {
@@ -205,11 +205,16 @@ impl SoftwareCamera {
         Some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
     }
 
-    /// Each dot's image box (its white disc's bounding square projected, 2 px margin), clipped to
-    /// the card's box `bx`; the whole card box when a corner is behind the camera.
-    fn dot_boxes(&mut self, hm: &Matrix3<f64>, bx: [usize; 4]) {
+    /// Each dot's image box (the bounding square of its white disc, or on a plain card of its
+    /// anti-aliased dot, projected, 2 px margin), clipped to the card's box `bx`; the whole card
+    /// box when a corner is behind the camera. `s`: pixels per metre near P.
+    fn dot_boxes(&mut self, hm: &Matrix3<f64>, bx: [usize; 4], s: f64) {
         let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
-        let rr = self.p.ring_radius;
+        let rr = if self.tex.is_empty() {
+            (self.p.dot_radius + 1.0 / s).min(self.p.ring_radius)
+        } else {
+            self.p.ring_radius
+        };
         for (j, d) in self.dots.iter().enumerate() {
             let (a, b) = (d[0] as f64, d[1] as f64);
             let mut lo = [f64::INFINITY; 2];
@@ -242,24 +247,26 @@ impl SoftwareCamera {
 
     /// Shades the card's box `bx` into `scratch` (albedo 0–1).
     fn shade_box(&mut self, hm: &Matrix3<f64>, hinv: &Matrix3<f64>, bx: [usize; 4]) {
-        self.dot_boxes(hm, bx);
         let [x0, y0, x1, y1] = bx;
         let bw = x1 - x0;
         let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
         let half = 0.5 * self.p.card_size;
         let s = (self.p.focal_px / hm[(2, 2)].max(1e-6)) as f32;
         let plain = self.tex.is_empty();
-        // The plain card's interior: the card shrunk by one ramp pixel (0.5/s inside the ramp).
-        let inner = if plain {
-            let hi = half - 1.0 / s as f64;
-            let c = [(-hi, -hi), (hi, -hi), (hi, hi), (-hi, hi)];
-            match (
-                to_image(hm, c[0].0, c[0].1, cx, cy),
-                to_image(hm, c[1].0, c[1].1, cx, cy),
-                to_image(hm, c[2].0, c[2].1, cx, cy),
-                to_image(hm, c[3].0, c[3].1, cx, cy),
-            ) {
-                (Some(p0), Some(p1), Some(p2), Some(p3)) if hi > 0.0 => Some([p0, p1, p2, p3]),
+        self.dot_boxes(hm, bx, s as f64);
+        // The plain card's interior (the card shrunk by one ramp pixel: 0.5/s inside the ramp,
+        // uniformly white) and exterior (grown by one: background) as image quads.
+        let quads = if plain {
+            let quad = |e: f64| {
+                let c = [(-e, -e), (e, -e), (e, e), (-e, e)].map(|(a, b)| to_image(hm, a, b, cx, cy));
+                match c {
+                    [Some(p0), Some(p1), Some(p2), Some(p3)] if e > 0.0 => Some([p0, p1, p2, p3]),
+                    _ => None,
+                }
+            };
+            let ds = 1.0 / s as f64;
+            match (quad(half - ds), quad(half + ds)) {
+                (Some(i), Some(o)) => Some((i, o)),
                 _ => None,
             }
         } else {
@@ -296,7 +303,7 @@ impl SoftwareCamera {
                     row[c - x0] = shade.pixel((qx * iz) as f32, (qy * iz) as f32, c, row_dots);
                 }
             };
-            let Some(quad) = &inner else {
+            let Some((inner, outer)) = &quads else {
                 if plain {
                     exact(row, x0, x1);
                     continue;
@@ -317,12 +324,25 @@ impl SoftwareCamera {
                 }
                 continue;
             };
-            let (lo, hi) = inner_span(quad, r as f64);
-            let il = (lo.max(x0 as f64) as usize).min(x1);
-            let ir = (hi.min(x1 as f64).max(il as f64) as usize).max(il);
+            // Plain: background outside the outer span, white inside the inner span, the
+            // pixels in between (the card's edge) and those of the dots' boxes shaded exactly.
+            let clip = |x: f64| (x.max(x0 as f64) as usize).min(x1);
+            let (ol, or) = match span(outer, r as f64) {
+                Some((l, h)) => (clip((l - 1.0).floor()), clip((h + 1.0).ceil() + 1.0)),
+                None => (x1, x1),
+            };
+            let (il, ir) = match span(inner, r as f64) {
+                Some((l, h)) => {
+                    let il = clip((l + 1.0).ceil()).max(ol);
+                    (il, clip((h - 1.0).floor() + 1.0).max(il).min(or.max(il)))
+                }
+                None => (ol, ol),
+            };
+            row[..ol - x0].fill(shade.bg);
+            row[or.max(ol) - x0..].fill(shade.bg);
             row[il - x0..ir - x0].fill(WHITE);
-            exact(row, x0, il);
-            exact(row, ir, x1);
+            exact(row, ol, il);
+            exact(row, ir, or.max(ir));
             for &j in row_dots.iter() {
                 let b = &shade.boxes[j];
                 exact(row, b[0].max(il), b[2].min(ir));
@@ -358,13 +378,43 @@ impl Quantise {
                     let sum =
                         (z & 0xffff) + ((z >> 16) & 0xffff) + ((z >> 32) & 0xffff) + (z >> 48);
                     let g = (sum as f32 / 65536.0 - 2.0) * 1.732_050_8;
-                    *d = (sv * gain + sigma * g).round().clamp(0.0, 255.0) as u8;
+                    *d = grey(sv * gain + sigma * g);
                 }
             } else {
                 for (d, &sv) in dst.iter_mut().zip(src) {
-                    *d = (sv * gain).round().clamp(0.0, 255.0) as u8;
+                    *d = grey(sv * gain);
                 }
             }
+        }
+    }
+}
+
+/// `x.round().clamp(0.0, 255.0) as u8` (round half away from zero; NaN gives 0), without the
+/// library call `f32::round` compiles to on baseline x86-64, and branch-free so the conversion
+/// loop vectorises: clamp first (`max` drops a NaN), then the integer part by truncation and the
+/// fraction compared with one half.
+#[inline(always)]
+fn grey(x: f32) -> u8 {
+    let y = x.max(0.0).min(255.0);
+    let i = y as i32;
+    (i + ((y - i as f32) >= 0.5) as i32) as u8
+}
+
+#[cfg(test)]
+mod tests {
+    use super::grey;
+
+    #[test]
+    fn grey_is_round_then_clamp() {
+        let mut x = -3.0f32;
+        while x < 260.0 {
+            for v in [x, x.next_up(), x.next_down()] {
+                assert_eq!(grey(v), v.round().clamp(0.0, 255.0) as u8, "{v}");
+            }
+            x += 0.125;
+        }
+        for v in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.5, 0.49999997, 254.5, -0.0] {
+            assert_eq!(grey(v), v.round().clamp(0.0, 255.0) as u8, "{v}");
         }
     }
 }
