@@ -429,6 +429,8 @@ pub struct Setup {
     pub output_shapes: Vec<Shape>,
     /// Which inputs are wired, in declaration order.
     pub connected: Vec<bool>,
+    /// The block's instance name in the pipeline (for the block's own messages).
+    pub name: String,
 }
 
 impl Setup {
