@@ -37,6 +37,7 @@ impl<B: Block> Rig<B> {
             input_shapes: ins.clone(),
             output_shapes: outs.clone(),
             connected: connected.clone(),
+            name: "under_test".into(),
         })?;
         let counts = vec![0; block.ports().events().len()];
         Ok(Rig {
