@@ -11,6 +11,7 @@ mod alloc;
 mod cli;
 mod docs;
 mod experiments;
+mod four_points_paper;
 mod guarded;
 mod kit;
 mod paper;
