@@ -108,8 +108,8 @@ fn four_dot_tracker() -> (Harness, Signal) {
         dots: 4,
         ..Default::default()
     };
-    let mut dot = Harness::new(Box::new(DotTracker::new(p).expect("builds")), 0.01, 0)
-        .expect("allocates");
+    let mut dot =
+        Harness::new(Box::new(DotTracker::new(p).expect("builds")), 0.01, 0).expect("allocates");
     dot.inputs[0] = cam.outputs[0].clone();
     dot.inputs[1].copy_from(&cam.outputs[1]);
     cam.inputs[1].as_vector_mut()[0] += 0.5 * 0.75 / 800.0;

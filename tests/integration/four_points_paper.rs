@@ -10,7 +10,9 @@ use servoflow::core::{load_model_from_source, LoadOptions, Simulation};
 use servoflow::run::run_model;
 
 fn run(file: &str, variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines").join(file);
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("pipelines")
+        .join(file);
     let text = std::fs::read_to_string(&path).expect("pipeline file");
     let opts = LoadOptions {
         variant: Some(variant.to_string()),
@@ -75,7 +77,11 @@ fn four_points_paper_tracks_every_dot_and_matches_its_geometric_twin() {
             "{name}: proposed mean {mi:.4} px on images, {mg:.4} px geometric ({:.3}×); dot RMS {rms:.4} px over {n} dot-frames",
             mi / mg
         );
-        assert_eq!(n, 4 * sim.data().len() / sim.columns().len(), "every dot tracked");
+        assert_eq!(
+            n,
+            4 * sim.data().len() / sim.columns().len(),
+            "every dot tracked"
+        );
         assert_eq!(img["events"]["tracker.dot_lost"], 0);
         assert!(rms <= 0.1, "{name}: dot RMS {rms} px");
         assert!(mi <= 1.3 * mg, "{name}: {mi} vs geometric {mg}");
@@ -106,7 +112,10 @@ fn four_points_paper_loses_and_reacquires_an_occluded_dot() {
         s["events"]["tracker.dot_reacquired"],
         mean_err(&s)
     );
-    assert!((10..=11).contains(&lost), "lost {lost} frames (0.4 s at 25 Hz)");
+    assert!(
+        (10..=11).contains(&lost),
+        "lost {lost} frames (0.4 s at 25 Hz)"
+    );
     assert_eq!(s["events"]["tracker.dot_reacquired"], 1);
     let (rms, _) = dot_rms(&sim);
     assert!(rms <= 0.1, "identities kept: dot RMS {rms} px");

@@ -145,7 +145,8 @@ fn run(cam: &mut Rig<SoftwareCamera>, trk: &mut Rig<DotTracker>, frames: usize) 
             (0..vis.len())
                 .map(|i| {
                     if vis[i] > 0.5 {
-                        (f[2 * i] - truth[2 * i]).powi(2) + (f[2 * i + 1] - truth[2 * i + 1]).powi(2)
+                        (f[2 * i] - truth[2 * i]).powi(2)
+                            + (f[2 * i + 1] - truth[2 * i + 1]).powi(2)
                     } else {
                         f64::NAN
                     }
@@ -193,7 +194,10 @@ fn plain_card_span_fill_matches_the_per_pixel_renderer() {
         );
         let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
         let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
-        assert!(worst <= 1 && differ < 50, "frame {k}: {differ} px differ, worst {worst}");
+        assert!(
+            worst <= 1 && differ < 50,
+            "frame {k}: {differ} px differ, worst {worst}"
+        );
     }
 }
 
@@ -207,9 +211,18 @@ fn identities_are_kept_through_motion_and_a_lost_dot() {
     let errs = run(&mut cam, &mut trk, 80);
     for (k, e) in errs.iter().enumerate() {
         let hidden = (30..45).contains(&k);
-        assert_eq!(e[2].is_nan(), hidden, "frame {k}: dot 2 tracked = {}", !e[2].is_nan());
+        assert_eq!(
+            e[2].is_nan(),
+            hidden,
+            "frame {k}: dot 2 tracked = {}",
+            !e[2].is_nan()
+        );
         for i in [0, 1, 3] {
-            assert!(e[i] <= 0.3 * 0.3, "frame {k}: dot {i} error {} px", e[i].sqrt());
+            assert!(
+                e[i] <= 0.3 * 0.3,
+                "frame {k}: dot {i} error {} px",
+                e[i].sqrt()
+            );
         }
     }
     assert_eq!(trk.count("dot_lost"), 15);
@@ -264,7 +277,10 @@ fn a_dot_that_leaves_the_image_is_reported_lost() {
         // outside the image is never reported tracked.
         assert!(tv[0] > 0.5 && v[0] > 0.5 && v[3] > 0.5, "frame {k}");
         for i in [1, 2] {
-            assert!(tv[i] > 0.5 || v[i] < 0.5, "frame {k}: dot {i} out of view but tracked");
+            assert!(
+                tv[i] > 0.5 || v[i] < 0.5,
+                "frame {k}: dot {i} out of view but tracked"
+            );
         }
     }
     assert!(lost_frames > 10, "{lost_frames}");
@@ -278,7 +294,9 @@ fn a_dot_that_leaves_the_image_is_reported_lost() {
 fn several_dots_need_an_initial_association() {
     let e = tracker(4, vec![], false).err().expect("refused");
     assert!(e.contains("initial") && e.contains("guess"), "{e}");
-    let e = tracker(4, vec![vec![0.0, 0.0]], true).err().expect("refused");
+    let e = tracker(4, vec![vec![0.0, 0.0]], true)
+        .err()
+        .expect("refused");
     assert!(e.contains("one [u, v] per dot"), "{e}");
     let bad = software_camera::Params {
         points: vec![vec![0.0, 0.0, 0.1]],

@@ -125,13 +125,19 @@ impl DotTracker {
         if !p.initial.is_empty() && p.initial.len() != n {
             return Err(BuildError::param(
                 "initial",
-                format!("must hold one [u, v] per dot: dots = {n}, got {} rows", p.initial.len()),
+                format!(
+                    "must hold one [u, v] per dot: dots = {n}, got {} rows",
+                    p.initial.len()
+                ),
             ));
         }
         if let Some((i, r)) = p.initial.iter().enumerate().find(|(_, r)| r.len() != 2) {
             return Err(BuildError::param(
                 "initial",
-                format!("row {i} must be [u, v] (centred px), got {} numbers", r.len()),
+                format!(
+                    "row {i} must be [u, v] (centred px), got {} numbers",
+                    r.len()
+                ),
             ));
         }
         let (w, h) = (p.width as usize, p.height as usize);
@@ -212,7 +218,14 @@ impl DotTracker {
         let Some(m) = self.multi.as_mut() else {
             return;
         };
-        m.process(&self.det, img, &self.guess, self.p.reacquire_px, &self.evs, ev);
+        m.process(
+            &self.det,
+            img,
+            &self.guess,
+            self.p.reacquire_px,
+            &self.evs,
+            ev,
+        );
         for (i, t) in m.tracks.iter().enumerate() {
             self.visible[i] = t.tracking;
             if t.tracking {
@@ -232,7 +245,10 @@ impl DotTracker {
         let result = if self.one.tracking {
             // Coarse centre first (the dark pixels within 2ρ), so a dot that moved far within one
             // frame does not bring the texture into the fine window.
-            match self.det.dark_centroid(img, self.one.pos[0], self.one.pos[1], 2.0 * rho) {
+            match self
+                .det
+                .dark_centroid(img, self.one.pos[0], self.one.pos[1], 2.0 * rho)
+            {
                 Some(c) => self.det.track(img, c[0], c[1], rho),
                 None => Measure::NotFound,
             }
@@ -245,7 +261,8 @@ impl DotTracker {
                     match self.det.track(img, c[0], c[1], rho0) {
                         // Refine once more around the found centroid.
                         Measure::Ok { x, y, radius } => {
-                            self.det.track(img, x, y, self.p.window_factor * radius + 2.0)
+                            self.det
+                                .track(img, x, y, self.p.window_factor * radius + 2.0)
                         }
                         other => other,
                     }

@@ -29,8 +29,7 @@ use nalgebra::Matrix3;
 use servoflow_core::block::{AnyInput, ImageKind};
 use servoflow_core::limits::{MAX_HISTORY, MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
-    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports,
-    Setup, Tick,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::geometry::card_homography;

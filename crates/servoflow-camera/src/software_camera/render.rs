@@ -258,7 +258,8 @@ impl SoftwareCamera {
         // uniformly white) and exterior (grown by one: background) as image quads.
         let quads = if plain {
             let quad = |e: f64| {
-                let c = [(-e, -e), (e, -e), (e, e), (-e, e)].map(|(a, b)| to_image(hm, a, b, cx, cy));
+                let c =
+                    [(-e, -e), (e, -e), (e, e), (-e, e)].map(|(a, b)| to_image(hm, a, b, cx, cy));
                 match c {
                     [Some(p0), Some(p1), Some(p2), Some(p3)] if e > 0.0 => Some([p0, p1, p2, p3]),
                     _ => None,
@@ -413,7 +414,15 @@ mod tests {
             }
             x += 0.125;
         }
-        for v in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.5, 0.49999997, 254.5, -0.0] {
+        for v in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            0.5,
+            0.49999997,
+            254.5,
+            -0.0,
+        ] {
             assert_eq!(grey(v), v.round().clamp(0.0, 255.0) as u8, "{v}");
         }
     }
