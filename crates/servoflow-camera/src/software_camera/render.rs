@@ -108,6 +108,23 @@ fn to_image(hm: &Matrix3<f64>, a: f64, b: f64, cx: f64, cy: f64) -> Option<[f64;
     Some([q.x / q.z + cx, q.y / q.z + cy])
 }
 
+/// A convex quadrilateral in the image (px), corner after corner.
+type Quad = [[f64; 2]; 4];
+
+/// The plain card's interior (the card shrunk by one ramp pixel, 0.5/s inside the ramp: uniformly
+/// white) and exterior (grown by one: background) as image quads (px), or `None` when a corner
+/// is behind the camera. `half`: half the card side (m); `s`: pixels per metre near P.
+fn plain_quads(hm: &Matrix3<f64>, half: f64, s: f64, cx: f64, cy: f64) -> Option<(Quad, Quad)> {
+    let quad = |e: f64| {
+        let c = [(-e, -e), (e, -e), (e, e), (-e, e)].map(|(a, b)| to_image(hm, a, b, cx, cy));
+        match c {
+            [Some(p0), Some(p1), Some(p2), Some(p3)] if e > 0.0 => Some([p0, p1, p2, p3]),
+            _ => None,
+        }
+    };
+    Some((quad(half - 1.0 / s)?, quad(half + 1.0 / s)?))
+}
+
 /// Where row `v` (image px) crosses the convex quad `quad` (image px): the leftmost and
 /// rightmost crossing abscissae, or `None` when it does not.
 fn span(quad: &[[f64; 2]; 4], v: f64) -> Option<(f64, f64)> {
@@ -254,22 +271,8 @@ impl SoftwareCamera {
         let s = (self.p.focal_px / hm[(2, 2)].max(1e-6)) as f32;
         let plain = self.tex.is_empty();
         self.dot_boxes(hm, bx, s as f64);
-        // The plain card's interior (the card shrunk by one ramp pixel: 0.5/s inside the ramp,
-        // uniformly white) and exterior (grown by one: background) as image quads.
         let quads = if plain {
-            let quad = |e: f64| {
-                let c =
-                    [(-e, -e), (e, -e), (e, e), (-e, e)].map(|(a, b)| to_image(hm, a, b, cx, cy));
-                match c {
-                    [Some(p0), Some(p1), Some(p2), Some(p3)] if e > 0.0 => Some([p0, p1, p2, p3]),
-                    _ => None,
-                }
-            };
-            let ds = 1.0 / s as f64;
-            match (quad(half - ds), quad(half + ds)) {
-                (Some(i), Some(o)) => Some((i, o)),
-                _ => None,
-            }
+            plain_quads(hm, half, s as f64, cx, cy)
         } else {
             None
         };
