@@ -268,7 +268,7 @@ impl Affine {
         }
         let det = s[0][0] * s[1][1] - s[0][1] * s[1][0];
         let scale = s[0][0] + s[1][1];
-        if !(det > 1e-6 * scale * scale) {
+        if det.is_nan() || det <= 1e-6 * scale * scale {
             return None;
         }
         let inv = [

@@ -395,11 +395,11 @@ impl Quantise {
 
 /// `x.round().clamp(0.0, 255.0) as u8` (round half away from zero; NaN gives 0), without the
 /// library call `f32::round` compiles to on baseline x86-64, and branch-free so the conversion
-/// loop vectorises: clamp first (`max` drops a NaN), then the integer part by truncation and the
+/// loop vectorises: clamp first, then the integer part by truncation and the
 /// fraction compared with one half.
 #[inline(always)]
 fn grey(x: f32) -> u8 {
-    let y = x.max(0.0).min(255.0);
+    let y = x.clamp(0.0, 255.0); // NaN stays NaN and truncates to 0
     let i = y as i32;
     (i + ((y - i as f32) >= 0.5) as i32) as u8
 }
