@@ -12,6 +12,7 @@ mod cli;
 mod docs;
 mod experiments;
 mod four_points;
+mod four_points_paper;
 mod guarded;
 mod kit;
 mod metrics;
