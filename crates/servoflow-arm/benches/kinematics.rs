@@ -29,7 +29,7 @@ fn bench(c: &mut Criterion) {
             black_box((f_m_c, ibvs.rate(black_box(&l), &cje, &ke)))
         })
     });
-    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
+    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::StopAtLimit);
     c.bench_function("arm_joint_step", |b| {
         b.iter(|| {
             let mut qq = q;

@@ -8,26 +8,32 @@ use crate::Joints;
 /// What happens when an Euler step would take a joint past a position limit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LimitPolicy {
-    /// ViSP's policy (arm.md §1): every joint is moved back along q̇ until the first offending
-    /// joint `j` sits exactly on its limit, then the whole robot stays frozen (q̇ = 0) while
-    /// `q_j + dt q̇_j` would be at or past that limit (ViSP compares with `≤ min`, `≥ max`).
+    /// `"stop"`, ViSP 3.5's behaviour (`vpSimulatorViper850`'s code order, README of
+    /// `tests/data/visp`): the limit test runs on the joints *before* the step, so a joint
+    /// overshoots its limit for one sample and the next step brings every joint back along that
+    /// step's q̇ until it sits on the limit; the robot then stays frozen (q̇ = 0) while
+    /// `q_j + dt q̇_j` would be at or past that limit; the joint furthest past a limit wins (lower
+    /// limits first); speed scaling is skipped while frozen.
     Stop,
-    /// Per joint: a joint that would cross sits on its limit, the others move their full step.
+    /// `"stop_at_limit"`, arm.md §1 read literally: if the step would take joint `j` past a limit,
+    /// every joint is moved back along q̇ until `j` sits exactly on it (no overshoot), then the robot
+    /// stays frozen while `q_j + dt q̇_j` would be at or past that limit (`≤ min`, `≥ max`).
+    StopAtLimit,
+    /// `"clamp"`, per joint: a joint that would cross sits on its limit, the others move their
+    /// full step.
     Clamp,
-    /// ViSP 3.5's code order (`vpSimulatorViper850`, README of `tests/data/visp`): the limit test
-    /// runs on the joints *before* the step, so a joint overshoots its limit for one sample and the
-    /// next step brings every joint back along that step's q̇ until it sits on the limit; the
-    /// joint furthest past a limit wins (lower limits first); speed scaling is skipped while frozen.
-    StopVisp,
 }
 
 impl LimitPolicy {
-    /// The policy named in a pipeline: `"stop"`, `"clamp"` or `"stop_visp"`; `None` otherwise.
+    /// Every policy name a pipeline may give, in the order of [`LimitPolicy::from_name`].
+    pub const NAMES: [&'static str; 3] = ["stop", "stop_at_limit", "clamp"];
+
+    /// The policy named in a pipeline: `"stop"`, `"stop_at_limit"` or `"clamp"`; `None` otherwise.
     pub fn from_name(name: &str) -> Option<LimitPolicy> {
         match name {
             "stop" => Some(LimitPolicy::Stop),
+            "stop_at_limit" => Some(LimitPolicy::StopAtLimit),
             "clamp" => Some(LimitPolicy::Clamp),
-            "stop_visp" => Some(LimitPolicy::StopVisp),
             _ => None,
         }
     }
@@ -43,7 +49,7 @@ pub enum StepEvent {
         /// True for the upper limit, false for the lower.
         upper: bool,
     },
-    /// `Stop` policy: the robot stays frozen on joint `joint`'s limit (no motion this step).
+    /// A stop policy: the robot stays frozen on joint `joint`'s limit (no motion this step).
     Frozen {
         /// Joint index, 0-based.
         joint: usize,
@@ -62,7 +68,7 @@ pub struct StepReport {
     pub event: Option<StepEvent>,
 }
 
-/// The joint integrator of an arm plant: state of the `Stop` policy's freeze, built once.
+/// The joint integrator of an arm plant: state of the stop policies' freeze, built once.
 #[derive(Debug, Clone)]
 pub struct JointStepper {
     /// Joint position limits (rad).
@@ -85,7 +91,7 @@ impl JointStepper {
         }
     }
 
-    /// The joint the `Stop` policy is frozen on, if any (0-based).
+    /// The joint a stop policy is frozen on, if any (0-based).
     pub fn frozen_on(&self) -> Option<usize> {
         self.frozen_on
     }
@@ -105,7 +111,7 @@ impl JointStepper {
     /// One sample: scale `qdot` (rad/s), then `q ← q + dt q̇` (s) with the limit policy applied.
     /// Allocation-free.
     pub fn step(&mut self, q: &mut Joints, qdot: &Joints, dt: f64) -> StepReport {
-        if self.policy == LimitPolicy::StopVisp {
+        if self.policy == LimitPolicy::Stop {
             return self.step_visp(q, qdot, dt);
         }
         let (mut v, speed_scale) = self.scale_speed(qdot);
@@ -124,7 +130,7 @@ impl JointStepper {
         let mut next = *q + v * dt;
         let mut event = None;
         match self.policy {
-            LimitPolicy::Stop => {
+            LimitPolicy::StopAtLimit => {
                 if let Some(j) = (0..DOF).find(|&i| next[i] < lo[i] || next[i] > hi[i]) {
                     let upper = next[j] > hi[j];
                     let limit = if upper { hi[j] } else { lo[j] };
@@ -137,7 +143,7 @@ impl JointStepper {
                     event = Some(StepEvent::LimitReached { joint: j, upper });
                 }
             }
-            LimitPolicy::StopVisp => unreachable!("handled by step_visp"),
+            LimitPolicy::Stop => unreachable!("handled by step_visp"),
             LimitPolicy::Clamp => {
                 for i in 0..DOF {
                     let upper = next[i] > hi[i];
@@ -159,7 +165,7 @@ impl JointStepper {
         }
     }
 
-    /// `StopVisp` (see [`LimitPolicy::StopVisp`]).
+    /// `Stop` (see [`LimitPolicy::Stop`]).
     fn step_visp(&mut self, q: &mut Joints, qdot: &Joints, dt: f64) -> StepReport {
         let (lo, hi) = (self.limits.min, self.limits.max);
         let (mut v, speed_scale) = match self.frozen_on {

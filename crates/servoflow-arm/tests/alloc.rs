@@ -31,7 +31,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn fk_jacobian_rates_and_step_are_allocation_free() {
     let arm = Arm::viper850().unwrap();
-    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
+    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::StopAtLimit);
     let mut ibvs = JointIbvs::new(8);
     let l = common::interaction(&DVector::from_element(8, 0.1), &[1.0, 1.1, 1.2, 1.3]);
     let ke = DVector::from_element(8, 0.01);

@@ -16,7 +16,7 @@ fn limits() -> JointLimits {
 
 #[test]
 fn speed_scaling_scales_the_whole_vector() {
-    let mut st = JointStepper::new(limits(), Joints::repeat(0.7), LimitPolicy::Stop);
+    let mut st = JointStepper::new(limits(), Joints::repeat(0.7), LimitPolicy::StopAtLimit);
     let mut q = Joints::repeat(-0.5);
     let cmd = Joints::new(1.4, 0.35, -0.7, 0.0, 0.1, -0.2);
     let rep = st.step(&mut q, &cmd, 0.1);
@@ -31,7 +31,7 @@ fn speed_scaling_scales_the_whole_vector() {
 
 #[test]
 fn stop_moves_back_to_the_limit_then_freezes_while_the_step_stays_past() {
-    let mut st = JointStepper::new(limits(), Joints::repeat(10.0), LimitPolicy::Stop);
+    let mut st = JointStepper::new(limits(), Joints::repeat(10.0), LimitPolicy::StopAtLimit);
     let q0 = Joints::new(0.1, -0.01, 0.2, 0.0, 0.0, 0.0);
     let mut q = q0;
     let cmd = Joints::new(0.2, 0.5, -0.1, 0.0, 0.0, 0.0);
@@ -93,9 +93,10 @@ fn clamp_holds_only_the_crossing_joint() {
     assert_eq!(LimitPolicy::from_name("clamp"), Some(LimitPolicy::Clamp));
     assert_eq!(LimitPolicy::from_name("stop"), Some(LimitPolicy::Stop));
     assert_eq!(
-        LimitPolicy::from_name("stop_visp"),
-        Some(LimitPolicy::StopVisp)
+        LimitPolicy::from_name("stop_at_limit"),
+        Some(LimitPolicy::StopAtLimit)
     );
+    assert_eq!(LimitPolicy::from_name("stop_visp"), None);
     assert_eq!(LimitPolicy::from_name("bounce"), None);
 }
 
@@ -124,8 +125,8 @@ fn tutorial_with_low_q5_max(policy: LimitPolicy) -> (Vec<Joints>, Vec<Option<Ste
 }
 
 #[test]
-fn tutorial_hitting_a_limit_under_stop_and_clamp() {
-    let (qs, evs) = tutorial_with_low_q5_max(LimitPolicy::Stop);
+fn tutorial_hitting_a_limit_under_stop_at_limit_and_clamp() {
+    let (qs, evs) = tutorial_with_low_q5_max(LimitPolicy::StopAtLimit);
     let hit = evs
         .iter()
         .position(|e| {

@@ -1,5 +1,5 @@
 //! ViSP parity beyond the tutorial: other step sizes, joint-speed saturation, another pose, and the
-//! `stop` policy hitting a limit (the `_spec` traces: arm.md §1 read literally), plus the IK
+//! limit policies hitting a limit (`stop`: the `_visp` traces, ViSP 3.5's code; `stop_at_limit`: the `_spec` traces, arm.md §1 read literally), plus the IK
 //! checks, against `tests/data/visp/arm_*.csv` (README there).
 
 mod common;
@@ -143,13 +143,14 @@ fn second_pose_matches_visp() {
 }
 
 #[test]
-fn stop_policy_on_a_limit_matches_the_spec_traces() {
+fn stop_at_limit_policy_on_a_limit_matches_the_spec_traces() {
     for (file, limit) in [
         ("arm_limit_q1min_spec.csv", (0, false, 20.0)),
         ("arm_limit_q3max_spec.csv", (2, true, 170.0)),
     ] {
         let case = Case {
             limit: Some(limit),
+            policy: LimitPolicy::StopAtLimit,
             ..tutorial(file, 0.5, 0.04)
         };
         let w = run(&case);
@@ -158,14 +159,14 @@ fn stop_policy_on_a_limit_matches_the_spec_traces() {
 }
 
 #[test]
-fn stop_visp_policy_on_a_limit_matches_visp_code_traces() {
+fn stop_policy_on_a_limit_matches_visp_code_traces() {
     for (file, limit) in [
         ("arm_limit_q1min_visp.csv", (0, false, 20.0)),
         ("arm_limit_q3max_visp.csv", (2, true, 170.0)),
     ] {
         let case = Case {
             limit: Some(limit),
-            policy: LimitPolicy::StopVisp,
+            policy: LimitPolicy::Stop,
             ..tutorial(file, 0.5, 0.04)
         };
         let w = run(&case);

@@ -61,7 +61,7 @@ fn tutorial_joint_trajectory_matches_visp_to_1e6_rad() {
         .ik_camera(&(f_m_o() * c_m_o0().inverse()))
         .unwrap()
         .best();
-    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::Stop);
+    let mut stepper = JointStepper::new(arm.limits, arm.qdot_max, LimitPolicy::StopAtLimit);
     let mut ibvs = JointIbvs::new(8);
     let mut worst_q: f64 = 0.0;
     let mut worst_qdot: f64 = 0.0;
