@@ -26,5 +26,6 @@ pub fn registry() -> Registry {
     servoflow_ibvs::register(&mut r);
     servoflow_plant::register(&mut r);
     servoflow_camera::register(&mut r);
+    servoflow_arm_plant::register(&mut r);
     r
 }

@@ -12,12 +12,18 @@ fn count() -> u64 {
 fn every_shipped_block_passes_the_kit() {
     let reg = servoflow::registry();
     // Params that make each block representative (defaults otherwise).
-    let params = |t: &str| match t {
+    let params = |t: &str| {
+        match t {
         "kinematic_plant" => {
             "trajectory = \"sinusoid\"\namplitude = [0.1, 0.1, 0.1]\nomega = [1.0, 1.0, 1.0]"
         }
         "velocity_fusion" => "max_tracks = 49",
+        // The tutorial start, a moving target and a low speed limit so that scaling acts.
+        "arm_plant" => {
+            "target_amplitude = [0.1, 0.1, 0.1]\ntarget_omega = [1.0, 1.0, 1.0]\njoint_velocity_max = 0.3"
+        }
         _ => "",
+    }
     };
     let mut failures = vec![];
     for name in reg.names() {

@@ -8,6 +8,7 @@ static ALLOC: servoflow_core::alloc_count::CountingAllocator =
     servoflow_core::alloc_count::CountingAllocator;
 
 mod alloc;
+mod arm;
 mod cli;
 mod docs;
 mod experiments;

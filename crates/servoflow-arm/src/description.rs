@@ -328,6 +328,22 @@ impl Arm {
         })
     }
 
+    /// An arm from a standard DH table given in code or in a pipeline: rows 1..6
+    /// (`T_i = Rz(q_i + θ₀,i) Tz(d_i) Tx(a_i) Rx(α_i)`, m and rad), a fixed flange row, the camera
+    /// mount `eMc`, joint limits (rad) and speed limits (rad/s). The rest configuration is 0 (or
+    /// the middle of a range that excludes 0) and the IK weights are 1; both fields are public.
+    pub fn from_dh(
+        name: &str,
+        rows: &[DhRow; DOF],
+        flange: DhRow,
+        e_m_c: Isometry3<f64>,
+        limits: JointLimits,
+        qdot_max: Joints,
+    ) -> Result<Arm, ArmError> {
+        let chain = SerialChain::from_dh(rows, flange);
+        Arm::assemble(name.into(), chain, e_m_c, limits, qdot_max, None, None)
+    }
+
     /// Flange pose `fMe(q)` in the base frame.
     pub fn fme(&self, q: &Joints) -> Isometry3<f64> {
         self.chain.fme(q)

@@ -691,8 +691,7 @@ mod tests {
         // 0, 4, 8, … only. At its active tick m it outputs what it stored at its previous active
         // tick, ramp(m − 4) (0 at m = 0), and holds that output until tick m + 3. Checks values, not
         // determinism: a scheduler that never updated slower blocks would output zeros throughout.
-        let mut s = sim(
-            "[run]\ndt = 0.01\nduration = 0.2\n\
+        let mut s = sim("[run]\ndt = 0.01\nduration = 0.2\n\
              [blocks.c]\ntype = \"constant\"\nvalue = 1.0\n\
              [blocks.acc]\ntype = \"unit_delay\"\n\
              [blocks.sum]\ntype = \"sum\"\n\
@@ -700,8 +699,7 @@ mod tests {
              [[wire]]\nfrom = \"c.out\"\nto = \"sum.a\"\n\
              [[wire]]\nfrom = \"acc.out\"\nto = \"sum.b\"\n\
              [[wire]]\nfrom = \"sum.out\"\nto = \"acc.in\"\n\
-             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n",
-        );
+             [[wire]]\nfrom = \"acc.out\"\nto = \"slow.in\"\n");
         s.run(&mut |_, _| {}).unwrap();
         let cols = s.columns();
         let col = |name: &str| cols.iter().position(|c| c == name).unwrap();
