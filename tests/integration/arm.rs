@@ -316,14 +316,79 @@ fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     sim.data().chunks(cols.len()).map(|r| r[i]).collect()
 }
 
-/// Runs a case; returns the worst joint difference (rad) over every row and the simulation.
+/// `pipelines/arm_four_points.toml` with the case's params set (`--set`).
+fn shipped_pipeline(case: &Case, rows: usize) -> Simulation {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/arm_four_points.toml");
+    let text = std::fs::read_to_string(&path).expect("pipelines/arm_four_points.toml");
+    let (mut lo, mut hi) = (MIN_DEG, MAX_DEG);
+    if let Some((j, upper, d)) = case.limit {
+        if upper {
+            hi[j] = d;
+        } else {
+            lo[j] = d;
+        }
+    }
+    let rad = |v: [f64; 6]| v.map(f64::to_radians);
+    let sets = [
+        ("dt", format!("{:?}", case.dt)),
+        ("duration", format!("{:?}", case.dt * rows as f64)),
+        ("ibvs_gain", format!("{:?}", case.lambda)),
+        ("base_to_target", list(&case.f_m_o)),
+        ("initial_pose", list(&case.c_m_o0)),
+        ("desired_pose", list(&case.cd_m_o)),
+        (
+            "interaction",
+            if case.mean { "mean" } else { "current" }.to_string(),
+        ),
+        ("joint_min", list(&rad(lo))),
+        ("joint_max", list(&rad(hi))),
+        ("joint_limits", case.policy.to_string()),
+    ];
+    let opts = LoadOptions {
+        sets: sets
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.clone()))
+            .collect(),
+        ..LoadOptions::default()
+    };
+    let model = load_model_from_source(
+        &Source::new("arm_four_points.toml", &text),
+        &opts,
+        &servoflow::registry(),
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    let mut sim = Simulation::new(model).expect("allocates");
+    sim.run(&mut |_, _| {}).expect("runs");
+    sim
+}
+
+/// ‖e‖ (px) per row: the test law's scalar, or the norm of the shipped law's 8 components.
+fn error_norm(sim: &Simulation) -> Vec<f64> {
+    if sim.columns().iter().any(|c| c == "law.error_px") {
+        return column(sim, "law.error_px");
+    }
+    let comps: Vec<Vec<f64>> = (0..8)
+        .map(|i| column(sim, &format!("law.error[{i}]")))
+        .collect();
+    (0..comps[0].len())
+        .map(|k| comps.iter().map(|c| c[k] * c[k]).sum::<f64>().sqrt())
+        .collect()
+}
+
+/// Runs a case with the test law; returns the worst joint difference (rad) and the simulation.
 fn run_case(case: &Case) -> (f64, Simulation) {
+    let rows = csv(case.file).1.len();
+    let sim = simulate(&pipeline(case, rows));
+    (compare(case, &sim), sim)
+}
+
+/// Checks a run against its trace: q to 1e-6 rad on every row, the applied rates, ‖e‖.
+fn compare(case: &Case, sim: &Simulation) -> f64 {
     let (head, rows) = csv(case.file);
-    let sim = simulate(&pipeline(case, rows.len()));
     let col = |n: &str| head.iter().position(|x| x == n).unwrap();
     let mut worst: f64 = 0.0;
     for j in 0..6 {
-        let ours = column(&sim, &format!("arm.q[{j}]"));
+        let ours = column(sim, &format!("arm.q[{j}]"));
         assert_eq!(ours.len(), rows.len(), "{}: rows", case.file);
         let c = col(&format!("q{}", j + 1));
         for (k, row) in rows.iter().enumerate() {
@@ -338,7 +403,7 @@ fn run_case(case: &Case) -> (f64, Simulation) {
         let entering =
             |k: usize| rows[k][ls] == 0.0 && rows.get(k + 1).is_some_and(|r| r[ls] != 0.0);
         for j in 0..6 {
-            let ours = column(&sim, &format!("arm.qdot[{j}]"));
+            let ours = column(sim, &format!("arm.qdot[{j}]"));
             let c = col(&format!("qdot_applied{}", j + 1));
             for (k, row) in rows.iter().enumerate().filter(|(k, _)| !entering(*k)) {
                 let d = (ours[k] - row[c]).abs() * case.dt;
@@ -350,14 +415,14 @@ fn run_case(case: &Case) -> (f64, Simulation) {
             }
         }
     }
-    let e = column(&sim, "law.error_px");
+    let e = error_norm(sim);
     let ec = col("err_norm_px");
     for (k, row) in rows.iter().enumerate() {
         assert!((e[k] - row[ec]).abs() < 1e-5, "{} row {k}: ‖e‖", case.file);
     }
     eprintln!("{}: worst joint difference {worst:e} rad", case.file);
     assert!(worst < 1e-6, "{}: worst {worst:e} rad", case.file);
-    (worst, sim)
+    worst
 }
 
 #[test]
@@ -434,4 +499,59 @@ fn stop_at_limit_policy_matches_the_literal_spec_traces() {
     ] {
         run_case(&limited(file, "stop_at_limit", limit));
     }
+}
+
+/// Every case, through the shipped `pipelines/arm_four_points.toml` (ibvs_law → resolved_rate).
+fn every_case() -> Vec<Case> {
+    vec![
+        tutorial("arm_tut_current.csv", 0.5, 0.04),
+        tutorial("arm_tut_dt002_n300.csv", 0.5, 0.02),
+        tutorial("arm_tut_dt005_n120.csv", 0.5, 0.05),
+        pose2("arm_pose2_current.csv", false),
+        pose2("arm_pose2_mean.csv", true),
+        tutorial("arm_sat_current.csv", 1.5, 0.04),
+        limited("arm_limit_q1min_visp.csv", "stop", (0, false, 20.0)),
+        limited("arm_limit_q3max_visp.csv", "stop", (2, true, 170.0)),
+        limited(
+            "arm_limit_q1min_spec.csv",
+            "stop_at_limit",
+            (0, false, 20.0),
+        ),
+        limited(
+            "arm_limit_q3max_spec.csv",
+            "stop_at_limit",
+            (2, true, 170.0),
+        ),
+    ]
+}
+
+#[test]
+fn shipped_arm_four_points_pipeline_matches_every_visp_arm_trace() {
+    for case in every_case() {
+        let rows = csv(case.file).1.len();
+        let sim = shipped_pipeline(&case, rows);
+        let w = compare(&case, &sim);
+        eprintln!("shipped pipeline, {}: {w:e} rad", case.file);
+    }
+}
+
+#[test]
+fn shipped_defaults_are_the_visp_tutorial() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/arm_four_points.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let model = load_model_from_source(
+        &Source::new("arm_four_points.toml", &text),
+        &LoadOptions::default(),
+        &servoflow::registry(),
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    let mut sim = Simulation::new(model).unwrap();
+    sim.run(&mut |_, _| {}).unwrap();
+    compare(&tutorial("arm_tut_current.csv", 0.5, 0.04), &sim);
+    let e = error_norm(&sim);
+    assert!(
+        (e[149] - 18.49).abs() < 0.005,
+        "‖e‖ at row 149 = {}",
+        e[149]
+    );
 }

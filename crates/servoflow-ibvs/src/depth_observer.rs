@@ -243,7 +243,9 @@ impl Block for DepthObserver {
     }
     fn allocate(&mut self, _: &Setup) -> Result<(), String> {
         let z0 = 1.0 / self.p.initial_depth.clamp(self.p.z_min, self.p.z_max);
-        self.x.iter_mut().for_each(|x| *x = Vector3::new(0.0, 0.0, z0));
+        self.x
+            .iter_mut()
+            .for_each(|x| *x = Vector3::new(0.0, 0.0, z0));
         self.initialised.iter_mut().for_each(|b| *b = false);
         self.excitation.iter_mut().for_each(|c| *c = 0.0);
         Ok(())

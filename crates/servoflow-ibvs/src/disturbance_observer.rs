@@ -10,8 +10,7 @@
 
 use nalgebra::{Vector2, Vector3, Vector6};
 use servoflow_core::{
-    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup,
-    Tick,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::interaction::{
@@ -151,7 +150,11 @@ impl DisturbanceObserver {
     /// v̂ from f and the depths in `zbuf`; the residual r goes to `rbuf`.
     fn estimate(&mut self, f: &[f64]) -> Vector3<f64> {
         for (i, r) in self.rbuf.iter_mut().enumerate() {
-            *r = if self.initialised { f[i] - self.w[i] } else { 0.0 };
+            *r = if self.initialised {
+                f[i] - self.w[i]
+            } else {
+                0.0
+            };
         }
         if self.n == 1 {
             let (fv, r) = (read2(f), read2(&self.rbuf));

@@ -7,8 +7,7 @@
 
 use nalgebra::{Vector2, Vector3};
 use servoflow_core::{
-    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup,
-    Tick,
+    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
 
 use crate::interaction::{ibvs_command, stacked_interaction};
@@ -96,7 +95,10 @@ impl IbvsLaw {
             if p.desired.is_empty() || p.desired.len() % 2 != 0 {
                 return Err(BuildError::param(
                     "desired",
-                    format!("needs 2N numbers (f_u, f_v per point), got {}", p.desired.len()),
+                    format!(
+                        "needs 2N numbers (f_u, f_v per point), got {}",
+                        p.desired.len()
+                    ),
                 ));
             }
             let n = p.desired.len() / 2;
@@ -113,7 +115,11 @@ impl IbvsLaw {
             (p.desired.clone(), p.desired_depth.clone())
         } else {
             let pts = read_points("points", &p.points)?;
-            desired_from_pose(&read_pose("desired_pose", &p.desired_pose)?, &pts, p.focal_px)?
+            desired_from_pose(
+                &read_pose("desired_pose", &p.desired_pose)?,
+                &pts,
+                p.focal_px,
+            )?
         };
         if let Some(z) = z_d.iter().find(|z| !(**z > 0.0)) {
             return Err(BuildError::param(
@@ -136,11 +142,7 @@ impl IbvsLaw {
             2 * n,
             "measured features f = (f_u,1, f_v,1, …) (px)",
         ));
-        let depth = ports.input(Port::vector(
-            "depth",
-            n,
-            "point depths Ẑ_i used in J (m)",
-        ));
+        let depth = ports.input(Port::vector("depth", n, "point depths Ẑ_i used in J (m)"));
         let compensation = ports.input(
             Port::vector(
                 "compensation",
@@ -229,7 +231,9 @@ impl IbvsLaw {
             }
         } else {
             match self.p.interaction {
-                Interaction::Current => stacked_interaction(f, &self.zbuf, self.p.focal_px, &mut self.j),
+                Interaction::Current => {
+                    stacked_interaction(f, &self.zbuf, self.p.focal_px, &mut self.j)
+                }
                 Interaction::Desired => self.j.copy_from_slice(&self.j_d),
                 Interaction::Mean => {
                     stacked_interaction(f, &self.zbuf, self.p.focal_px, &mut self.j);
@@ -241,7 +245,9 @@ impl IbvsLaw {
             if let (true, Some(m)) = (masked, mask) {
                 for (i, vis) in m.iter().enumerate() {
                     if *vis < 0.5 {
-                        self.j[12 * i..12 * i + 12].iter_mut().for_each(|x| *x = 0.0);
+                        self.j[12 * i..12 * i + 12]
+                            .iter_mut()
+                            .for_each(|x| *x = 0.0);
                         self.ke[2 * i] = 0.0;
                         self.ke[2 * i + 1] = 0.0;
                     }

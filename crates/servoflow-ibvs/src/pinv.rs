@@ -245,7 +245,9 @@ mod tests {
         let a: Vec<f64> = (0..48).map(|i| ((i % 24) as f64 * 1.3).sin()).collect();
         check(8, 6, a, true);
         // Wide (4 × 6), full row rank.
-        let w: Vec<f64> = (0..24).map(|i| (i as f64 * 0.9).cos() + 0.1 * i as f64).collect();
+        let w: Vec<f64> = (0..24)
+            .map(|i| (i as f64 * 0.9).cos() + 0.1 * i as f64)
+            .collect();
         check(4, 6, w, true);
         // A singular value just below the threshold is dropped, one just above is kept.
         for (s5, kept) in [(0.5e-6, false), (2e-6, true)] {

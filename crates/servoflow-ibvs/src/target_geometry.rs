@@ -7,7 +7,10 @@ use servoflow_core::BuildError;
 /// Reads `points` (N rows of [x, y, z], m, target frame), checking N ≥ 1 and 3 finite numbers a row.
 pub fn read_points(param: &str, rows: &[Vec<f64>]) -> Result<Vec<Vector3<f64>>, BuildError> {
     if rows.is_empty() {
-        return Err(BuildError::param(param, "needs at least one point [x, y, z]"));
+        return Err(BuildError::param(
+            param,
+            "needs at least one point [x, y, z]",
+        ));
     }
     rows.iter()
         .enumerate()
@@ -58,7 +61,10 @@ pub fn desired_from_pose(
         if !(c.z > 0.0) {
             return Err(BuildError::param(
                 "desired_pose",
-                format!("point {i} is not in front of the camera at the desired pose (Z = {})", c.z),
+                format!(
+                    "point {i} is not in front of the camera at the desired pose (Z = {})",
+                    c.z
+                ),
             ));
         }
         f.push(lambda * c.x / c.z);
@@ -76,7 +82,12 @@ mod tests {
     fn tutorial_desired_pose_gives_the_centred_square() {
         let pts = read_points(
             "points",
-            &[vec![-0.1, -0.1, 0.0], vec![0.1, -0.1, 0.0], vec![0.1, 0.1, 0.0], vec![-0.1, 0.1, 0.0]],
+            &[
+                vec![-0.1, -0.1, 0.0],
+                vec![0.1, -0.1, 0.0],
+                vec![0.1, 0.1, 0.0],
+                vec![-0.1, 0.1, 0.0],
+            ],
         )
         .unwrap();
         let pose = read_pose("desired_pose", &[0.0, 0.0, 0.75, 0.0, 0.0, 0.0]).unwrap();

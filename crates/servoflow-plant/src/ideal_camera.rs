@@ -105,7 +105,10 @@ impl IdealCamera {
         let patch_noise = Normal::new(0.0, p.patch_noise_px)
             .map_err(|e| BuildError::param("patch_noise_px", e.to_string()))?;
         if p.points.is_empty() {
-            return Err(BuildError::param("points", "needs at least one point [x, y, z]"));
+            return Err(BuildError::param(
+                "points",
+                "needs at least one point [x, y, z]",
+            ));
         }
         let mut points = Vec::with_capacity(p.points.len());
         for (i, r) in p.points.iter().enumerate() {
@@ -317,7 +320,11 @@ impl Block for IdealCamera {
         // The points' exact projections: `feature_true` and `depth`, this tick.
         for (i, o) in self.points.iter().enumerate() {
             let (t, _, z) = project_depth(&self.p, &cam, &(target.translation + target_r * o));
-            let (t, z) = if finite { (t, z) } else { ([f64::NAN; 2], f64::NAN) };
+            let (t, z) = if finite {
+                (t, z)
+            } else {
+                ([f64::NAN; 2], f64::NAN)
+            };
             out.vector(self.feature_true)[2 * i..2 * i + 2].copy_from_slice(&t);
             out.vector(self.depth)[i] = z;
         }

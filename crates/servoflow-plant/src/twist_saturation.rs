@@ -68,7 +68,10 @@ impl TwistSaturation {
             &[&input],
         );
         let scale = ports.output(
-            Port::scalar("scale", "the factor s ≤ 1 applied this tick (1: no saturation)"),
+            Port::scalar(
+                "scale",
+                "the factor s ≤ 1 applied this tick (1: no saturation)",
+            ),
             &[&input],
         );
         TwistSaturation {
@@ -115,11 +118,22 @@ mod tests {
     #[test]
     fn whole_twist_scaled_by_the_worst_component() {
         let half_pi = std::f64::consts::FRAC_PI_2;
-        assert_eq!(saturation_scale(&[0.5, -0.9, 0.2, 1.0, 0.0, -1.5], 1.0, half_pi), 1.0);
+        assert_eq!(
+            saturation_scale(&[0.5, -0.9, 0.2, 1.0, 0.0, -1.5], 1.0, half_pi),
+            1.0
+        );
         // vz = −2 m/s (limit 1) and ωx = π (limit π/2): both give 0.5; vx = 1.6 gives 0.625.
-        let s = saturation_scale(&[1.6, 0.0, -2.0, std::f64::consts::PI, 0.0, 0.0], 1.0, half_pi);
+        let s = saturation_scale(
+            &[1.6, 0.0, -2.0, std::f64::consts::PI, 0.0, 0.0],
+            1.0,
+            half_pi,
+        );
         assert!((s - 0.5).abs() < 1e-15);
-        let s = saturation_scale(&[0.0, 0.0, 0.0, 0.0, 0.0, 2.0 * half_pi * 1.25], 1.0, half_pi);
+        let s = saturation_scale(
+            &[0.0, 0.0, 0.0, 0.0, 0.0, 2.0 * half_pi * 1.25],
+            1.0,
+            half_pi,
+        );
         assert!((s - 0.8).abs() < 1e-15);
     }
 }
