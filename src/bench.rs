@@ -17,7 +17,10 @@
 //!   the `servoflow` binary; OpenCV's C++ allocations are invisible to it);
 //! - `render_ms`, `dot_us`, `lk_ms`, `foe_us`, `paper_realtime_factor`: `pipelines/paper.toml`
 //!   (when it exists), per-frame medians from the engine's per-block profile;
-//! - `sweep_runs_per_s`: geometric R1 runs per second on all cores.
+//! - `sweep_runs_per_s`: geometric R1 runs per second on all cores;
+//! - `arm_kinematics_us_per_tick`: the arm's per-tick kinematics on the Viper 850 at the ViSP
+//!   tutorial's start: `fMc(q)`, `cVe·eJe(q)` and the resolved rate `q̇ = (cVe eJe)⁺ν` (issue 14),
+//!   fastest of repeated batches of 100 000 calls.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -84,6 +87,30 @@ pub fn us_per_tick(
         times.push(t0.elapsed().as_secs_f64() * 1e6 / n as f64);
     }
     Ok(times.into_iter().fold(f64::INFINITY, f64::min))
+}
+
+/// µs per tick of the arm kinematics (FK + cVe·eJe + resolved rate, Viper 850), fastest of `reps`
+/// batches of 100 000 calls.
+pub fn arm_kinematics_us_per_tick(reps: usize) -> Result<f64, String> {
+    use servoflow_arm::{resolved_rate, Arm, DampingPolicy, Joints};
+    let arm = Arm::viper850().map_err(|e| e.to_string())?;
+    let policy = DampingPolicy::default();
+    let deg = [
+        41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597,
+    ];
+    let q = Joints::from_fn(|i, _| f64::to_radians(deg[i]));
+    let nu = nalgebra::Vector6::new(0.01, -0.04, -0.06, 0.07, 0.001, 0.5);
+    const N: usize = 100_000;
+    let times = (0..reps.max(1)).map(|_| {
+        let t0 = Instant::now();
+        for _ in 0..N {
+            let (f_m_c, cje) = arm.fmc_cje(std::hint::black_box(&q));
+            let out = resolved_rate(&cje, std::hint::black_box(&nu), &policy);
+            std::hint::black_box((f_m_c, out));
+        }
+        t0.elapsed().as_secs_f64() * 1e6 / N as f64
+    });
+    Ok(times.fold(f64::INFINITY, f64::min))
 }
 
 /// µs per tick of the hand-fused R1 `proposed` loop (fastest of `reps`, as [`us_per_tick`]).
@@ -277,6 +304,11 @@ pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
     m.insert(
         "geometric_proposed_step_us_per_tick".into(),
         json!(us_per_tick(&stepped, Some("stepped"), &[], &reg, reps)?),
+    );
+
+    m.insert(
+        "arm_kinematics_us_per_tick".into(),
+        json!(arm_kinematics_us_per_tick(if quick { 2 } else { 7 })?),
     );
 
     if let Some(count) = ALLOC_COUNTER.get() {

@@ -181,10 +181,12 @@ impl KinematicPlant {
         let target_rotation0 = match p.target_initial_pose.as_slice() {
             [] => None,
             [_, _, _, a, b, c] => Some(UnitQuaternion::from_scaled_axis(Vector3::new(*a, *b, *c))),
-            other => return Err(format!(
+            other => {
+                return Err(format!(
                 "target_initial_pose must be [tx, ty, tz, θux, θuy, θuz] (m, rad), got {} numbers",
                 other.len()
-            )),
+            ))
+            }
         };
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::ZERO;
