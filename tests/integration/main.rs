@@ -12,6 +12,7 @@ mod arm;
 mod cli;
 mod docs;
 mod experiments;
+mod guarded;
 mod kit;
 mod paper;
 mod r1;
