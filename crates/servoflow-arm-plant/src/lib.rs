@@ -7,6 +7,8 @@
 //! singularities. Like `servoflow-plant`, it knows nothing of estimators.
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
+// `!(x < y)` is deliberate: unlike `x >= y` it is also true for NaN, which must be rejected too.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod arm_plant;
 mod links;
