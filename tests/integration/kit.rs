@@ -29,6 +29,10 @@ fn every_shipped_block_passes_the_kit() {
         "white_noise" => "size = 3",
         "lookup_table" => "x = [0.0, 1.0, 2.0]\ny = [0.0, 2.0, -1.0]",
         "switch" => "threshold = 1.0",
+        // The tutorial start, a moving target and a low speed limit so that scaling acts.
+        "arm_plant" => {
+            "target_amplitude = [0.1, 0.1, 0.1]\ntarget_omega = [1.0, 1.0, 1.0]\njoint_velocity_max = 0.3"
+        }
         _ => "",
     }
     };
