@@ -260,7 +260,7 @@ impl RunResult {
     }
 }
 
-fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+pub(crate) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let bad =
         || format!("--shard {s}: expected i/n with 1 ≤ i ≤ n (e.g. --shard 1/4 … --shard 4/4)");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
@@ -632,11 +632,11 @@ fn run_one(
 }
 
 /// Per-seed values of one metric over the cells of a row, and their statistics.
-struct Stats {
-    mean: f64,
-    std: f64,
-    lo: f64,
-    hi: f64,
+pub(crate) struct Stats {
+    pub(crate) mean: f64,
+    pub(crate) std: f64,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
 }
 
 /// The 0.975 quantile of Student's t with `df` degrees of freedom.
@@ -659,7 +659,7 @@ fn t975(df: usize) -> f64 {
 }
 
 /// Mean, sample standard deviation and the 95 % confidence interval of the mean (Student t).
-fn stats(v: &[f64]) -> Stats {
+pub(crate) fn stats(v: &[f64]) -> Stats {
     let n = v.len();
     if n == 0 {
         return Stats {
@@ -690,7 +690,7 @@ fn stats(v: &[f64]) -> Stats {
 }
 
 /// A number with `d` decimals; never `-0.000`; NaN and infinities spelled out.
-fn num(x: f64, d: usize) -> String {
+pub(crate) fn num(x: f64, d: usize) -> String {
     if x.is_nan() {
         return "NaN".into();
     }

@@ -115,6 +115,27 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run a trade-off study: every variant over its own gain sweep × noise levels × seeds.
+    ///
+    /// Writes DIR/study.csv, DIR/study.md, DIR/study.json and one Pareto figure per noise level
+    /// and metric pair (see docs/tradeoffs.md). With --shard i/n, runs every n-th run of the grid
+    /// and writes DIR/study-shard.json for `servoflow merge`.
+    Study {
+        /// Study file (TOML).
+        file: PathBuf,
+        /// Output folder (default runs/<study>-study/; a shard: its shard-I-of-N/ subfolder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_name = "J", value_parser = clap::value_parser!(u64).range(1..=4096))]
+        jobs: Option<u64>,
+        /// Run only slice i of n of the grid (1 ≤ i ≤ n); combine with `servoflow merge`.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<String>,
+        /// Do not show a progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Combine the folders of `ablate --shard i/n` runs into the files one `ablate` would write.
     Merge {
         /// The shard folders (all n of them, any order).
@@ -124,7 +145,8 @@ enum Command {
         #[arg(long, required = true)]
         out: PathBuf,
     },
-    /// Re-draw the figures of a run folder (from signals.csv) or of an ablation folder (runs.json).
+    /// Re-draw the figures of a run folder (from signals.csv), an ablation folder (runs.json) or a
+    /// study folder (study.json).
     Plot {
         /// A `run --out` or `ablate --out` folder.
         #[arg(value_name = "RUN_DIR")]
@@ -298,6 +320,38 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
             outln!("outputs: {}", report.dir.display());
             report_failures(&report.failures)
         }
+        Command::Study {
+            file,
+            out,
+            jobs,
+            shard,
+            quiet,
+        } => {
+            let args = crate::study::StudyArgs {
+                file,
+                out,
+                jobs: jobs.map(|j| j as usize),
+                shard,
+                progress: !quiet && std::io::stderr().is_terminal(),
+            };
+            let report = crate::study::study(&args, reg).map_err(|ablate::Failure(m)| {
+                eprintln!("{m}");
+                1u8
+            })?;
+            out!("{}", report.text);
+            outln!("outputs: {}", report.dir.display());
+            report_failures(&report.failures)
+        }
+        Command::Merge { dirs, out } if dirs.iter().any(|d| crate::study::is_study_shard(d)) => {
+            let (text, failures) =
+                crate::study::merge(&dirs, &out).map_err(|ablate::Failure(m)| {
+                    eprintln!("{m}");
+                    1u8
+                })?;
+            out!("{text}");
+            outln!("outputs: {}", out.display());
+            report_failures(&failures)
+        }
         Command::Merge { dirs, out } => {
             let report = ablate::merge(&dirs, &out).map_err(|ablate::Failure(m)| {
                 eprintln!("{m}");
@@ -310,6 +364,8 @@ fn execute(cli: Cli, reg: &Registry) -> Result<(), u8> {
         Command::Plot { dir } => {
             let r = if dir.join("signals.csv").is_file() {
                 crate::run::plot_run_dir(&dir)
+            } else if crate::study::is_study_dir(&dir) {
+                crate::study::plot_dir(&dir)
             } else if dir.join("runs.json").is_file() {
                 ablate::plot_ablation_dir(&dir)
             } else {

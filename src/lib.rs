@@ -14,6 +14,7 @@ pub mod describe;
 pub mod fused;
 pub mod plot;
 pub mod run;
+pub mod study;
 
 pub use servoflow_core as core;
 

@@ -17,7 +17,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 const W: u32 = 1200;
 
 /// Colour-blind-safe palette (Okabe–Ito), in the order variants are plotted.
@@ -50,12 +50,12 @@ fn register_font() -> Result<(), String> {
     .clone()
 }
 
-fn e2s<E: std::fmt::Debug>(e: E) -> String {
+pub(crate) fn e2s<E: std::fmt::Debug>(e: E) -> String {
     format!("{e:?}")
 }
 
 /// Draws into `path` through a temporary file + rename.
-fn draw_png(
+pub(crate) fn draw_png(
     path: &Path,
     size: (u32, u32),
     f: impl FnOnce(&DrawingArea<BitMapBackend, Shift>) -> Result<(), String>,
@@ -111,7 +111,7 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-fn range(vals: impl Iterator<Item = f64>, zero: bool) -> (f64, f64) {
+pub(crate) fn range(vals: impl Iterator<Item = f64>, zero: bool) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in vals.filter(|v| v.is_finite()) {
         lo = lo.min(v);
@@ -145,7 +145,7 @@ fn thin<T: Copy>(pts: &[T], max: usize) -> Vec<T> {
 }
 
 /// Tick label: shortest of up to 4 decimals, never `-0`.
-fn tick(x: f64) -> String {
+pub(crate) fn tick(x: f64) -> String {
     let mut s = format!("{x:.4}");
     if s.contains('.') {
         s = s.trim_end_matches('0').trim_end_matches('.').to_string();
