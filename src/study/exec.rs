@@ -7,6 +7,7 @@ use rayon::prelude::*;
 use serde_json::{json, Value};
 use servoflow_core::diag::Source;
 use servoflow_core::pipeline::load;
+use servoflow_core::metrics::{Column, MetricResult, MetricSpec, TableRole};
 use servoflow_core::{model, Registry};
 
 use super::grid::StudyPlan;
@@ -64,54 +65,36 @@ impl StudyRun {
     }
 }
 
-/// Every table column a run's summary provides, by its `ablation.csv` name
-/// (`NAME_REDUCTION_UNIT`): the entries of `"metrics": {NAME: {REDUCTION: value}}`, with the unit
-/// the pipeline's `[metrics.NAME]` declares, and the first contract's summary keys
-/// (`error_norm_px` → `error_max_px`, …).
-pub fn summary_columns(summary: &Value, units: &BTreeMap<String, String>) -> BTreeMap<String, f64> {
+/// Every column a metric provides, named as in `ablation.csv` (`NAME_REDUCTION_UNIT`, with `[i]`
+/// per component), for each of its reductions whatever its `table` role: a study may plot a
+/// metric that `ablate` leaves out of its tables.
+pub fn all_columns(spec: &MetricSpec, components: &[usize]) -> Vec<Column> {
+    let mut spec = spec.clone();
+    spec.table = TableRole::Compare;
+    spec.columns = spec.reduce.clone();
+    spec.table_columns(components)
+}
+
+/// The column names a built model declares (every metric, every reduction).
+pub fn model_columns(m: &servoflow_core::Model) -> Vec<String> {
+    m.metrics
+        .iter()
+        .flat_map(|r| all_columns(&r.spec, &r.components))
+        .map(|c| c.name)
+        .collect()
+}
+
+/// The values of a finished run's metrics, by column name (a metric without samples: absent).
+pub fn result_columns(results: &[MetricResult]) -> BTreeMap<String, f64> {
     let mut out = BTreeMap::new();
-    let num = |v: &Value| match v {
-        Value::Number(n) => n.as_f64(),
-        Value::String(s) => s.parse().ok(),
-        _ => None,
-    };
-    if let Some(ms) = summary.get("metrics").and_then(Value::as_object) {
-        for (name, reds) in ms {
-            let unit = units.get(name).map(|u| format!("_{u}")).unwrap_or_default();
-            for (red, v) in reds.as_object().into_iter().flatten() {
-                if let Some(x) = num(v) {
-                    out.insert(format!("{name}_{red}{unit}"), x);
-                }
+    for r in results {
+        for c in all_columns(&r.spec, &r.components) {
+            if let Some(v) = r.get(c.reduction, c.component) {
+                out.insert(c.name, v);
             }
         }
     }
-    // The first contract's keys (interface.md "Output files").
-    let legacy = [
-        ("error_norm_px", "max", "error_max_px"),
-        ("error_norm_px", "mean", "error_mean_px"),
-        ("error_norm_px", "rms", "error_rms_px"),
-        ("depth_error_m", "rms", "depth_error_rms_m"),
-        ("target_velocity_error_mps", "norm_rms", "target_velocity_error_rms_mps"),
-    ];
-    for (key, red, col) in legacy {
-        if let Some(x) = summary.get(key).and_then(|o| o.get(red)).and_then(num) {
-            out.entry(col.to_string()).or_insert(x);
-        }
-    }
     out
-}
-
-/// The units the resolved pipeline declares for its `[metrics.NAME]` tables.
-pub fn metric_units(resolved_toml: &str) -> BTreeMap<String, String> {
-    let Ok(t) = resolved_toml.parse::<toml::Table>() else {
-        return BTreeMap::new();
-    };
-    t.get("metrics")
-        .and_then(|m| m.as_table())
-        .into_iter()
-        .flatten()
-        .filter_map(|(k, v)| Some((k.clone(), v.get("unit")?.as_str()?.to_string())))
-        .collect()
 }
 
 /// Runs run `j` of the plan.
@@ -126,14 +109,13 @@ pub fn run_one(plan: &StudyPlan, j: usize, src: &Source, reg: &Registry) -> Stud
         Ok(m) => m,
         Err(d) => return fail(d.to_string()),
     };
-    let units = metric_units(&servoflow_core::output::resolved_pipeline_toml(&model));
     let write = WriteOptions {
         signals: false,
         plots: false,
     };
     match run_model_with(model, None, &mut |_, _| {}, write) {
         Ok(o) => {
-            let cols = summary_columns(&o.summary, &units);
+            let cols = result_columns(&o.sim.metrics().results());
             StudyRun {
                 index: j,
                 completed: o.error.is_none(),

@@ -136,21 +136,16 @@ fn check_names(def: &StudyDef, psrc: &Source) -> Vec<Diagnostic> {
     errors
 }
 
-/// Every row must load and build, and every metric column must come out of each variant (a
-/// two-tick run of its first row tells which columns it has).
+/// Every row must load and build, and every metric column must be declared by at least one
+/// variant (a variant may lack one: classical has no estimate, so no estimate noise).
 fn check_rows(def: &StudyDef, plan: &StudyPlan, psrc: &Source, reg: &Registry) -> Vec<String> {
     let mut errors: Vec<String> = vec![];
-    let mut seen_variant = vec![false; plan.variants.len()];
     let mut produced = vec![false; def.metrics.len()];
     let mut available: Vec<String> = vec![];
     for r in 0..plan.rows.len() {
         let opts = plan.load_options(r * plan.seeds as usize);
         let vname = &plan.variants[plan.rows[r].variant].name;
-        let built = load(psrc, &opts).and_then(|mut d| {
-            d.run.ticks = d.run.ticks.min(2);
-            d.run.duration = d.run.ticks as f64 * d.run.dt;
-            model::build(d, reg)
-        });
+        let built = load(psrc, &opts).and_then(|d| model::build(d, reg));
         let m = match built {
             Ok(m) => m,
             Err(d) => {
@@ -165,28 +160,14 @@ fn check_rows(def: &StudyDef, plan: &StudyPlan, psrc: &Source, reg: &Registry) -
                 continue;
             }
         };
-        let vi = plan.rows[r].variant;
-        if std::mem::replace(&mut seen_variant[vi], true) {
-            continue;
+        let have = exec::model_columns(&m);
+        for (mi, c) in def.metrics.iter().enumerate() {
+            produced[mi] |= have.contains(c);
         }
-        let units = exec::metric_units(&servoflow_core::output::resolved_pipeline_toml(&m));
-        let quiet = crate::run::WriteOptions {
-            signals: false,
-            plots: false,
-        };
-        match crate::run::run_model_with(m, None, &mut |_, _| {}, quiet) {
-            Ok(o) => {
-                let have = exec::summary_columns(&o.summary, &units);
-                for (mi, m) in def.metrics.iter().enumerate() {
-                    produced[mi] |= have.contains_key(m);
-                }
-                for k in have.into_keys() {
-                    if !available.contains(&k) {
-                        available.push(k);
-                    }
-                }
+        for k in have {
+            if !available.contains(&k) {
+                available.push(k);
             }
-            Err(e) => errors.push(format!("{}: [variants.{vname}]: {e}", def.source.name)),
         }
     }
     if !errors.is_empty() {
