@@ -15,3 +15,4 @@ mod kit;
 mod metrics;
 mod paper;
 mod r1;
+mod study;
