@@ -245,7 +245,7 @@ pub fn study(args: &StudyArgs, reg: &Registry) -> Result<StudyReport, Failure> {
         .collect();
     std::fs::create_dir_all(&dir)
         .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
-    let bar = progress(args.progress, indices.len() as u64);
+    let bar = crate::run::progress_bar(args.progress, indices.len() as u64, "runs");
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -263,17 +263,4 @@ pub fn study(args: &StudyArgs, reg: &Registry) -> Result<StudyReport, Failure> {
         dir,
         failures,
     })
-}
-
-fn progress(show: bool, len: u64) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let b = indicatif::ProgressBar::new(len);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{spinner} {bar:40} {pos}/{len} runs ({elapsed} elapsed, {eta} left)",
-    ) {
-        b.set_style(style);
-    }
-    b
 }

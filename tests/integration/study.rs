@@ -74,11 +74,17 @@ fn row(csv: &str, variant: &str, col: &str, val: &str, sigma: &str) -> Vec<(Stri
         .map(|l| l.split(',').collect::<Vec<_>>())
         .find(|c| c[0] == variant && c[ci] == val && c[ni] == sigma)
         .unwrap_or_else(|| panic!("no row {variant} {col}={val} σ={sigma} in\n{csv}"));
-    head.iter().map(|h| h.to_string()).zip(cells.into_iter().map(str::to_string)).collect()
+    head.iter()
+        .map(|h| h.to_string())
+        .zip(cells.into_iter().map(str::to_string))
+        .collect()
 }
 
 fn cell(r: &[(String, String)], name: &str) -> String {
-    r.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone()).unwrap()
+    r.iter()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v.clone())
+        .unwrap()
 }
 
 #[test]
@@ -86,38 +92,84 @@ fn study_at_zero_noise_equals_the_single_runs_and_is_deterministic() {
     let d = scratch("main");
     let study = small_study(&d);
     let (s, a, b) = (study.display().to_string(), d.join("j1"), d.join("j2"));
-    ok(&["study", &s, "--out", &a.display().to_string(), "--jobs", "1", "--quiet"]);
-    ok(&["study", &s, "--out", &b.display().to_string(), "--jobs", "2", "--quiet"]);
+    ok(&[
+        "study",
+        &s,
+        "--out",
+        &a.display().to_string(),
+        "--jobs",
+        "1",
+        "--quiet",
+    ]);
+    ok(&[
+        "study",
+        &s,
+        "--out",
+        &b.display().to_string(),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]);
     let csv = read(&a.join("study.csv"));
     assert!(csv.starts_with(
         "variant,dob_bandwidth,ibvs_gain,pixel_noise,seeds,error_mean_px,error_mean_px_std,error_mean_px_ci95,"
     ));
     assert_eq!(csv.lines().count(), 1 + (2 + 2 + 1) * 2, "{csv}");
     for f in ["study.csv", "study.md", "study.json"] {
-        assert_eq!(read(&a.join(f)), read(&b.join(f)), "{f} differs across --jobs");
+        assert_eq!(
+            read(&a.join(f)),
+            read(&b.join(f)),
+            "{f} differs across --jobs"
+        );
     }
     for p in [a.join("pareto_error_mean_px_vs_command_roughness_rms_mps2_pixel_noise=0.5.png")] {
-        assert!(std::fs::metadata(&p).map(|m| m.len() > 10_000).unwrap_or(false), "{}", p.display());
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 10_000)
+                .unwrap_or(false),
+            "{}",
+            p.display()
+        );
     }
 
     // σ = 0: each point is the single run, to the printed digit (6 decimals).
-    for (variant, col, val) in [("proposed", "dob_bandwidth", "5"), ("classical", "ibvs_gain", "2")] {
+    for (variant, col, val) in [
+        ("proposed", "dob_bandwidth", "5"),
+        ("classical", "ibvs_gain", "2"),
+    ] {
         let run = d.join(format!("run-{variant}"));
         ok(&[
-            "run", "pipelines/r1.toml", "--variant", variant, "--set", &format!("{col}={val}"),
-            "--out", &run.display().to_string(), "--quiet",
+            "run",
+            "pipelines/r1.toml",
+            "--variant",
+            variant,
+            "--set",
+            &format!("{col}={val}"),
+            "--out",
+            &run.display().to_string(),
+            "--quiet",
         ]);
-        let summary: serde_json::Value = serde_json::from_str(&read(&run.join("summary.json"))).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&read(&run.join("summary.json"))).unwrap();
         let mean = summary["error_norm_px"]["mean"].as_f64().unwrap();
-        let rough = summary["metrics"]["command_roughness"]["rms"].as_f64().unwrap();
+        let rough = summary["metrics"]["command_roughness"]["rms"]
+            .as_f64()
+            .unwrap();
         let r = row(&csv, variant, col, val, "0.0");
         assert_eq!(cell(&r, "error_mean_px"), format!("{mean:.6}"));
         assert_eq!(cell(&r, "error_mean_px_std"), "0.000000");
-        assert_eq!(cell(&r, "command_roughness_rms_mps2"), format!("{rough:.6}"));
+        assert_eq!(
+            cell(&r, "command_roughness_rms_mps2"),
+            format!("{rough:.6}")
+        );
         if variant == "proposed" {
             assert!(cell(&r, "error_mean_px").starts_with("6.7581"), "{r:?}");
         } else {
-            assert_eq!(cell(&r, "estimate_noise_rms_mps"), "", "classical has no estimate");
+            assert_eq!(
+                cell(&r, "estimate_noise_rms_mps"),
+                "",
+                "classical has no estimate"
+            );
         }
     }
     // Under noise, the rows vary across seeds and h = 5 has a rougher command than h = 2.
@@ -132,16 +184,41 @@ fn study_at_zero_noise_equals_the_single_runs_and_is_deterministic() {
     let shards: Vec<String> = (1..=3)
         .map(|i| {
             let out = d.join(format!("shard{i}")).display().to_string();
-            ok(&["study", &s, "--shard", &format!("{i}/3"), "--out", &out, "--quiet"]);
+            ok(&[
+                "study",
+                &s,
+                "--shard",
+                &format!("{i}/3"),
+                "--out",
+                &out,
+                "--quiet",
+            ]);
             out
         })
         .collect();
     let m = d.join("merged");
-    ok(&["merge", &shards[2], &shards[0], &shards[1], "--out", &m.display().to_string()]);
+    ok(&[
+        "merge",
+        &shards[2],
+        &shards[0],
+        &shards[1],
+        "--out",
+        &m.display().to_string(),
+    ]);
     for f in ["study.csv", "study.md", "study.json"] {
-        assert_eq!(read(&a.join(f)), read(&m.join(f)), "{f} differs when merged from shards");
+        assert_eq!(
+            read(&a.join(f)),
+            read(&m.join(f)),
+            "{f} differs when merged from shards"
+        );
     }
-    let (code, _, e) = servoflow(&["merge", &shards[0], &shards[1], "--out", &m.display().to_string()]);
+    let (code, _, e) = servoflow(&[
+        "merge",
+        &shards[0],
+        &shards[1],
+        "--out",
+        &m.display().to_string(),
+    ]);
     assert_eq!(code, 1, "a missing shard is refused");
     assert!(e.contains("missing"), "{e}");
 
@@ -187,9 +264,15 @@ fn bad_study_files_exit_1_with_their_position() {
         let ps = p.display().to_string();
         let (code, _, e) = servoflow(&["study", &ps, "--out", &d.join("o").display().to_string()]);
         assert_eq!(code, 1, "case {i}: {e}");
-        assert!(e.contains(&format!("{ps}{pos}")), "case {i}: expected {pos} in\n{e}");
+        assert!(
+            e.contains(&format!("{ps}{pos}")),
+            "case {i}: expected {pos} in\n{e}"
+        );
         assert!(e.contains(msg), "case {i}: expected `{msg}` in\n{e}");
-        assert!(!d.join("o").join("study.csv").exists(), "case {i} wrote a table");
+        assert!(
+            !d.join("o").join("study.csv").exists(),
+            "case {i} wrote a table"
+        );
     }
     let _ = std::fs::remove_dir_all(&d);
 }
