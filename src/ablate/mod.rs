@@ -27,9 +27,9 @@ mod table;
 
 pub use exec::RunResult;
 pub use figures::plot_ablation_dir;
+pub(crate) use grid::parse_shard;
 pub use grid::{default_out_dir, parse_sweep, Plan, Sweep};
 pub use merge::{merge, MergeReport};
-pub(crate) use grid::parse_shard;
 pub(crate) use stats::{num, stats};
 
 /// What `ablate` was asked to do (the command line, parsed).
@@ -102,6 +102,8 @@ pub struct AblateReport {
     pub dir: PathBuf,
     /// Runs that failed (their messages).
     pub failures: Vec<String>,
+    /// The text of `ablation.csv` (or `sweep.csv`) as written; `None` for a shard.
+    pub csv: Option<String>,
 }
 
 /// Runs `servoflow ablate`.
@@ -160,13 +162,15 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
             ),
             dir,
             failures,
+            csv: None,
         });
     }
-    let text = table::write_outputs(&plan, &results, &stage)?;
+    let (text, csv) = table::write_outputs(&plan, &results, &stage)?;
     commit(staged, &dir)?;
     Ok(AblateReport {
         text,
         dir,
         failures,
+        csv: Some(csv),
     })
 }

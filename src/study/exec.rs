@@ -6,8 +6,8 @@ use std::collections::BTreeMap;
 use rayon::prelude::*;
 use serde_json::{json, Value};
 use servoflow_core::diag::Source;
-use servoflow_core::pipeline::load;
 use servoflow_core::metrics::{Column, MetricResult, MetricSpec, TableRole};
+use servoflow_core::pipeline::load;
 use servoflow_core::{model, Registry};
 
 use super::grid::StudyPlan;
@@ -58,7 +58,11 @@ impl StudyRun {
             values: plan
                 .metrics
                 .iter()
-                .map(|k| vals.get(k).and_then(|x| x.as_str()).and_then(|s| s.parse().ok()))
+                .map(|k| {
+                    vals.get(k)
+                        .and_then(|x| x.as_str())
+                        .and_then(|s| s.parse().ok())
+                })
                 .collect(),
             message: v.get("message").and_then(Value::as_str).map(str::to_string),
         })

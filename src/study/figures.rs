@@ -29,7 +29,11 @@ impl Axis {
         if log {
             let (a, b) = (min.log10(), max.log10());
             let pad = (b - a) * 0.06;
-            Axis { log, lo: a - pad, hi: b + pad }
+            Axis {
+                log,
+                lo: a - pad,
+                hi: b + pad,
+            }
         } else {
             let (lo, hi) = range(fin.into_iter(), false);
             Axis { log, lo, hi }
@@ -67,7 +71,13 @@ pub fn figure_name(plan: &StudyPlan, pair: usize, level: usize) -> String {
     let lvl: String = plan
         .level_label(level)
         .chars()
-        .map(|c| if c.is_ascii_alphanumeric() || "._-=".contains(c) { c } else { '_' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-=".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
         .collect();
     format!("pareto_{y}_vs_{x}_{lvl}.png")
 }
@@ -162,14 +172,21 @@ fn pareto_figure(
             stair.push(*p);
         }
         chart
-            .draw_series(DashedLineSeries::new(stair, 8, 6, BLACK.mix(0.6).stroke_width(2)))
+            .draw_series(DashedLineSeries::new(
+                stair,
+                8,
+                6,
+                BLACK.mix(0.6).stroke_width(2),
+            ))
             .map_err(e2s)?
             .label("Pareto front")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
         for (vi, v) in plan.variants.iter().enumerate() {
             let mine: Vec<&&Row> = at
                 .iter()
-                .filter(|r| plan.rows[r.row].variant == vi && pt(r).0.is_finite() && pt(r).1.is_finite())
+                .filter(|r| {
+                    plan.rows[r.row].variant == vi && pt(r).0.is_finite() && pt(r).1.is_finite()
+                })
                 .collect();
             if mine.is_empty() {
                 continue;
@@ -181,25 +198,47 @@ fn pareto_figure(
                 };
                 let (px, py) = pt(r);
                 let bars = [
-                    vec![(ax.at(cx.mean - cx.ci95), py), (ax.at(cx.mean + cx.ci95), py)],
-                    vec![(px, ay.at(cy.mean - cy.ci95)), (px, ay.at(cy.mean + cy.ci95))],
+                    vec![
+                        (ax.at(cx.mean - cx.ci95), py),
+                        (ax.at(cx.mean + cx.ci95), py),
+                    ],
+                    vec![
+                        (px, ay.at(cy.mean - cy.ci95)),
+                        (px, ay.at(cy.mean + cy.ci95)),
+                    ],
                 ];
                 chart
-                    .draw_series(bars.into_iter().map(|b| PathElement::new(b, c.mix(0.7).stroke_width(2))))
+                    .draw_series(
+                        bars.into_iter()
+                            .map(|b| PathElement::new(b, c.mix(0.7).stroke_width(2))),
+                    )
                     .map_err(e2s)?;
             }
             chart
-                .draw_series(LineSeries::new(mine.iter().map(|r| pt(r)), c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    mine.iter().map(|r| pt(r)),
+                    c.stroke_width(2),
+                ))
                 .map_err(e2s)?
                 .label(&v.label)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
+                });
             chart
                 .draw_series(mine.iter().map(|r| {
                     let on = front.contains(&r.row);
                     let p = pt(r);
                     EmptyElement::at(p)
                         + Circle::new((0, 0), 5, c.filled())
-                        + Circle::new((0, 0), 9, if on { BLACK.stroke_width(2) } else { TRANSPARENT.stroke_width(0) })
+                        + Circle::new(
+                            (0, 0),
+                            9,
+                            if on {
+                                BLACK.stroke_width(2)
+                            } else {
+                                TRANSPARENT.stroke_width(0)
+                            },
+                        )
                         + Text::new(
                             point_text(plan, r.row),
                             (8, -8),

@@ -132,14 +132,22 @@ impl StudyPlan {
                     bound: v.bound,
                 })
                 .collect(),
-            sets: def.sets.iter().map(|(k, v, _)| (k.clone(), v.clone())).collect(),
+            sets: def
+                .sets
+                .iter()
+                .map(|(k, v, _)| (k.clone(), v.clone()))
+                .collect(),
             sweep_params,
             noise_params: def.noise.iter().map(|n| n.param.clone()).collect(),
             levels,
             seed,
             seeds: def.seeds,
             metrics: def.metrics.clone(),
-            plots: def.plots.iter().map(|p| (p.x.clone(), p.y.clone())).collect(),
+            plots: def
+                .plots
+                .iter()
+                .map(|p| (p.x.clone(), p.y.clone()))
+                .collect(),
             rows,
         }
     }

@@ -94,7 +94,10 @@ fn check_names(def: &StudyDef, psrc: &Source) -> Vec<Diagnostic> {
         if let Some(pv) = &v.pipeline_variant {
             if !file_variants.contains(pv) {
                 let what = if file_variants.is_empty() {
-                    format!("{} declares no [variants.*] (use `variant = \"base\"`)", psrc.name)
+                    format!(
+                        "{} declares no [variants.*] (use `variant = \"base\"`)",
+                        psrc.name
+                    )
                 } else {
                     format!(
                         "{} has no variant `{pv}`{}",
@@ -149,8 +152,11 @@ fn check_rows(def: &StudyDef, plan: &StudyPlan, psrc: &Source, reg: &Registry) -
         let m = match built {
             Ok(m) => m,
             Err(d) => {
-                let sets: Vec<String> =
-                    plan.sets_of(r).iter().map(|(k, v)| format!("{k}={v}")).collect();
+                let sets: Vec<String> = plan
+                    .sets_of(r)
+                    .iter()
+                    .map(|(k, v)| format!("{k}={v}"))
+                    .collect();
                 for e in d.0 {
                     let line = format!("{e} [study variant {vname}, {}]", sets.join(" "));
                     if !errors.contains(&line) {
@@ -198,7 +204,11 @@ fn check_rows(def: &StudyDef, plan: &StudyPlan, psrc: &Source, reg: &Registry) -
 fn metric_span(def: &StudyDef, mi: usize) -> usize {
     doc::parse(&def.source)
         .ok()
-        .and_then(|r| r.get("metrics").and_then(|m| m.as_array()).and_then(|a| a.get(mi).map(|n| n.span.start)))
+        .and_then(|r| {
+            r.get("metrics")
+                .and_then(|m| m.as_array())
+                .and_then(|a| a.get(mi).map(|n| n.span.start))
+        })
         .unwrap_or(0)
 }
 
@@ -210,7 +220,13 @@ pub fn plan_of(file: &Path, reg: &Registry) -> Result<(StudyPlan, Source), Failu
             def.source
                 .diag(
                     def.pipeline_span.start,
-                    format!("cannot read the pipeline: {}", d.0.iter().map(|e| e.message.clone()).collect::<Vec<_>>().join("; ")),
+                    format!(
+                        "cannot read the pipeline: {}",
+                        d.0.iter()
+                            .map(|e| e.message.clone())
+                            .collect::<Vec<_>>()
+                            .join("; ")
+                    ),
                 )
                 .to_string(),
         )

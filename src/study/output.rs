@@ -68,7 +68,11 @@ fn doc_of(kind: &str, plan: &StudyPlan, runs: &[StudyRun], shard: Option<(u64, u
 pub fn write_study(dir: &Path, plan: &StudyPlan, runs: &[StudyRun]) -> Result<String, Failure> {
     let rows = rows(plan, runs);
     let md = study_md(plan, &rows);
-    write(dir, STUDY_JSON, doc_of("servoflow_study", plan, runs, None).as_bytes())?;
+    write(
+        dir,
+        STUDY_JSON,
+        doc_of("servoflow_study", plan, runs, None).as_bytes(),
+    )?;
     write(dir, "study.csv", study_csv(plan, &rows).as_bytes())?;
     write(dir, "study.md", md.as_bytes())?;
     draw_all(dir, plan, &rows).map_err(Failure)?;
@@ -82,7 +86,11 @@ pub fn write_shard(
     (i, n): (u64, u64),
     runs: &[StudyRun],
 ) -> Result<String, Failure> {
-    write(dir, SHARD_JSON, doc_of("servoflow_study_shard", plan, runs, Some((i, n))).as_bytes())?;
+    write(
+        dir,
+        SHARD_JSON,
+        doc_of("servoflow_study_shard", plan, runs, Some((i, n))).as_bytes(),
+    )?;
     Ok(format!(
         "shard {i}/{n}: {} of the {} runs; merge the {n} shard folders with `servoflow merge DIR... --out DIR`\n",
         runs.len(),
@@ -116,7 +124,12 @@ fn read(path: &Path, kind: &str) -> Result<(StudyPlan, Vec<StudyRun>, Value), St
 pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let (plan, runs, _) = read(&dir.join(STUDY_JSON), "servoflow_study")?;
     if runs.len() != plan.len() {
-        return Err(format!("{}: {} runs, the plan has {}", dir.display(), runs.len(), plan.len()));
+        return Err(format!(
+            "{}: {} runs, the plan has {}",
+            dir.display(),
+            runs.len(),
+            plan.len()
+        ));
     }
     draw_all(dir, &plan, &rows(&plan, &runs))
 }
@@ -126,8 +139,12 @@ pub fn plot_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(String, Vec<String>), Failure> {
     let mut shards: Vec<(PathBuf, StudyPlan, u64, u64, Vec<StudyRun>)> = vec![];
     for d in dirs {
-        let (plan, runs, v) = read(&d.join(SHARD_JSON), "servoflow_study_shard").map_err(Failure)?;
-        let (i, n) = (v["shard"][0].as_u64().unwrap_or(0), v["shard"][1].as_u64().unwrap_or(0));
+        let (plan, runs, v) =
+            read(&d.join(SHARD_JSON), "servoflow_study_shard").map_err(Failure)?;
+        let (i, n) = (
+            v["shard"][0].as_u64().unwrap_or(0),
+            v["shard"][1].as_u64().unwrap_or(0),
+        );
         shards.push((d.clone(), plan, i, n, runs));
     }
     let (first_dir, plan, _, n, _) = shards
@@ -144,7 +161,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(String, Vec<String>), Fail
             )));
         }
         if *i == 0 || *i > n {
-            return Err(Failure(format!("merge: {}: shard {i}/{n} is out of range", d.display())));
+            return Err(Failure(format!(
+                "merge: {}: shard {i}/{n} is out of range",
+                d.display()
+            )));
         }
         if let Some(prev) = have[*i as usize - 1].replace(d.clone()) {
             let prev: PathBuf = prev;
@@ -160,7 +180,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<(String, Vec<String>), Fail
         .map(|i| i.to_string())
         .collect();
     if !missing.is_empty() {
-        return Err(Failure(format!("merge: shard(s) {} of {n} missing", missing.join(", "))));
+        return Err(Failure(format!(
+            "merge: shard(s) {} of {n} missing",
+            missing.join(", ")
+        )));
     }
     let mut runs: Vec<StudyRun> = shards.into_iter().flat_map(|s| s.4).collect();
     runs.sort_by_key(|r| r.index);

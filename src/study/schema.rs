@@ -134,7 +134,10 @@ impl Cx<'_> {
     fn table<'n>(&mut self, n: &'n Node, what: &str) -> Option<&'n Vec<(doc::Key, Node)>> {
         let t = n.as_table();
         if t.is_none() {
-            self.err(&n.span, format!("{what} must be a table, not {}", n.a_type_name()));
+            self.err(
+                &n.span,
+                format!("{what} must be a table, not {}", n.a_type_name()),
+            );
         }
         t
     }
@@ -170,18 +173,28 @@ impl Cx<'_> {
             let Some(items) = v.as_array() else {
                 self.err(
                     &v.span,
-                    format!("{what}: `{}` must be a list of values, not {}", k.name, v.a_type_name()),
+                    format!(
+                        "{what}: `{}` must be a list of values, not {}",
+                        k.name,
+                        v.a_type_name()
+                    ),
                 );
                 continue;
             };
             if items.is_empty() {
-                self.err(&v.span, format!("{what}: the list of `{}` is empty", k.name));
+                self.err(
+                    &v.span,
+                    format!("{what}: the list of `{}` is empty", k.name),
+                );
                 continue;
             }
             let values: Vec<String> = items.iter().map(value_text).collect();
             for (i, x) in values.iter().enumerate() {
                 if values[..i].contains(x) {
-                    self.err(&items[i].span, format!("{what}: `{}` lists {x} twice", k.name));
+                    self.err(
+                        &items[i].span,
+                        format!("{what}: `{}` lists {x} twice", k.name),
+                    );
                 }
             }
             out.push(ParamList {
@@ -235,16 +248,29 @@ pub fn parse_study(src: Source, dir: &Path) -> Result<StudyDef, Diagnostics> {
         Some(n) => cx.count(n, "seeds", 1).unwrap_or(1),
         None => 1,
     };
-    let first_seed = root.get("first_seed").and_then(|n| cx.count(n, "first_seed", 0));
+    let first_seed = root
+        .get("first_seed")
+        .and_then(|n| cx.count(n, "first_seed", 0));
     if let Some(f) = first_seed {
         if f.checked_add(seeds - 1).is_none() {
-            cx.err(&root.get("first_seed").map(|n| n.span.clone()).unwrap_or(0..0),
-                "first_seed + seeds − 1 overflows a 64-bit integer");
+            cx.err(
+                &root
+                    .get("first_seed")
+                    .map(|n| n.span.clone())
+                    .unwrap_or(0..0),
+                "first_seed + seeds − 1 overflows a 64-bit integer",
+            );
         }
     }
-    let sets = root.get("set").map(|n| cx.sets(n, "`set`")).unwrap_or_default();
+    let sets = root
+        .get("set")
+        .map(|n| cx.sets(n, "`set`"))
+        .unwrap_or_default();
     let metrics = metrics_of(&mut cx, &root);
-    let noise = root.get("noise").map(|n| cx.lists(n, "[noise]")).unwrap_or_default();
+    let noise = root
+        .get("noise")
+        .map(|n| cx.lists(n, "[noise]"))
+        .unwrap_or_default();
     if let Some(first) = noise.first() {
         for n in &noise[1..] {
             if n.values.len() != first.values.len() {
@@ -282,17 +308,25 @@ pub fn parse_study(src: Source, dir: &Path) -> Result<StudyDef, Diagnostics> {
 
 fn metrics_of(cx: &mut Cx, root: &Node) -> Vec<String> {
     let Some(n) = root.get("metrics") else {
-        cx.err(&(0..0), "the study file names no `metrics = [\"COLUMN\", …]`");
+        cx.err(
+            &(0..0),
+            "the study file names no `metrics = [\"COLUMN\", …]`",
+        );
         return vec![];
     };
     let Some(items) = n.as_array().filter(|a| !a.is_empty()) else {
-        cx.err(&n.span, "`metrics` must be a non-empty list of column names (e.g. \"error_mean_px\")");
+        cx.err(
+            &n.span,
+            "`metrics` must be a non-empty list of column names (e.g. \"error_mean_px\")",
+        );
         return vec![];
     };
     let mut out: Vec<String> = vec![];
     for it in items {
         match it.as_str() {
-            Some(s) if out.iter().any(|o| o == s) => cx.err(&it.span, format!("`{s}` is listed twice")),
+            Some(s) if out.iter().any(|o| o == s) => {
+                cx.err(&it.span, format!("`{s}` is listed twice"))
+            }
             Some(s) => out.push(s.to_string()),
             None => cx.err(&it.span, "a metric column must be a string"),
         }
@@ -326,8 +360,15 @@ fn variants_of(cx: &mut Cx, root: &Node) -> Vec<StudyVariant> {
             },
             None => Some(k.name.clone()),
         };
-        let label = v.get("label").and_then(Node::as_str).unwrap_or(&k.name).to_string();
-        let sweep = v.get("sweep").map(|s| cx.lists(s, &format!("{what} sweep"))).unwrap_or_default();
+        let label = v
+            .get("label")
+            .and_then(Node::as_str)
+            .unwrap_or(&k.name)
+            .to_string();
+        let sweep = v
+            .get("sweep")
+            .map(|s| cx.lists(s, &format!("{what} sweep")))
+            .unwrap_or_default();
         let sets = v
             .get("set")
             .map(|s| cx.sets(s, &format!("{what} set")))
@@ -366,7 +407,10 @@ fn plots_of(cx: &mut Cx, root: &Node, metrics: &[String]) -> Vec<PlotPair> {
         return vec![];
     };
     let Some(items) = n.as_array() else {
-        cx.err(&n.span, "`plot` must be an array of tables ([[plot]] with x and y)");
+        cx.err(
+            &n.span,
+            "`plot` must be an array of tables ([[plot]] with x and y)",
+        );
         return vec![];
     };
     let mut out = vec![];
@@ -393,7 +437,10 @@ fn plots_of(cx: &mut Cx, root: &Node, metrics: &[String]) -> Vec<PlotPair> {
                     None
                 }
                 None => {
-                    cx.err(&v.span, format!("[[plot]] `{a}` must be a metric column (a string)"));
+                    cx.err(
+                        &v.span,
+                        format!("[[plot]] `{a}` must be a metric column (a string)"),
+                    );
                     None
                 }
             }

@@ -176,13 +176,18 @@ pub fn study_md(plan: &StudyPlan, rows: &[Row]) -> String {
         plan.seed
     );
     if !plan.plots.is_empty() {
-        out += "\nPareto fronts (both metrics minimised; `*N` marks a row on the front of pair N):\n";
+        out +=
+            "\nPareto fronts (both metrics minimised; `*N` marks a row on the front of pair N):\n";
         for (i, (x, y)) in plan.plots.iter().enumerate() {
             let _ = writeln!(out, "{}. `{y}` against `{x}`", i + 1);
         }
     }
     for level in 0..plan.levels.len() {
-        let _ = write!(out, "\n## {}\n\n| variant | point |", plan.level_label(level));
+        let _ = write!(
+            out,
+            "\n## {}\n\n| variant | point |",
+            plan.level_label(level)
+        );
         for m in &plan.metrics {
             let _ = write!(out, " {m} |");
         }
@@ -236,7 +241,14 @@ mod tests {
 
     #[test]
     fn front_keeps_the_non_dominated_points_sorted_by_x() {
-        let pts = [(1.0, 5.0), (2.0, 2.0), (3.0, 3.0), (4.0, 1.0), (2.0, 2.0), (f64::NAN, 0.0)];
+        let pts = [
+            (1.0, 5.0),
+            (2.0, 2.0),
+            (3.0, 3.0),
+            (4.0, 1.0),
+            (2.0, 2.0),
+            (f64::NAN, 0.0),
+        ];
         // (3, 3) is dominated by (2, 2); the two equal (2, 2) do not dominate each other.
         assert_eq!(pareto_front(&pts), vec![0, 1, 4, 3]);
         assert!(pareto_front(&[]).is_empty());
