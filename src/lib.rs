@@ -15,6 +15,7 @@ pub mod fused;
 pub mod fused_guarded;
 pub mod plot;
 pub mod run;
+pub mod study;
 
 pub use servoflow_core as core;
 

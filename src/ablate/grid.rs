@@ -130,7 +130,7 @@ pub(super) fn fnv_bytes(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
-pub(super) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+pub(crate) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let bad =
         || format!("--shard {s}: expected i/n with 1 ≤ i ≤ n (e.g. --shard 1/4 … --shard 4/4)");
     let (i, n) = s.split_once('/').ok_or_else(bad)?;

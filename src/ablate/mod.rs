@@ -27,8 +27,10 @@ mod table;
 
 pub use exec::RunResult;
 pub use figures::plot_ablation_dir;
+pub(crate) use grid::parse_shard;
 pub use grid::{default_out_dir, parse_sweep, Plan, Sweep};
 pub use merge::{merge, MergeReport};
+pub(crate) use stats::{num, stats};
 
 /// What `ablate` was asked to do (the command line, parsed).
 #[derive(Clone, Debug, Default)]

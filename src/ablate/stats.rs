@@ -2,11 +2,11 @@
 //! fixed-decimal number format of every table.
 
 /// Per-seed values of one metric over the cells of a row, and their statistics.
-pub(super) struct Stats {
-    pub(super) mean: f64,
-    pub(super) std: f64,
-    pub(super) lo: f64,
-    pub(super) hi: f64,
+pub(crate) struct Stats {
+    pub(crate) mean: f64,
+    pub(crate) std: f64,
+    pub(crate) lo: f64,
+    pub(crate) hi: f64,
 }
 
 /// The 0.975 quantile of Student's t with `df` degrees of freedom.
@@ -29,7 +29,7 @@ pub(super) fn t975(df: usize) -> f64 {
 }
 
 /// Mean, sample standard deviation and the 95 % confidence interval of the mean (Student t).
-pub(super) fn stats(v: &[f64]) -> Stats {
+pub(crate) fn stats(v: &[f64]) -> Stats {
     let n = v.len();
     if n == 0 {
         return Stats {
@@ -60,7 +60,7 @@ pub(super) fn stats(v: &[f64]) -> Stats {
 }
 
 /// A number with `d` decimals; never `-0.000`; NaN and infinities spelled out.
-pub(super) fn num(x: f64, d: usize) -> String {
+pub(crate) fn num(x: f64, d: usize) -> String {
     if x.is_nan() {
         return "NaN".into();
     }

@@ -21,3 +21,4 @@ mod paper;
 mod r1;
 mod reliability;
 mod std_blocks;
+mod study;
