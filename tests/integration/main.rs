@@ -9,6 +9,7 @@ static ALLOC: servoflow_core::alloc_count::CountingAllocator =
 
 mod alloc;
 mod cli;
+mod doc_commands;
 mod docs;
 mod experiments;
 mod guarded;

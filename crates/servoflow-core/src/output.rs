@@ -61,9 +61,11 @@ pub fn summary_json(
     let mut m = Map::new();
     m.insert("samples".into(), json!(sim.k()));
     m.insert("completed".into(), json!(completed));
-    if let Some(v) = &def.variant {
-        m.insert("variant".into(), json!(v));
-    }
+    // `base` for the base pipeline, as in the default run folder `runs/<stem>-base/`.
+    m.insert(
+        "variant".into(),
+        json!(def.variant.as_deref().unwrap_or("base")),
+    );
     m.insert("seed".into(), json!(def.run.seed));
     m.insert("dt_s".into(), json!(def.run.dt));
     sim.metrics().to_json(&mut m);
