@@ -218,3 +218,99 @@ fn non_positive_depth_uses_z_min() {
     assert!(va.iter().any(|x| *x != 0.0));
     assert_eq!(va, vb);
 }
+
+#[test]
+fn zero_depth_uses_z_min() {
+    // The floor applies to every depth that is not > 0, 0 included.
+    let mut a = harness(5.0, Discretisation::Euler);
+    let mut b = harness(5.0, Discretisation::Euler);
+    for k in 0..5 {
+        let f = [10.0 + 3.0 * k as f64, -4.0];
+        set(&mut a, f, 0.0, [0.0; 6], 1.0);
+        set(&mut b, f, 0.05, [0.0; 6], 1.0);
+        a.step();
+        b.step();
+    }
+    a.output();
+    b.output();
+    assert!(out(&a).0.iter().any(|x| *x != 0.0));
+    assert_eq!(out(&a), out(&b));
+}
+
+/// Runs a moving target to steady state, then `lost` ticks with visible = 0; returns the harness
+/// and the held estimate (the output of the last lost tick).
+fn settle_then_lose(h: f64, lost: usize) -> (Harness, [f64; 3]) {
+    let (z, c) = (1.5, [40.0, 10.0]);
+    let mut hs = harness(h, Discretisation::Euler);
+    let mut f = [0.0, 0.0];
+    for _ in 0..200 {
+        set(&mut hs, f, z, [0.0; 6], 1.0);
+        hs.step();
+        f = [f[0] + c[0] * DT, f[1] + c[1] * DT];
+    }
+    for _ in 0..lost {
+        set(&mut hs, f, z, [0.0; 6], 0.0);
+        hs.update();
+    }
+    hs.output();
+    let held = out(&hs).0;
+    (hs, held)
+}
+
+/// A non-finite feature while `visible` is 1: the output holds the last estimate, residual 0.
+#[test]
+fn non_finite_feature_holds_the_estimate() {
+    let (mut hs, _) = settle_then_lose(5.0, 0);
+    set(&mut hs, [20.0, 3.0], 1.5, [0.0; 6], 1.0);
+    hs.output();
+    let (v_before, _) = out(&hs);
+    hs.update();
+    set(&mut hs, [f64::NAN, 3.0], 1.5, [0.0; 6], 1.0);
+    hs.output();
+    let (v, r) = out(&hs);
+    assert_eq!(r, [0.0, 0.0]);
+    assert_eq!(
+        v, v_before,
+        "the hold is the estimate of the last valid update"
+    );
+}
+
+/// Re-acquisition (§10): w restarts at f − r with r = −J_v(f, Ẑ) v̂_hold / h, so that the estimate
+/// continues from the held one. With a static feature and ν = 0 the output one tick later is
+/// (1 − h dt) times the held estimate's part orthogonal to the new ray.
+#[test]
+fn reacquisition_continues_from_the_held_estimate() {
+    let h = 5.0;
+    let (mut hs, held) = settle_then_lose(h, 10);
+    assert!(
+        held.iter().map(|x| x.abs()).sum::<f64>() > 0.05,
+        "held {held:?}"
+    );
+    let f_new = [60.0, -30.0];
+    set(&mut hs, f_new, 1.5, [0.0; 6], 1.0);
+    hs.step(); // the re-acquisition update
+    hs.output();
+    let (v, _) = out(&hs);
+    let p = orthogonal_part(f_new, held);
+    let want = [
+        (1.0 - h * DT) * p[0],
+        (1.0 - h * DT) * p[1],
+        (1.0 - h * DT) * p[2],
+    ];
+    assert!(close(&v, &want, 1e-9), "v̂ {v:?} vs {want:?}");
+}
+
+/// h = 0 (the observer off): the estimate is zero and stays finite through a loss and a
+/// re-acquisition (no division by h).
+#[test]
+fn zero_bandwidth_stays_zero_through_a_loss() {
+    let (mut hs, held) = settle_then_lose(0.0, 5);
+    assert_eq!(held, [0.0; 3]);
+    set(&mut hs, [60.0, -30.0], 1.5, [0.0; 6], 1.0);
+    hs.step();
+    for _ in 0..3 {
+        hs.step();
+        assert_eq!(out(&hs), ([0.0; 3], out(&hs).1));
+        assert!(out(&hs).1.iter().all(|x| x.is_finite()));
+    }
+}
