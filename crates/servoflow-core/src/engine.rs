@@ -218,18 +218,17 @@ impl State {
             &mut Outputs::new(mine),
             &mut Events::new(flags),
         );
-        // The framework's own event, last in the block's list: a non-finite number on an output.
-        // (x − x is 0 for every finite x and NaN for NaN and ±inf: one subtraction per element,
-        // no branch, vectorisable.)
-        let mut acc = 0.0f64;
+        // The framework's own event, last in the block's list: a non-finite number on an output
+        // (accumulated without a branch per element).
+        let mut finite = true;
         for sig in mine.iter() {
             if let Signal::Vector(v) = sig {
                 for x in v {
-                    acc += x - x;
+                    finite &= x.is_finite();
                 }
             }
         }
-        if acc.is_nan() {
+        if !finite {
             flags[flags.len() - 1] = true;
         }
         for &l in &self.flat_latches[slot.l0..slot.l1] {
@@ -426,6 +425,15 @@ impl Simulation {
             .ok()
             .and_then(|t| t.checked_mul(columns.len()));
         let mut data = Vec::new();
+        if values.is_none_or(|n| n as u64 > crate::limits::MAX_RECORDED_VALUES) {
+            return Err(format!(
+                "the recording of {ticks} ticks × {} columns is more than the {} values a run may record \
+                 (limits::MAX_RECORDED_VALUES): record fewer signals ([record] signals = [...]), use a larger dt \
+                 or a shorter duration",
+                columns.len(),
+                crate::limits::MAX_RECORDED_VALUES
+            ));
+        }
         if values.is_none_or(|n| data.try_reserve_exact(n).is_err()) {
             return Err(format!(
                 "cannot allocate the recording of {ticks} ticks × {} columns ({:.1} GB): record fewer signals \
