@@ -150,7 +150,10 @@ fn every_quoted_command_runs() {
     }
     assert!(ran >= 25, "only {ran} quoted commands found");
     // What the README says the first command writes.
-    assert!(dir.join("runs/r1-base/summary.json").is_file());
+    let base = std::fs::read_to_string(dir.join("runs/r1-base/summary.json")).unwrap();
+    let base: serde_json::Value = serde_json::from_str(&base).unwrap();
+    // docs/pipeline-format.md lists `variant` in summary.json: `base` for the base pipeline.
+    assert_eq!(base["variant"], "base");
     assert!(dir.join("runs/classical/signals.csv").is_file());
     let _ = std::fs::remove_dir_all(&dir);
 }
