@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde_json::Value;
+use servoflow_core::limits::MAX_RECORDED_VALUES;
 use servoflow_core::output::{resolved_pipeline_toml, signals_csv, summary_json, write_atomic};
-use servoflow_core::{Model, Simulation};
+use servoflow_core::{Diagnostics, Model, Shape, Simulation};
 
 /// What a finished (or stopped) run produced.
 pub struct RunOutcome {
@@ -49,6 +50,35 @@ pub fn default_out_dir(file: &Path, variant: Option<&str>) -> PathBuf {
         .map(|s| s.to_string_lossy().to_string())
         .unwrap_or_else(|| "pipeline".into());
     PathBuf::from("runs").join(format!("{stem}-{}", variant.unwrap_or("base")))
+}
+
+/// Refuses up front a run whose recording (ticks × recorded columns: `t`, every element of the
+/// recorded ports, one per loop) would exceed [`MAX_RECORDED_VALUES`], at the `[run]` table.
+pub fn check_recording(model: &Model) -> Result<(), Diagnostics> {
+    let ports: u64 = model
+        .record
+        .iter()
+        .map(|p| match model.instances[p.block].output_shapes[p.port] {
+            Shape::Vector(n) => n.unwrap_or(1).max(1) as u64,
+            _ => 1,
+        })
+        .sum();
+    let columns = 1 + ports + model.plan.loops.len() as u64;
+    let ticks = model.def.run.ticks;
+    if ticks.saturating_mul(columns) <= MAX_RECORDED_VALUES {
+        return Ok(());
+    }
+    let src = &model.def.source;
+    let at = src.text.find("[run]").unwrap_or(0);
+    Err(src
+        .diag(
+            at,
+            format!(
+                "the run would record {ticks} ticks × {columns} columns, more than the {MAX_RECORDED_VALUES} values \
+                 a run may record: record fewer signals ([record] signals = [...]), use a larger dt or a shorter duration"
+            ),
+        )
+        .into())
 }
 
 /// The progress bar of every long command (`run`: ticks, `ablate`: runs, `merge`: runs
@@ -146,7 +176,10 @@ pub fn write_outcome(
             data: outcome.sim.data(),
         };
         let metrics = crate::plot::metrics_of(&outcome.resolved);
-        if let Err(e) = crate::plot::plot_run(dir, &outcome.label, &table, &metrics) {
+        let drawn = crate::plot::plot_run(dir, &outcome.label, &table, &metrics).and_then(|_| {
+            crate::plot::metric_figures(dir, &outcome.label, &table, &outcome.resolved)
+        });
+        if let Err(e) = drawn {
             outcome.plot_error = Some(e);
         }
     }
@@ -201,6 +234,24 @@ pub fn summary_text(s: &Value) -> String {
             f(&r[2])
         ));
     }
+    if let Some(m) = s.get("metrics").and_then(|e| e.as_object()) {
+        for (name, v) in m {
+            let parts: Vec<String> = v
+                .as_object()
+                .map(|o| {
+                    o.iter()
+                        .map(|(r, x)| match x.as_array() {
+                            Some(a) => {
+                                format!("{r} [{}]", a.iter().map(f).collect::<Vec<_>>().join(", "))
+                            }
+                            None => format!("{r} {}", f(x)),
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            out.push_str(&format!("{name}: {}\n", parts.join("  ")));
+        }
+    }
     if let Some(ev) = s.get("events").and_then(|e| e.as_object()) {
         let nz: Vec<String> = ev
             .iter()
@@ -239,5 +290,8 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
         columns: &columns,
         data: &data,
     };
-    crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))
+    let mut written =
+        crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))?;
+    written.extend(crate::plot::metric_figures(dir, &label, &table, &resolved)?);
+    Ok(written)
 }

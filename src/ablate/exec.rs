@@ -1,11 +1,13 @@
 //! Running the grid: one [`RunResult`] per run, in parallel, and its JSON form in `runs.json`
 //! and `shard.json`.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use servoflow_core::diag::Source;
+use servoflow_core::metrics::{Column, MetricResult};
 use servoflow_core::pipeline::load_with_distributions;
 use servoflow_core::{model, Registry};
 
@@ -27,25 +29,19 @@ pub struct RunResult {
     pub completed: bool,
     /// Samples run.
     pub samples: u64,
-    /// max ‖e‖ (px).
-    #[serde(rename = "error_max_px", with = "shortest", default)]
-    pub error_max: Option<f64>,
-    /// mean ‖e‖ (px).
-    #[serde(rename = "error_mean_px", with = "shortest", default)]
-    pub error_mean: Option<f64>,
-    /// RMS of ‖e‖ (px).
-    #[serde(rename = "error_rms_px", with = "shortest", default)]
-    pub error_rms: Option<f64>,
-    /// RMS depth error (m).
-    #[serde(rename = "depth_error_rms_m", with = "shortest", default)]
-    pub depth_error_rms: Option<f64>,
-    /// RMS of the target-velocity error norm (m/s).
-    #[serde(rename = "target_velocity_error_rms_mps", with = "shortest", default)]
-    pub velocity_error_rms: Option<f64>,
+    /// The run's value of each of the plan's metric columns ([`Plan::columns`]), by column name
+    /// (`null`: the run has no such metric).
+    #[serde(default)]
+    pub metrics: BTreeMap<String, MetricValue>,
     /// Why it failed, if it did.
     #[serde(default)]
     pub message: Option<String>,
 }
+
+/// One metric value, written as text in the shortest round-trip form (see [`shortest`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct MetricValue(#[serde(with = "shortest")] pub Option<f64>);
 
 /// A metric as text in Rust's shortest round-trip form (`null` when absent): JSON number parsing
 /// is not guaranteed to round-trip the last bit, and a merged table must equal the single run's
@@ -80,9 +76,9 @@ mod shortest {
 }
 
 impl RunResult {
-    /// max, mean and RMS of ‖e‖ (px).
-    pub fn error(&self) -> [Option<f64>; 3] {
-        [self.error_max, self.error_mean, self.error_rms]
+    /// The run's value of `column`, if it has one.
+    pub fn value(&self, column: &Column) -> Option<f64> {
+        self.metrics.get(&column.name).and_then(|v| v.0)
     }
 
     /// A run that could not be built or run.
@@ -92,28 +88,35 @@ impl RunResult {
             name,
             completed: false,
             samples: 0,
-            error_max: None,
-            error_mean: None,
-            error_rms: None,
-            depth_error_rms: None,
-            velocity_error_rms: None,
+            metrics: BTreeMap::new(),
             message: Some(message),
         }
     }
 
-    /// The result of run `index` from its `summary.json`.
-    fn from_summary(index: usize, name: String, s: &Value, message: Option<String>) -> RunResult {
-        let e = &s["error_norm_px"];
+    /// The result of run `index` from its summary and metric values, for the plan's columns.
+    fn from_metrics(
+        index: usize,
+        name: String,
+        s: &Value,
+        results: &[MetricResult],
+        columns: &[Column],
+        message: Option<String>,
+    ) -> RunResult {
+        let value = |c: &Column| {
+            results
+                .iter()
+                .find(|r| r.spec.name == c.metric)?
+                .get(c.reduction, c.component)
+        };
         RunResult {
             index,
             name,
             completed: s["completed"].as_bool().unwrap_or(false) && message.is_none(),
             samples: s["samples"].as_u64().unwrap_or(0),
-            error_max: dec(&e["max"]),
-            error_mean: dec(&e["mean"]),
-            error_rms: dec(&e["rms"]),
-            depth_error_rms: dec(&s["depth_error_m"]["rms"]),
-            velocity_error_rms: dec(&s["target_velocity_error_mps"]["norm_rms"]),
+            metrics: columns
+                .iter()
+                .map(|c| (c.name.clone(), MetricValue(value(c))))
+                .collect(),
             message,
         }
     }
@@ -142,7 +145,14 @@ pub(super) fn run_one(
     };
     let run_dir = dir.join("runs").join(plan.run_name(j));
     match run_model_with(model, Some(&run_dir), &mut |_, _| {}, write) {
-        Ok(o) => RunResult::from_summary(j, plan.run_name(j), &o.summary, o.error.clone()),
+        Ok(o) => RunResult::from_metrics(
+            j,
+            plan.run_name(j),
+            &o.summary,
+            &o.sim.metrics().results(),
+            &plan.columns,
+            o.error.clone(),
+        ),
         Err(e) => fail(e),
     }
 }
@@ -154,15 +164,6 @@ pub(super) fn runs_json(results: &[RunResult]) -> Vec<Value> {
         .iter()
         .map(|r| serde_json::to_value(r).unwrap_or_default())
         .collect()
-}
-
-/// A summary metric: a JSON number, or text in the shortest round-trip form.
-fn dec(v: &Value) -> Option<f64> {
-    match v {
-        Value::Number(n) => n.as_f64(),
-        Value::String(s) => s.parse().ok(),
-        _ => None,
-    }
 }
 
 /// Reads a `runs.json` (`kind` = `servoflow_ablation`) or `shard.json` (`servoflow_shard`).

@@ -4,8 +4,9 @@ use std::path::{Path, PathBuf};
 
 use super::exec::{read_results, RunResult};
 use super::grid::Plan;
-use super::table::{rows, Row};
+use super::table::{headline, of_role, rows, without_unit, Row};
 use crate::plot::{self, Panel, Series};
+use servoflow_core::metrics::TableRole;
 
 /// Draws an ablation's figures from its `runs.json` and run folders; returns the files written.
 pub fn plot_ablation_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
@@ -91,7 +92,8 @@ fn overlay_figure(dir: &Path, plan: &Plan, written: &mut Vec<PathBuf>) -> Result
     Ok(())
 }
 
-/// `boxplot.png`: the per-seed visual error of every cell (several seeds, no sweep).
+/// `boxplot.png`: the per-seed values of the compared metrics' headline columns (mean, max) of
+/// every cell (several seeds, no sweep).
 fn box_figure(
     dir: &Path,
     plan: &Plan,
@@ -100,7 +102,8 @@ fn box_figure(
 ) -> Result<(), String> {
     let s = plan.n_seeds();
     let p = plan.n_points();
-    if plan.seeds.is_some_and(|n| n > 1) && plan.sweep.is_none() {
+    let (_, headline) = headline(plan, &of_role(plan, TableRole::Compare));
+    if plan.seeds.is_some_and(|n| n > 1) && plan.sweep.is_none() && !headline.is_empty() {
         let names: Vec<String> = (0..plan.variants.len())
             .flat_map(|vi| (0..p).map(move |pi| (vi, pi)))
             .map(|(vi, pi)| match &plan.sweep {
@@ -112,29 +115,29 @@ fn box_figure(
         plot::box_figure(
             &path,
             &format!(
-                "Per-seed visual error, {} ({} seeds from {}; box: quartiles, line: median, dot: mean, whiskers: min–max)",
+                "Per-seed metrics, {} ({} seeds from {}; box: quartiles, line: median, dot: mean, whiskers: min–max)",
                 plan.pipeline,
                 s,
                 plan.seed
             ),
             &names,
-            &[
-                (
-                    "mean ‖e‖ [px]".into(),
-                    rows.iter().map(|r| r.per_seed[1].clone()).collect(),
-                ),
-                (
-                    "max ‖e‖ [px]".into(),
-                    rows.iter().map(|r| r.per_seed[0].clone()).collect(),
-                ),
-            ],
+            &headline
+                .iter()
+                .map(|&c| {
+                    (
+                        plan.columns[c].title.clone(),
+                        rows.iter().map(|r| r.per_seed[c].clone()).collect(),
+                    )
+                })
+                .collect::<Vec<_>>(),
         )?;
         written.push(path);
     }
     Ok(())
 }
 
-/// `sweep.png`: the visual error (and its change against the baseline) against the swept param.
+/// `sweep.png`: every compared column (and the first headline column's change against the
+/// baseline) against the swept param.
 fn sweep_figure(
     dir: &Path,
     plan: &Plan,
@@ -143,20 +146,24 @@ fn sweep_figure(
 ) -> Result<(), String> {
     let s = plan.n_seeds();
     let p = plan.n_points();
+    let cmp = of_role(plan, TableRole::Compare);
+    let (_, headline) = headline(plan, &cmp);
     if let Some(sw) = &plan.sweep {
         let xs: Option<Vec<f64>> = sw.values.iter().map(|v| v.parse::<f64>().ok()).collect();
-        if let Some(xs) = xs {
+        if let (Some(xs), false) = (xs, cmp.is_empty()) {
             let mut panels = vec![];
-            let metric_names = ["max ‖e‖ [px]", "mean ‖e‖ [px]", "RMS ‖e‖ [px]"];
-            for (m, name) in metric_names.iter().enumerate() {
+            for &m in &cmp {
                 panels.push(Panel {
                     title: String::new(),
-                    y_desc: name.to_string(),
+                    y_desc: plan.columns[m].title.clone(),
                     series: (0..plan.variants.len())
                         .map(|vi| Series {
                             label: plan.variants[vi].clone(),
                             points: (0..p)
-                                .map(|pi| (xs[pi], rows[vi * p + pi].error[m].mean))
+                                .map(|pi| {
+                                    let v = rows[vi * p + pi].values[m].as_ref();
+                                    (xs[pi], v.map(|s| s.mean).unwrap_or(f64::NAN))
+                                })
                                 .collect(),
                             color: vi,
                             dashed: false,
@@ -164,20 +171,19 @@ fn sweep_figure(
                         .collect(),
                 });
             }
-            if let Some(b) = &plan.baseline {
+            if let (Some(b), Some(&h)) = (&plan.baseline, headline.first()) {
                 panels.push(Panel {
                     title: String::new(),
-                    y_desc: format!("mean ‖e‖ vs {b} [%]"),
+                    y_desc: format!("{} vs {b} [%]", without_unit(&plan.columns[h].title)),
                     series: (0..plan.variants.len())
                         .filter(|&vi| &plan.variants[vi] != b)
                         .map(|vi| Series {
                             label: plan.variants[vi].clone(),
                             points: (0..p)
                                 .filter_map(|pi| {
-                                    rows[vi * p + pi]
-                                        .change
+                                    rows[vi * p + pi].change[h]
                                         .as_ref()
-                                        .map(|c| (xs[pi], c[1].mean))
+                                        .map(|c| (xs[pi], c.mean))
                                 })
                                 .collect(),
                             color: vi,
@@ -190,7 +196,7 @@ fn sweep_figure(
             plot::line_figure(
                 &path,
                 &format!(
-                    "Visual error against {}, {}{}",
+                    "Metrics against {}, {}{}",
                     sw.param,
                     plan.pipeline,
                     if plan.seeds.is_some() {

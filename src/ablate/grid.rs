@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use servoflow_core::diag::{hint, Source};
+use servoflow_core::metrics::Column;
 use servoflow_core::pipeline::{load_with_distributions, variant_names};
 use servoflow_core::{doc, model, LoadOptions, Registry};
 
@@ -46,6 +47,9 @@ pub struct Plan {
     pub baseline: Option<String>,
     /// The sweep.
     pub sweep: Option<Sweep>,
+    /// The table's metric columns: every variant's `ablate` columns, in order of first
+    /// appearance over the grid (a variant without a metric leaves its cells empty).
+    pub columns: Vec<Column>,
 }
 
 impl Plan {
@@ -310,7 +314,11 @@ pub(super) fn plan_of(
             )))
         }
         Some(b) => Some(b.clone()),
-        None => variants.iter().find(|v| *v == "classical").cloned(),
+        None => servoflow_core::pipeline::load(src, &LoadOptions::default())
+            .ok()
+            .and_then(|d| d.ablate_baseline.map(|(b, _)| b))
+            .filter(|b| variants.contains(b))
+            .or_else(|| has_variants.then(|| variants[0].clone())),
     };
     let sweep = match &args.sweep {
         None => None,
@@ -350,7 +358,7 @@ pub(super) fn plan_of(
             args.seeds.unwrap_or(1)
         )));
     }
-    let plan = Plan {
+    let mut plan = Plan {
         pipeline: args
             .file
             .file_stem()
@@ -365,6 +373,7 @@ pub(super) fn plan_of(
         seeds: args.seeds,
         baseline,
         sweep,
+        columns: vec![],
     };
     if plan.len() as u64 > MAX_GRID_RUNS {
         return Err(Failure(format!(
@@ -377,7 +386,18 @@ pub(super) fn plan_of(
     let s = plan.n_seeds();
     for vp in 0..plan.variants.len() * plan.n_points() {
         let opts = plan.load_options(vp * s);
-        let r = load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg));
+        let r = load_with_distributions(src, &opts, dsrc)
+            .and_then(|d| model::build(d, reg))
+            .and_then(|m| crate::run::check_recording(&m).map(|()| m));
+        if let Ok(m) = &r {
+            for metric in &m.metrics {
+                for c in metric.spec.table_columns(&metric.components) {
+                    if !plan.columns.iter().any(|x| x.name == c.name) {
+                        plan.columns.push(c);
+                    }
+                }
+            }
+        }
         if let Err(d) = r {
             for e in d.0 {
                 let mut line = e.to_string();

@@ -80,6 +80,9 @@ pub(super) fn plan_difference(a: &Plan, b: &Plan) -> String {
     if a.baseline != b.baseline {
         d.push("--baseline differs".into());
     }
+    if a.columns != b.columns {
+        d.push("the metric columns differ".into());
+    }
     if a.sweep != b.sweep {
         d.push("--sweep differs".into());
     }

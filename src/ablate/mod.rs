@@ -45,7 +45,8 @@ pub struct AblateArgs {
     pub seeds: Option<u64>,
     /// `--jobs J` (default: all cores).
     pub jobs: Option<usize>,
-    /// `--baseline V` (default: `classical` when it runs).
+    /// `--baseline V` (default: the file's `[ablate] baseline` when it runs, else the first
+    /// variant).
     pub baseline: Option<String>,
     /// `--sweep k=v1,v2,...` or `k=start:stop:count`.
     pub sweep: Option<String>,

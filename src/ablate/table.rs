@@ -12,19 +12,20 @@ use super::figures::plot_ablation;
 use super::grid::Plan;
 use super::stats::{num, stats, Stats};
 use super::Failure;
+use servoflow_core::metrics::{Column, Reduction, TableRole};
 
 /// One row of the tables: a (variant, sweep point) cell aggregated over seeds.
 pub(super) struct Row {
     pub(super) variant: String,
     pub(super) point: Option<String>,
     pub(super) samples: f64,
-    pub(super) error: [Stats; 3],
-    pub(super) change: Option<[Stats; 3]>,
-    pub(super) depth: Option<Stats>,
-    pub(super) velocity: Option<Stats>,
+    /// Per column of `Plan::columns`: the statistics over seeds (`None`: no run has a value).
+    pub(super) values: Vec<Option<Stats>>,
+    /// Per column: the paired change against the baseline (compared columns, with a baseline).
+    pub(super) change: Vec<Option<Stats>>,
     pub(super) failed: usize,
-    /// Per-seed values (max, mean) for the box plot.
-    pub(super) per_seed: [Vec<f64>; 2],
+    /// Per column: the per-seed values (NaN where a run has none), for the box plot.
+    pub(super) per_seed: Vec<Vec<f64>>,
 }
 
 pub(super) fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
@@ -35,54 +36,51 @@ pub(super) fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
         .baseline
         .as_ref()
         .and_then(|b| plan.variants.iter().position(|v| v == b));
+    let value = |r: &RunResult, c: usize| r.value(&plan.columns[c]);
     let mut out = vec![];
     for vi in 0..plan.variants.len() {
         for pi in 0..p {
             let runs = cell(vi, pi);
-            let metric = |m: usize| -> Vec<f64> {
-                runs.iter()
-                    .map(|r| r.error()[m].unwrap_or(f64::NAN))
-                    .collect()
-            };
-            let error = [stats(&metric(0)), stats(&metric(1)), stats(&metric(2))];
-            let change = bi.map(|bi| {
-                let base = cell(bi, pi);
-                let ch = |m: usize| -> Vec<f64> {
+            let per_seed: Vec<Vec<f64>> = (0..plan.columns.len())
+                .map(|c| {
                     runs.iter()
+                        .map(|r| value(r, c).unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
+            let values = (0..plan.columns.len())
+                .map(|c| {
+                    runs.iter()
+                        .any(|r| value(r, c).is_some())
+                        .then(|| stats(&per_seed[c]))
+                })
+                .collect();
+            let change = (0..plan.columns.len())
+                .map(|c| {
+                    let bi = bi.filter(|_| plan.columns[c].table == TableRole::Compare)?;
+                    let base = cell(bi, pi);
+                    let ch: Vec<f64> = runs
+                        .iter()
                         .zip(base)
                         .map(|(r, b)| {
                             let (x, y) = (
-                                r.error()[m].unwrap_or(f64::NAN),
-                                b.error()[m].unwrap_or(f64::NAN),
+                                value(r, c).unwrap_or(f64::NAN),
+                                value(b, c).unwrap_or(f64::NAN),
                             );
                             100.0 * (x - y) / y
                         })
-                        .collect()
-                };
-                [stats(&ch(0)), stats(&ch(1)), stats(&ch(2))]
-            });
-            let opt = |f: &dyn Fn(&RunResult) -> Option<f64>| -> Option<Stats> {
-                if runs.iter().all(|r| f(r).is_none()) {
-                    None
-                } else {
-                    Some(stats(
-                        &runs
-                            .iter()
-                            .map(|r| f(r).unwrap_or(f64::NAN))
-                            .collect::<Vec<_>>(),
-                    ))
-                }
-            };
+                        .collect();
+                    Some(stats(&ch))
+                })
+                .collect();
             out.push(Row {
                 variant: plan.variants[vi].clone(),
                 point: plan.sweep.as_ref().map(|sw| sw.values[pi].clone()),
                 samples: runs.iter().map(|r| r.samples as f64).sum::<f64>() / s as f64,
-                error,
+                values,
                 change,
-                depth: opt(&|r| r.depth_error_rms),
-                velocity: opt(&|r| r.velocity_error_rms),
                 failed: runs.iter().filter(|r| !r.completed).count(),
-                per_seed: [metric(0), metric(1)],
+                per_seed,
             });
         }
     }
@@ -92,43 +90,53 @@ pub(super) fn rows(plan: &Plan, results: &[RunResult]) -> Vec<Row> {
 const PX: usize = 6;
 const PCT: usize = 4;
 
-/// `ablation.csv` (or `sweep.csv`): the contract columns first, then the extras.
+/// Indices of the plan's columns with table role `role`.
+pub(super) fn of_role(plan: &Plan, role: TableRole) -> Vec<usize> {
+    (0..plan.columns.len())
+        .filter(|&c| plan.columns[c].table == role)
+        .collect()
+}
+
+/// The change column's name: `NAME_REDUCTION_change_pct` (`[i]` for a component).
+fn change_name(c: &Column) -> String {
+    let comp = c.name.rfind('[').map(|i| &c.name[i..]).unwrap_or("");
+    format!("{}_{}_change_pct{comp}", c.metric, c.reduction.name())
+}
+
+/// `ablation.csv` (or `sweep.csv`): per `docs/pipeline-format.md`, the compared metrics' means,
+/// `_std`, intervals and changes, then the brief metrics' means and `_std`, then `failed_runs`.
 pub(super) fn table_csv(plan: &Plan, rows: &[Row]) -> String {
     let seeded = plan.seeds.is_some();
-    let names = ["error_max_px", "error_mean_px", "error_rms_px"];
+    let cmp = of_role(plan, TableRole::Compare);
+    let brief = of_role(plan, TableRole::Brief);
+    let name = |c: usize| plan.columns[c].name.clone();
     let mut h: Vec<String> = vec!["variant".into()];
     if let Some(sw) = &plan.sweep {
         h.push(sw.param.clone());
     }
     h.push("samples".into());
-    h.extend(names.iter().map(|n| n.to_string()));
+    h.extend(cmp.iter().map(|&c| name(c)));
     if seeded {
-        h.extend(names.iter().map(|n| format!("{n}_std")));
-        for n in names {
-            h.push(format!("{n}_ci95_lo"));
-            h.push(format!("{n}_ci95_hi"));
+        h.extend(cmp.iter().map(|&c| format!("{}_std", name(c))));
+        for &c in &cmp {
+            h.push(format!("{}_ci95_lo", name(c)));
+            h.push(format!("{}_ci95_hi", name(c)));
         }
     }
-    let cnames = [
-        "error_max_change_pct",
-        "error_mean_change_pct",
-        "error_rms_change_pct",
-    ];
     if plan.baseline.is_some() {
-        h.extend(cnames.iter().map(|n| n.to_string()));
+        h.extend(cmp.iter().map(|&c| change_name(&plan.columns[c])));
         if seeded {
-            for n in cnames {
+            for &c in &cmp {
+                let n = change_name(&plan.columns[c]);
                 h.push(format!("{n}_std"));
                 h.push(format!("{n}_ci95_lo"));
                 h.push(format!("{n}_ci95_hi"));
             }
         }
     }
-    h.push("depth_error_rms_m".into());
-    h.push("target_velocity_error_rms_mps".into());
+    h.extend(brief.iter().map(|&c| name(c)));
     if seeded {
-        h.push("depth_error_rms_m_std".into());
-        h.push("target_velocity_error_rms_mps_std".into());
+        h.extend(brief.iter().map(|&c| format!("{}_std", name(c))));
     }
     h.push("failed_runs".into());
     let mut out = h.join(",") + "\n";
@@ -142,38 +150,77 @@ pub(super) fn table_csv(plan: &Plan, rows: &[Row]) -> String {
             });
         }
         c.push(num(r.samples, if r.samples.fract() == 0.0 { 0 } else { 2 }));
-        c.extend(r.error.iter().map(|s| num(s.mean, PX)));
+        let o = |s: &Option<Stats>, f: &dyn Fn(&Stats) -> f64, d: usize| {
+            s.as_ref().map(|s| num(f(s), d)).unwrap_or_default()
+        };
+        c.extend(cmp.iter().map(|&i| o(&r.values[i], &|s| s.mean, PX)));
         if seeded {
-            c.extend(r.error.iter().map(|s| num(s.std, PX)));
-            for s in &r.error {
-                c.push(num(s.lo, PX));
-                c.push(num(s.hi, PX));
+            c.extend(cmp.iter().map(|&i| o(&r.values[i], &|s| s.std, PX)));
+            for &i in &cmp {
+                c.push(o(&r.values[i], &|s| s.lo, PX));
+                c.push(o(&r.values[i], &|s| s.hi, PX));
             }
         }
-        if let Some(ch) = &r.change {
-            c.extend(ch.iter().map(|s| num(s.mean, PCT)));
+        if plan.baseline.is_some() {
+            c.extend(cmp.iter().map(|&i| o(&r.change[i], &|s| s.mean, PCT)));
             if seeded {
-                for s in ch {
-                    c.push(num(s.std, PCT));
-                    c.push(num(s.lo, PCT));
-                    c.push(num(s.hi, PCT));
+                for &i in &cmp {
+                    c.push(o(&r.change[i], &|s| s.std, PCT));
+                    c.push(o(&r.change[i], &|s| s.lo, PCT));
+                    c.push(o(&r.change[i], &|s| s.hi, PCT));
                 }
             }
         }
-        let o = |s: &Option<Stats>, f: &dyn Fn(&Stats) -> f64| {
-            s.as_ref().map(|s| num(f(s), PX)).unwrap_or_default()
-        };
-        c.push(o(&r.depth, &|s| s.mean));
-        c.push(o(&r.velocity, &|s| s.mean));
+        c.extend(brief.iter().map(|&i| o(&r.values[i], &|s| s.mean, PX)));
         if seeded {
-            c.push(o(&r.depth, &|s| s.std));
-            c.push(o(&r.velocity, &|s| s.std));
+            c.extend(brief.iter().map(|&i| o(&r.values[i], &|s| s.std, PX)));
         }
         c.push(r.failed.to_string());
         out.push_str(&c.join(","));
         out.push('\n');
     }
     out
+}
+
+/// A title without its trailing ` [unit]`.
+pub(super) fn without_unit(t: &str) -> &str {
+    match t.rfind(" [") {
+        Some(i) if t.ends_with(']') => &t[..i],
+        _ => t,
+    }
+}
+
+/// The columns `ablation.md` summarises per compared metric: its interval column (the mean,
+/// else its first column) and its change columns (the mean, then the max, else the first).
+pub(super) fn headline(plan: &Plan, cmp: &[usize]) -> (Vec<usize>, Vec<usize>) {
+    let mut ci = vec![];
+    let mut change = vec![];
+    let mut metrics: Vec<&str> = vec![];
+    for &c in cmp {
+        let m = plan.columns[c].metric.as_str();
+        if !metrics.contains(&m) {
+            metrics.push(m);
+        }
+    }
+    for m in metrics {
+        let cols: Vec<usize> = cmp
+            .iter()
+            .copied()
+            .filter(|&c| plan.columns[c].metric == m)
+            .collect();
+        let find = |r: Reduction| {
+            cols.iter()
+                .copied()
+                .find(|&c| plan.columns[c].reduction == r && plan.columns[c].component.is_none())
+        };
+        let (mean, max) = (find(Reduction::Mean), find(Reduction::Max));
+        ci.push(mean.unwrap_or(cols[0]));
+        match (mean, max) {
+            (None, None) => change.push(cols[0]),
+            _ => change.extend(mean.into_iter().chain(max)),
+        }
+    }
+    (ci, change)
 }
 
 /// The comparison table as padded Markdown (also what `ablate` prints).
@@ -186,40 +233,54 @@ pub(super) fn table_md(plan: &Plan, rows: &[Row]) -> String {
             num(s.mean, d)
         }
     };
+    let cmp = of_role(plan, TableRole::Compare);
+    let brief = of_role(plan, TableRole::Brief);
+    let (ci, change) = headline(plan, &cmp);
+    let title = |c: usize| plan.columns[c].title.clone();
     let mut head: Vec<String> = vec!["variant".into()];
     if let Some(sw) = &plan.sweep {
         head.push(sw.param.clone());
     }
-    head.extend(
-        ["max ‖e‖ [px]", "mean ‖e‖ [px]", "RMS ‖e‖ [px]"]
-            .iter()
-            .map(|s| s.to_string()),
-    );
+    head.extend(cmp.iter().map(|&c| title(c)));
     if seeded {
-        head.push("95 % CI of mean ‖e‖ [px]".into());
+        head.extend(ci.iter().map(|&c| format!("95 % CI of {}", title(c))));
     }
     if let Some(b) = &plan.baseline {
-        head.push(format!("mean ‖e‖ vs {b}"));
-        head.push(format!("max ‖e‖ vs {b}"));
+        head.extend(
+            change
+                .iter()
+                .map(|&c| format!("{} vs {b}", without_unit(&title(c)))),
+        );
     }
-    head.push("depth error RMS [m]".into());
-    head.push("v̂_P error RMS [m/s]".into());
+    head.extend(brief.iter().map(|&c| title(c)));
     let mut body: Vec<Vec<String>> = vec![];
     for r in rows {
         let mut c = vec![r.variant.clone()];
         if let Some(p) = &r.point {
             c.push(p.clone());
         }
-        c.extend(r.error.iter().map(|s| pm(s, 3)));
+        let o = |i: usize| {
+            r.values[i]
+                .as_ref()
+                .map(|s| pm(s, plan.columns[i].digits))
+                .unwrap_or("–".into())
+        };
+        c.extend(cmp.iter().map(|&i| o(i)));
         if seeded {
-            c.push(format!(
-                "[{}, {}]",
-                num(r.error[1].lo, 3),
-                num(r.error[1].hi, 3)
-            ));
+            for &i in &ci {
+                let d = plan.columns[i].digits;
+                c.push(match &r.values[i] {
+                    Some(s) => format!("[{}, {}]", num(s.lo, d), num(s.hi, d)),
+                    None => "–".into(),
+                });
+            }
         }
-        if let Some(ch) = &r.change {
-            for s in [&ch[1], &ch[0]] {
+        if plan.baseline.is_some() {
+            for &i in &change {
+                let Some(s) = &r.change[i] else {
+                    c.push("–".into());
+                    continue;
+                };
                 let mut t = if seeded {
                     format!("{} ± {} %", num(s.mean, 1), num(s.std, 1))
                 } else {
@@ -231,14 +292,18 @@ pub(super) fn table_md(plan: &Plan, rows: &[Row]) -> String {
                 c.push(t);
             }
         }
-        let o = |s: &Option<Stats>, d: usize| s.as_ref().map(|s| pm(s, d)).unwrap_or("–".into());
-        c.push(o(&r.depth, 4));
-        c.push(o(&r.velocity, 4));
+        c.extend(brief.iter().map(|&i| o(i)));
         if r.failed > 0 {
             c[0] = format!("{} ({} failed)", c[0], r.failed);
         }
         body.push(c);
     }
+    pad_table(&head, &body)
+}
+
+/// `head` and `body` as a Markdown table, every column padded to its widest cell (the first
+/// left-aligned, the others right-aligned).
+fn pad_table(head: &[String], body: &[Vec<String>]) -> String {
     let width = |i: usize| {
         body.iter()
             .map(|r| r[i].chars().count())
@@ -259,7 +324,7 @@ pub(super) fn table_md(plan: &Plan, rows: &[Row]) -> String {
         }
         s + "\n"
     };
-    let mut out = line(&head);
+    let mut out = line(head);
     out.push('|');
     for (i, w) in widths.iter().enumerate() {
         if i == 0 {
@@ -269,7 +334,7 @@ pub(super) fn table_md(plan: &Plan, rows: &[Row]) -> String {
         }
     }
     out.push('\n');
-    for r in &body {
+    for r in body {
         out.push_str(&line(r));
     }
     out

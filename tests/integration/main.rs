@@ -14,5 +14,7 @@ mod docs;
 mod experiments;
 mod guarded;
 mod kit;
+mod metrics;
 mod paper;
 mod r1;
+mod reliability;

@@ -46,9 +46,6 @@ use crate::doc::{self, Key, Node};
 use syntax::Ctx;
 pub use syntax::{name_problem, split_port};
 
-/// The metric keys `[metrics]` accepts (see [`schema::METRICS`]).
-pub const METRIC_KEYS: &[&str] = schema::METRICS.keys;
-
 /// The distribution kinds `[distributions]` accepts (see [`schema::DISTRIBUTIONS`]).
 pub const DISTRIBUTION_KINDS: &[&str] = schema::DISTRIBUTIONS.keys;
 
@@ -193,8 +190,13 @@ pub struct PipelineDef {
     pub wires: Vec<WireDef>,
     /// Loop policies.
     pub loops: Vec<LoopDef>,
-    /// `[metrics]` entries (key, port, span).
+    /// `[metrics]` preset keys (key, port, span of the port), checked against the registry's
+    /// metric presets when the model is built.
     pub metrics: Vec<(String, PortRef, Range<usize>)>,
+    /// `[metrics.NAME]` tables, in file order.
+    pub metric_defs: Vec<crate::metrics::MetricDef>,
+    /// `[ablate] baseline` (a variant of the file) and its span.
+    pub ablate_baseline: Option<(String, Range<usize>)>,
     /// `[record]`.
     pub record: RecordDef,
     /// Variant names declared by the file, in file order.
@@ -294,7 +296,12 @@ pub fn load_with_distributions(
     if !cx.errors.is_empty() {
         return Err(Diagnostics(cx.errors));
     }
-    let (run, blocks, wires, loops, metrics, record) = def;
+    let (run, blocks, wires, loops, (metrics, metric_defs), record) = def;
+    let variant_names = variant_names_of(&root);
+    let ablate_baseline = sections::parse_ablate(&mut cx, root.get("ablate"), &variant_names);
+    if !cx.errors.is_empty() {
+        return Err(Diagnostics(cx.errors));
+    }
     Ok(PipelineDef {
         source: src.clone(),
         variant: opts.variant.clone(),
@@ -307,8 +314,10 @@ pub fn load_with_distributions(
         wires,
         loops,
         metrics,
+        metric_defs,
+        ablate_baseline,
         record,
-        variant_names: variant_names_of(&root),
+        variant_names,
     })
 }
 
@@ -318,7 +327,10 @@ type Resolved = (
     Vec<BlockDef>,
     Vec<WireDef>,
     Vec<LoopDef>,
-    Vec<(String, PortRef, Range<usize>)>,
+    (
+        Vec<(String, PortRef, Range<usize>)>,
+        Vec<crate::metrics::MetricDef>,
+    ),
     RecordDef,
 );
 
@@ -355,7 +367,7 @@ fn resolve(
         }
     }
     loops::check_duplicates(cx, &loops);
-    let metrics = sections::parse_metrics(cx, &parts.metrics);
+    let metrics = sections::parse_metrics(cx, &parts.metrics, lookup);
     let record = sections::parse_record(cx, root.get("record"), &parts.removed);
     (run, blocks, wires, loops, metrics, record)
 }

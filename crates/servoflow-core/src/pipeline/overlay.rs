@@ -226,5 +226,9 @@ fn drop_removed(parts: &mut Parts) {
             })
             .unwrap_or(false)
     });
-    parts.metrics.retain(|(_, m)| !touches(m.as_str()));
+    parts.metrics.retain(|(_, m)| {
+        !touches(m.as_str())
+            && !touches(m.get("signal").and_then(Node::as_str))
+            && !touches(m.get("reference").and_then(Node::as_str))
+    });
 }

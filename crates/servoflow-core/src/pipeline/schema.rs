@@ -30,6 +30,7 @@ pub const TOP: Section = Section {
         "loop",
         "metrics",
         "record",
+        "ablate",
         "variants",
         "distributions",
     ],
@@ -87,17 +88,11 @@ pub const VARIANT: Section = Section {
     ],
 };
 
-/// The keys of `[metrics]`.
-pub const METRICS: Section = Section {
-    noun: "metric",
-    place: "",
-    keys: &[
-        "error",
-        "true_depth",
-        "depth_estimate",
-        "true_target_velocity",
-        "target_velocity_estimate",
-    ],
+/// `[ablate]`.
+pub const ABLATE: Section = Section {
+    noun: "key",
+    place: " in [ablate]",
+    keys: &["baseline"],
 };
 
 /// The kinds a `[distributions]` entry may have.

@@ -207,25 +207,79 @@ pub(super) fn parse_wires(cx: &mut Ctx, wires_nodes: &[Node]) -> Vec<WireDef> {
     wires
 }
 
-/// Parses `[metrics]`: each key a known metric, each value a port.
+/// Parses `[metrics]`: `key = "block.port"` entries (a preset's keys, checked against the
+/// registry when the model is built) and `[metrics.NAME]` tables (`$name` references substituted
+/// from `lookup`).
+#[allow(clippy::type_complexity)]
 pub(super) fn parse_metrics(
     cx: &mut Ctx,
     metrics_nodes: &[(Key, Node)],
-) -> Vec<(String, PortRef, Range<usize>)> {
+    lookup: &[(Key, Node)],
+) -> (
+    Vec<(String, PortRef, Range<usize>)>,
+    Vec<crate::metrics::MetricDef>,
+) {
     let mut metrics = Vec::new();
+    let mut defs = Vec::new();
     for (k, v) in metrics_nodes {
-        if !schema::METRICS.check_key(cx, &k.name, &k.span) {
+        if v.as_table().is_some() {
+            let mut v = v.clone();
+            super::params::substitute(cx, &mut v, lookup);
+            let mut errs = vec![];
+            if let Some(d) =
+                crate::metrics::parse_metric_table(k, &v, &mut |s, m| errs.push((s.clone(), m)))
+            {
+                defs.push(d);
+            }
+            for (s, m) in errs {
+                cx.err(&s, m);
+            }
             continue;
         }
         match v.as_str().and_then(split_port) {
             Some(p) => metrics.push((k.name.clone(), p, v.span.clone())),
             None => cx.err(
                 &v.span,
-                format!("metric `{}` must name a port as \"block.port\"", k.name),
+                format!(
+                    "metric `{}` must name a port as \"block.port\" (a preset key) or be a table [metrics.{}] with signal = \"block.port\"",
+                    k.name, k.name
+                ),
             ),
         }
     }
-    metrics
+    (metrics, defs)
+}
+
+/// `[ablate]`: `baseline = "VARIANT"`, which must be a variant of the file.
+pub(super) fn parse_ablate(
+    cx: &mut Ctx,
+    node: Option<&Node>,
+    variants: &[String],
+) -> Option<(String, Range<usize>)> {
+    let node = node?;
+    if node.as_table().is_none() {
+        cx.err(&node.span, "[ablate] must be a table");
+        return None;
+    }
+    schema::ABLATE.check_table(cx, node);
+    let b = node.get("baseline")?;
+    match b.as_str() {
+        Some(s) if variants.iter().any(|v| v == s) => Some((s.to_string(), b.span.clone())),
+        Some(s) => {
+            cx.err(
+                &b.span,
+                format!(
+                    "[ablate] baseline: no variant `{s}`{}",
+                    crate::diag::hint(s, variants.iter().map(String::as_str))
+                ),
+            );
+            None
+        }
+        None => {
+            cx.err(&b.span, "[ablate] baseline must name a variant as a string");
+            None
+        }
+    }
 }
 
 /// Parses `[record]` (`signals = "all"` or a list of ports); ports of `removed` blocks are
