@@ -21,6 +21,7 @@ fn params() -> Params {
         z_max: 20.0,
         initial_depth: 1.0,
         mode: Mode::APriori,
+        points: vec![vec![0.0; 3]],
     }
 }
 

@@ -17,8 +17,9 @@ fn harness(h: f64, disc: Discretisation) -> Harness {
         bandwidth: h,
         discretisation: disc,
         z_min: 0.05,
+        points: vec![vec![0.0; 3]],
     };
-    Harness::new(Box::new(DisturbanceObserver::new(p)), DT, 1).unwrap()
+    Harness::new(Box::new(DisturbanceObserver::new(p).unwrap()), DT, 1).unwrap()
 }
 
 fn set(hs: &mut Harness, f: [f64; 2], z: f64, nu: [f64; 6], visible: f64) {
