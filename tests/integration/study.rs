@@ -254,7 +254,7 @@ fn bad_study_files_exit_1_with_their_position() {
         ),
         (
             "metrics = [\"error_mean_px\"]\n[variants.ideal]\n[[plot]]\nx = \"rough\"\ny = \"error_mean_px\"\n",
-            ":6:5:",
+            ":5:5:",
             "not among `metrics`",
         ),
     ];
