@@ -288,11 +288,11 @@ fn merge_verifies_every_shard_and_run_folder() {
     let edits: Vec<(&str, String)> = vec![
         (
             "an edited number",
-            good.replacen("\"samples\": 100,", "\"samples\": 101,", 1),
+            good.replacen("\"samples\": 100", "\"samples\": 101", 1),
         ),
         (
             "a NaN string",
-            good.replacen("\"error_max_px\": null", "\"error_max_px\": \"NaN\"", 1),
+            good.replacen("\"samples\": 100", "\"samples\": \"NaN\"", 1),
         ),
         (
             "a renamed run",
@@ -300,12 +300,15 @@ fn merge_verifies_every_shard_and_run_folder() {
         ),
     ];
     for (what, text) in edits {
+        assert_ne!(text, good, "{what}: the edit must change shard.json");
         std::fs::write(s1.join("shard.json"), &text).unwrap();
         let out = dir.join("bad");
         let (code, err) = sf(&["merge", s(&s1), s(&s2), "--out", s(&out)]);
         assert_eq!(code, 1, "{what}: {err}");
         assert!(
-            err.contains("checksum") || err.contains("rerun that shard"),
+            err.contains("checksum")
+                || err.contains("rerun that shard")
+                || err.contains("unreadable run"),
             "{what}: {err}"
         );
         assert!(!out.exists(), "{what}: merge wrote {out:?}");

@@ -129,11 +129,12 @@ mod tests {
             half_pi,
         );
         assert!((s - 0.5).abs() < 1e-15);
+        // ωz = 1.25π rad/s against π/2: scale (π/2)/(1.25π) = 0.4.
         let s = saturation_scale(
             &[0.0, 0.0, 0.0, 0.0, 0.0, 2.0 * half_pi * 1.25],
             1.0,
             half_pi,
         );
-        assert!((s - 0.8).abs() < 1e-15);
+        assert!((s - 0.4).abs() < 1e-15, "{s}");
     }
 }
