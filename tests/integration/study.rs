@@ -122,15 +122,14 @@ fn study_at_zero_noise_equals_the_single_runs_and_is_deterministic() {
             "{f} differs across --jobs"
         );
     }
-    for p in [a.join("pareto_error_mean_px_vs_command_roughness_rms_mps2_pixel_noise=0.5.png")] {
-        assert!(
-            std::fs::metadata(&p)
-                .map(|m| m.len() > 10_000)
-                .unwrap_or(false),
-            "{}",
-            p.display()
-        );
-    }
+    let p = a.join("pareto_error_mean_px_vs_command_roughness_rms_mps2_pixel_noise=0.5.png");
+    assert!(
+        std::fs::metadata(&p)
+            .map(|m| m.len() > 10_000)
+            .unwrap_or(false),
+        "{}",
+        p.display()
+    );
 
     // σ = 0: each point is the single run, to the printed digit (6 decimals).
     for (variant, col, val) in [

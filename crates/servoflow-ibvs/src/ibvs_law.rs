@@ -92,7 +92,7 @@ impl IbvsLaw {
     /// A law with the given params.
     pub fn new(p: Params) -> Result<Self, BuildError> {
         let (f_d, z_d) = if p.desired_pose.is_empty() {
-            if p.desired.is_empty() || p.desired.len() % 2 != 0 {
+            if p.desired.is_empty() || !p.desired.len().is_multiple_of(2) {
                 return Err(BuildError::param(
                     "desired",
                     format!(
