@@ -13,6 +13,8 @@
 //! - `guarded_proposed_us_per_tick`: the proposed pipeline's own blocks called directly in one
 //!   hand-ordered loop, recording the same columns ([`crate::fused_guarded`]), and
 //!   `framework_overhead_ratio_guarded` = proposed / guarded: the framework's own cost;
+//! - `four_points_control_us_per_tick`: the 4-point `current` law with true depths, no plant
+//!   (plus a `sine` and a `constant` feeding it);
 //! - `scheduler_ns_per_block`: (engine − hand-written) / 10 ns per tick of a 10-block chain of
 //!   standard blocks (a constant and nine gains on a 3-vector, nothing recorded);
 //! - `plant_pose_update_us_per_tick`, `plant_step_us_per_tick`: the plant block alone with
@@ -154,6 +156,22 @@ pub fn guarded_us_per_tick(text: &str, reg: &Registry, reps: usize) -> Result<f6
         std::hint::black_box(&g.data);
     }
     Ok(best)
+}
+
+/// The 4-point `current` control tick of `four_points_control_us_per_tick`: the N-point law with
+/// true depths (a `constant`) on features that move every tick (a `sine`), no plant, nothing
+/// recorded (the tutorial's points and desired pose).
+fn four_points_control_text() -> String {
+    "[run]\ndt = 0.04\nduration = 120.0\n[record]\nsignals = []\n\
+     [blocks.f]\ntype = \"sine\"\namplitude = 2.0\nomega = 1.0\n\
+     offset = [-100.0, -80.0, 90.0, -70.0, 80.0, 100.0, -90.0, 95.0]\n\
+     [blocks.z]\ntype = \"constant\"\nvalue = [1.0, 1.05, 1.1, 0.95]\n\
+     [blocks.law]\ntype = \"ibvs_law\"\nfocal_px = 800.0\ngain = 0.5\n\
+     points = [[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]\n\
+     desired_pose = [0.0, 0.0, 0.75, 0.0, 0.0, 0.0]\ninteraction = \"current\"\n\
+     [[wire]]\nfrom = \"f.out\"\nto = \"law.feature\"\n\
+     [[wire]]\nfrom = \"z.out\"\nto = \"law.depth\"\n"
+        .to_string()
 }
 
 /// The 10-block chain of [`scheduler_ns_per_block`]: constant [1, 2, 3] → g1 → … → g9.
@@ -341,6 +359,16 @@ pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
     m.insert(
         "scheduler_ns_per_block".into(),
         json!(scheduler_ns_per_block(&reg, reps)?),
+    );
+    m.insert(
+        "four_points_control_us_per_tick".into(),
+        json!(us_per_tick(
+            &four_points_control_text(),
+            None,
+            &[],
+            &reg,
+            reps
+        )?),
     );
 
     // Control blocks alone: replay the plant's recorded outputs.
