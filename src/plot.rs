@@ -10,8 +10,10 @@
 //! Every PNG is drawn to a temporary file in the same folder and renamed, so a failed or
 //! interrupted plot never leaves a half-written image.
 
+mod joints;
 mod metrics;
 
+pub use joints::joint_figure;
 pub use metrics::metric_figures;
 
 use std::path::{Path, PathBuf};

@@ -176,9 +176,13 @@ pub fn write_outcome(
             data: outcome.sim.data(),
         };
         let metrics = crate::plot::metrics_of(&outcome.resolved);
-        let drawn = crate::plot::plot_run(dir, &outcome.label, &table, &metrics).and_then(|_| {
-            crate::plot::metric_figures(dir, &outcome.label, &table, &outcome.resolved)
-        });
+        let drawn = crate::plot::plot_run(dir, &outcome.label, &table, &metrics)
+            .and_then(|_| {
+                crate::plot::metric_figures(dir, &outcome.label, &table, &outcome.resolved)
+            })
+            .and_then(|_| {
+                crate::plot::joint_figure(dir, &outcome.label, &table, &outcome.resolved)
+            });
         if let Err(e) = drawn {
             outcome.plot_error = Some(e);
         }
@@ -293,5 +297,6 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
     let mut written =
         crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))?;
     written.extend(crate::plot::metric_figures(dir, &label, &table, &resolved)?);
+    written.extend(crate::plot::joint_figure(dir, &label, &table, &resolved)?);
     Ok(written)
 }

@@ -555,3 +555,28 @@ fn shipped_defaults_are_the_visp_tutorial() {
         e[149]
     );
 }
+
+#[test]
+fn a_run_with_an_arm_draws_its_joint_trajectories_with_the_limits() {
+    let out = std::env::temp_dir().join(format!("servoflow-arm-joints-{}", std::process::id()));
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_servoflow"))
+        .args([
+            "run",
+            "pipelines/arm_four_points.toml",
+            "--set",
+            "duration=0.4",
+            "--out",
+        ])
+        .arg(&out)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("servoflow runs");
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let png = std::fs::metadata(out.join("joints.png")).expect("joints.png drawn");
+    assert!(png.len() > 10_000, "joints.png is {} bytes", png.len());
+    let _ = std::fs::remove_dir_all(&out);
+}
