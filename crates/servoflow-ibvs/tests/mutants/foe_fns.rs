@@ -1,0 +1,238 @@
+//! The FOE estimators of foe.rs (§6) as functions, on hand-computable inputs.
+
+use nalgebra::{Matrix3, Vector3};
+use servoflow_ibvs::foe::*;
+
+const L: f64 = 800.0;
+
+/// Points of a 5 × 5 grid (spacing `s`) around c, and first-order flows radial from `foe`
+/// (d = k (p − f_FOE)).
+fn radial(c: [f64; 2], s: f64, foe: [f64; 2], k: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+    let mut p = vec![];
+    let mut d = vec![];
+    for i in -2..=2 {
+        for j in -2..=2 {
+            let q = [c[0] + s * i as f64, c[1] + s * j as f64];
+            p.push(q);
+            d.push([k * (q[0] - foe[0]), k * (q[1] - foe[1])]);
+        }
+    }
+    (p, d)
+}
+
+#[test]
+fn flow_line_row_is_orthogonal_to_the_foe_direction() {
+    // m = [−d_v, d_u, (d_v p_u − d_u p_v)/λ], by hand.
+    let m = flow_line_row(&[30.0, -10.0], &[2.0, 5.0], L);
+    assert_eq!(m, Vector3::new(-5.0, 2.0, (5.0 * 30.0 + 2.0 * 10.0) / L));
+    // A flow radial from f_FOE: m · (f_FOE, λ) = 0.
+    let foe = [120.0, -40.0];
+    let p = [30.0, 50.0];
+    let d = [0.1 * (p[0] - foe[0]), 0.1 * (p[1] - foe[1])];
+    let m = flow_line_row(&p, &d, L);
+    assert!(m.dot(&Vector3::new(foe[0], foe[1], L)).abs() < 1e-12);
+}
+
+#[test]
+fn homogeneous_ls_degenerate_inputs() {
+    assert!(homogeneous_ls(&[[1.0, 2.0]], &[[0.1, 0.2]], L).is_none());
+    assert!(homogeneous_ls(&[], &[], L).is_none());
+    let (p, mut d) = radial([0.0, 0.0], 10.0, [100.0, 50.0], 0.01);
+    d[3] = [f64::NAN, 0.0];
+    assert!(homogeneous_ls(&p, &d, L).is_none());
+    d[3] = [f64::INFINITY, 0.0];
+    assert!(homogeneous_ls(&p, &d, L).is_none());
+    // Two points are enough: q is the cross product of the two rows.
+    let (p, d) = radial([0.0, 0.0], 10.0, [100.0, 50.0], 0.01);
+    let (q, ratio) = homogeneous_ls(&p[..2], &d[..2], L).unwrap();
+    let want = Vector3::new(100.0, 50.0, L).normalize();
+    assert!((q - want).norm() < 1e-9 || (q + want).norm() < 1e-9, "{q}");
+    assert!(ratio < 1e-6);
+}
+
+/// Diagonal matrices: the eigenvector is the axis of the smallest entry, the ratio √(λ3/λ2);
+/// a rank-1 matrix is refused.
+#[test]
+fn smallest_eigenvector_of_diagonal_matrices() {
+    for (diag, axis) in [
+        ([4.0, 9.0, 1.0], 2),
+        ([1.0, 16.0, 4.0], 0),
+        ([25.0, 0.25, 4.0], 1),
+    ] {
+        let a = Matrix3::from_diagonal(&Vector3::from(diag));
+        let (q, ratio) = smallest_eigenvector(&a).unwrap();
+        assert!((q[axis].abs() - 1.0).abs() < 1e-12, "{diag:?}: {q}");
+        let mut s = diag;
+        s.sort_by(f64::total_cmp);
+        assert!(
+            (ratio - (s[0] / s[1]).sqrt()).abs() < 1e-12,
+            "{diag:?}: {ratio}"
+        );
+    }
+    // A rotated matrix: eigenvalues 9, 4, 1 along an orthonormal basis.
+    let u = Vector3::new(1.0, 2.0, 2.0) / 3.0;
+    let v = Vector3::new(2.0, 1.0, -2.0) / 3.0;
+    let w = u.cross(&v);
+    let a = u * u.transpose() * 9.0 + v * v.transpose() * 4.0 + w * w.transpose();
+    let (q, ratio) = smallest_eigenvector(&a).unwrap();
+    assert!((q.dot(&w).abs() - 1.0).abs() < 1e-12);
+    assert!((ratio - 0.5).abs() < 1e-12);
+    // Exactly singular (λ3 = 0): ratio 0.
+    let a = u * u.transpose() * 9.0 + v * v.transpose() * 4.0;
+    let (q, ratio) = smallest_eigenvector(&a).unwrap();
+    assert!((q.dot(&w).abs() - 1.0).abs() < 1e-9);
+    assert!(ratio < 1e-6);
+    assert!(smallest_eigenvector(&(u * u.transpose())).is_none());
+    assert!(smallest_eigenvector(&Matrix3::zeros()).is_none());
+    assert!(smallest_eigenvector(&Matrix3::from_element(f64::NAN)).is_none());
+}
+
+#[test]
+fn line_ls_closed_form_and_degenerate_case() {
+    // Two rows by hand: μ = −Σ(m·n)(m·a)/Σ(m·n)².
+    let p = [[10.0, 0.0], [0.0, 20.0]];
+    let d = [[1.0, 2.0], [-3.0, 1.0]];
+    let a = Vector3::new(0.1, -0.2, 0.3);
+    let n = Vector3::new(0.0, 0.6, 0.8);
+    let rows: Vec<Vector3<f64>> = vec![
+        Vector3::new(-2.0, 1.0, (2.0 * 10.0) / L),
+        Vector3::new(-1.0, -3.0, (3.0 * 20.0) / L),
+    ];
+    let num: f64 = rows.iter().map(|m| m.dot(&n) * m.dot(&a)).sum();
+    let den: f64 = rows.iter().map(|m| m.dot(&n).powi(2)).sum();
+    let mu = line_ls(&p, &d, L, &a, &n).unwrap();
+    assert!((mu + num / den).abs() < 1e-12, "{mu} vs {}", -num / den);
+    // Zero flows: Σ(m·n)² = 0.
+    assert!(line_ls(&p, &[[0.0; 2]; 2], L, &a, &n).is_none());
+    assert!(line_ls(&p, &[[f64::NAN, 0.0], [1.0, 1.0]], L, &a, &n).is_none());
+}
+
+#[test]
+fn matched_filter_cost_by_hand() {
+    // sin² of 90° (1), of acos 0.8 (0.36); a point at q itself adds nothing.
+    let p = [[10.0, 0.0], [0.0, 5.0], [0.0, 0.0]];
+    let dirs = [[0.0, 1.0], [0.6, 0.8], [1.0, 0.0]];
+    let c = matched_filter_cost(&p, &dirs, &[0.0, 0.0]);
+    assert!((c - 1.36).abs() < 1e-12, "{c}");
+    // Shifted q: r = p − q.
+    let c = matched_filter_cost(&[[3.0, 4.0]], &[[1.0, 0.0]], &[0.0, 8.0]);
+    // r = (3, −4)/5, cos = 0.6
+    assert!((c - 0.64).abs() < 1e-12, "{c}");
+}
+
+#[test]
+fn unit_directions_counts_the_non_zero_flows() {
+    let mut dirs = [[9.0; 2]; 3];
+    let n = unit_directions(&[[3.0, -4.0], [0.0, 0.0], [0.0, 2.0]], &mut dirs);
+    assert_eq!(n, 2);
+    assert_eq!(dirs, [[0.6, -0.8], [0.0, 0.0], [0.0, 1.0]]);
+}
+
+/// The 2-D search: an FOE on the fine grid is found exactly; an FOE outside the window on each
+/// side ends on the border.
+#[test]
+fn matched_filter_2d_exact_and_on_each_border() {
+    let run = |foe: [f64; 2]| {
+        let (p, d) = radial([0.0, 0.0], 50.0, foe, 0.02);
+        let mut dirs = vec![[0.0; 2]; d.len()];
+        unit_directions(&d, &mut dirs);
+        matched_filter_2d(&p, &dirs, 320.0, 240.0, 16.0, 1.0)
+    };
+    let r = run([37.0, -83.0]);
+    assert!(!r.on_border);
+    assert!(
+        (r.foe[0] - 37.0).abs() < 1e-9 && (r.foe[1] + 83.0).abs() < 1e-9,
+        "{:?}",
+        r.foe
+    );
+    for (foe, edge) in [
+        ([-900.0, 10.0], 0),
+        ([900.0, 10.0], 0),
+        ([10.0, -900.0], 1),
+        ([10.0, 900.0], 1),
+    ] {
+        let r = run(foe);
+        assert!(r.on_border, "{foe:?}: {:?}", r.foe);
+        let lim = if edge == 0 { 320.0 } else { 240.0 };
+        assert!(
+            (r.foe[edge].abs() - lim).abs() <= 1.0,
+            "{foe:?}: {:?}",
+            r.foe
+        );
+        assert_eq!(r.foe[edge].signum(), foe[edge].signum());
+    }
+}
+
+/// The line search: an FOE a whole number of fine steps along the line is found exactly (both
+/// directions); beyond t_max it ends on the border.
+#[test]
+fn matched_filter_line_exact_and_border() {
+    let fp = [20.0, 10.0];
+    for t in [100.0, -75.0] {
+        let foe = [fp[0] + 0.6 * t, fp[1] + 0.8 * t];
+        let (p, d) = radial(fp, 8.0, foe, 0.02);
+        let mut dirs = vec![[0.0; 2]; d.len()];
+        unit_directions(&d, &mut dirs);
+        let r = matched_filter_line(&p, &dirs, &fp, &[0.6, 0.8], 4000.0, 16.0, 1.0);
+        assert!(!r.on_border);
+        assert!(
+            (r.foe[0] - foe[0]).abs() < 1e-9 && (r.foe[1] - foe[1]).abs() < 1e-9,
+            "{t}: {:?}",
+            r.foe
+        );
+        let r = matched_filter_line(&p, &dirs, &fp, &[0.6, 0.8], 40.0, 16.0, 1.0);
+        assert!(r.on_border, "{t}: {:?}", r.foe);
+        let tf = (r.foe[0] - fp[0]) / 0.6;
+        assert!(
+            (tf.abs() - 40.0).abs() < 1e-9 && tf.signum() == t.signum(),
+            "{t}: {tf}"
+        );
+    }
+}
+
+#[test]
+fn divergence_fit_slope_and_degenerate_cases() {
+    // d = a + b (p − f_P) exactly, with f_P off the centroid.
+    let fp = [5.0, -3.0];
+    let pts = [[0.0, 0.0], [10.0, 2.0], [-4.0, 7.0], [3.0, -9.0]];
+    let (a, b) = ([0.4, -0.7], -0.035);
+    let fl: Vec<[f64; 2]> = pts
+        .iter()
+        .map(|p| [a[0] + b * (p[0] - fp[0]), a[1] + b * (p[1] - fp[1])])
+        .collect();
+    let got = divergence_fit(&pts, &fl, &fp).unwrap();
+    assert!((got - b).abs() < 1e-14, "{got}");
+    // A rotation field (d ⊥ p − c) has zero divergence.
+    let fl: Vec<[f64; 2]> = pts.iter().map(|p| [-(p[1] - 1.0), p[0] - 2.0]).collect();
+    assert!(divergence_fit(&pts, &fl, &fp).unwrap().abs() < 1e-14);
+    assert!(divergence_fit(&pts[..1], &fl[..1], &fp).is_none());
+    assert!(divergence_fit(&[[1.0, 1.0]; 3], &[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]], &fp).is_none());
+    let mut bad = fl.clone();
+    bad[0][0] = f64::NAN;
+    assert!(divergence_fit(&pts, &bad, &fp).is_none());
+}
+
+#[test]
+fn mu_from_direction_closed_form_and_guard() {
+    // v_R = a + μ n ∥ q with a ⊥ n: a = (0.1, 0, 0), n = z, q ∥ (0.1, 0, 0.2) → μ = 0.2.
+    let a = Vector3::new(0.1, 0.0, 0.0);
+    let n = Vector3::new(0.0, 0.0, 1.0);
+    for s in [1.0, -3.0] {
+        let q = Vector3::new(0.1, 0.0, 0.2) * s;
+        let mu = mu_from_direction(&a, &n, &q, 0.01).unwrap();
+        assert!((mu - 0.2).abs() < 1e-12, "{mu}");
+    }
+    // The guard compares ‖n × q‖ with min_sin ‖q‖: sin = 0.1/√(0.05) ≈ 0.447 here.
+    let q = Vector3::new(0.1, 0.0, 0.2);
+    assert!(mu_from_direction(&a, &n, &q, 0.44).is_some());
+    assert!(mu_from_direction(&a, &n, &(q * 10.0), 0.44).is_some());
+    assert!(mu_from_direction(&a, &n, &q, 0.45).is_none());
+    assert!(mu_from_direction(&a, &n, &(q * 10.0), 0.45).is_none());
+    assert!(mu_from_direction(&a, &n, &Vector3::new(f64::NAN, 0.0, 1.0), 0.1).is_none());
+}
+
+#[test]
+fn direction_of_pixel_is_the_unit_ray() {
+    let q = direction_of_pixel(&[300.0, -400.0], 1200.0);
+    assert!((q - Vector3::new(3.0, -4.0, 12.0) / 13.0).norm() < 1e-15);
+}
