@@ -40,3 +40,56 @@ impl Rng {
         r * c
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Rng;
+
+    /// SplitMix64 (state += 0x9e37…7c15; two xor-shift-multiply rounds; a final xor-shift) from
+    /// the state seed ^ 0x853c…ea9b: the first outputs for seed 42, computed independently with
+    /// Python's arbitrary-precision integers.
+    #[test]
+    fn the_stream_is_splitmix64() {
+        let mut r = Rng::new(42);
+        assert_eq!(r.next_u64(), 0x8af8_3d76_e8c9_bbac);
+        assert_eq!(r.next_u64(), 0xa88e_81ee_4b24_5ee1);
+        assert_eq!(r.next_u64(), 0x0626_fc7d_19db_5de6);
+        // uniform = the top 53 bits / 2⁵³.
+        let mut r = Rng::new(42);
+        assert_eq!(r.uniform(), 0.5428503432565667);
+        assert_eq!(r.uniform(), 0.6584244925280854);
+    }
+
+    /// Box–Muller on the first two uniforms (u1, u2): r = √(−2 ln u1), the pair r cos 2πu2 then
+    /// r sin 2πu2 (the cached spare), then a new pair.
+    #[test]
+    fn gauss_is_box_muller_with_a_cached_spare() {
+        let (u1, u2): (f64, f64) = (0.5428503432565667, 0.6584244925280854);
+        let r = (-2.0 * u1.ln()).sqrt();
+        let a = std::f64::consts::TAU * u2;
+        let mut g = Rng::new(42);
+        assert!((g.gauss() - r * a.cos()).abs() < 1e-15);
+        assert!((g.gauss() - r * a.sin()).abs() < 1e-15);
+        let mut u = Rng::new(42);
+        for _ in 0..2 {
+            u.next_u64();
+        }
+        let (v1, v2) = (u.uniform(), u.uniform());
+        let r = (-2.0 * v1.ln()).sqrt();
+        assert!((g.gauss() - r * (std::f64::consts::TAU * v2).cos()).abs() < 1e-15);
+        // Moments over 200 000 samples: the standard errors are 0.0022 (mean) and 0.0032
+        // (variance); 5 of them bound both.
+        let mut g = Rng::new(7);
+        let n = 200_000;
+        let (mut s, mut s2) = (0.0, 0.0);
+        for _ in 0..n {
+            let x = g.gauss();
+            s += x;
+            s2 += x * x;
+        }
+        let mean = s / n as f64;
+        let var = s2 / n as f64 - mean * mean;
+        assert!(mean.abs() < 5.0 * 0.0022, "{mean}");
+        assert!((var - 1.0).abs() < 5.0 * 0.0032, "{var}");
+    }
+}
