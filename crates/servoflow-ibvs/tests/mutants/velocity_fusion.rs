@@ -561,3 +561,126 @@ fn saturation_event_and_both_signs() {
         assert_eq!(mu_out(&hs), if b < 0.0 { 0.2 } else { -0.2 });
     }
 }
+
+/// The median-flow guard compares the median ‖d̄‖ (the 13th of 25 magnitudes 1…25 px) with
+/// min_flow_px: 13 passes (≥), 13.0001 holds.
+#[test]
+fn the_small_flow_guard_uses_the_median_magnitude() {
+    let f = [0.0, 0.0];
+    let pbar = grid(f, 8.0);
+    let d: Vec<[f64; 2]> = (0..25)
+        .map(|i| {
+            // magnitudes 1…25 in a scrambled order, along x (exact in binary)
+            let k = ((i * 7) % 25 + 1) as f64;
+            [k, 0.0]
+        })
+        .collect();
+    for (min_flow, held) in [(13.0, false), (13.0001, true)] {
+        let mut hs = fusion(Params {
+            min_flow_px: min_flow,
+            ..params(FoeMethod::Divergence)
+        });
+        set_common(&mut hs, [0.0; 3], f, 1.0);
+        set_flow(&mut hs, &pbar, &d, [0.0; 3]);
+        let ev = output_events(&mut hs, 0, DT);
+        assert_eq!(ev.contains(&"foe_small_flow"), held, "{min_flow}: {ev:?}");
+    }
+    // Equal flows (3, 4): ‖d‖ = 5 exactly.
+    let d = vec![[3.0, 4.0]; 25];
+    for (min_flow, held) in [(5.0, false), (5.0001, true)] {
+        let mut hs = fusion(Params {
+            min_flow_px: min_flow,
+            ..params(FoeMethod::Divergence)
+        });
+        set_common(&mut hs, [0.0; 3], f, 1.0);
+        set_flow(&mut hs, &pbar, &d, [0.0; 3]);
+        let ev = output_events(&mut hs, 0, DT);
+        assert_eq!(ev.contains(&"foe_small_flow"), held, "{min_flow}: {ev:?}");
+    }
+}
+
+/// The other guards' thresholds: the vertical border margin (|f_v| > H/2 − margin), at least two
+/// tracks whatever min_tracks, no tracks at all (held, no event), and a zero frame interval with
+/// an estimator that would still give a finite μ from the held d̄.
+#[test]
+fn guard_thresholds() {
+    let (f, z) = ([0.0, 0.0], 1.0);
+    let pbar = grid(f, 8.0);
+    let field = affine(&pbar, f, [0.0; 2], -0.003);
+    let run = |p: Params, spoil: &dyn Fn(&mut Harness)| {
+        let mut hs = fusion(p);
+        set_common(&mut hs, [0.01, 0.0, 0.0], f, z);
+        set_flow(&mut hs, &pbar, &field, [0.0; 3]);
+        spoil(&mut hs);
+        output_events(&mut hs, 0, DT)
+    };
+    let div = || params(FoeMethod::Divergence);
+    assert_eq!(
+        run(div(), &|hs| hs.inputs[1].as_vector_mut()[1] = 211.0),
+        vec!["foe_near_border"]
+    );
+    assert!(run(div(), &|hs| hs.inputs[1].as_vector_mut()[1] = -209.0).is_empty());
+    assert!(run(div(), &|hs| hs.inputs[1].as_vector_mut()[0] = 289.0).is_empty());
+    let none = Params {
+        min_tracks: 0,
+        ..div()
+    };
+    assert!(run(none.clone(), &|hs| hs.inputs[4]
+        .as_flow_mut()
+        .unwrap()
+        .len = 2)
+    .is_empty());
+    assert_eq!(
+        run(none.clone(), &|hs| hs.inputs[4]
+            .as_flow_mut()
+            .unwrap()
+            .len = 1),
+        vec!["foe_few_tracks"]
+    );
+    assert!(run(none, &|hs| hs.inputs[4].as_flow_mut().unwrap().len = 0).is_empty());
+    // Zero interval, homogeneous LS on a radial field: μ stays at the first tick's value even
+    // though v̂_⊥ changed (a fit on the held d̄ would give a new μ).
+    let foe = [100.0, 50.0];
+    let d = radial(&pbar, foe, 0.1, z);
+    let mut hs = fusion(params(FoeMethod::HomogeneousLs));
+    set_common(&mut hs, [0.01, 0.0, 0.0], f, z);
+    set_flow(&mut hs, &pbar, &d, [0.0; 3]);
+    hs.step();
+    let mu1 = mu_out(&hs);
+    hs.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&[0.03, -0.02, 0.0]);
+    hs.inputs[4].as_flow_mut().unwrap().interval = 0.0;
+    assert!(output_events(&mut hs, 1, DT).is_empty());
+    assert_eq!(mu_out(&hs), mu1);
+}
+
+/// A fit that overflows (Ẑ = 1e308 m) gives a non-finite μ, which is not used: μ holds.
+#[test]
+fn a_non_finite_estimate_is_held() {
+    let mut hs = fusion(params(FoeMethod::Divergence));
+    let f = [0.0, 0.0];
+    let pbar = grid(f, 8.0);
+    set_common(&mut hs, [0.0; 3], f, 1.0);
+    set_flow(
+        &mut hs,
+        &pbar,
+        &affine(&pbar, f, [0.0; 2], -0.001),
+        [0.0; 3],
+    );
+    hs.step();
+    let mu1 = mu_out(&hs);
+    assert!((mu1 - 0.1).abs() < 1e-12, "{mu1}");
+    // −Ẑ b/Δt = 1e308 · 0.5 / 0.01 overflows (new track ids: the new slope is used unfiltered).
+    hs.inputs[2].as_vector_mut()[0] = 1e308;
+    set_flow(&mut hs, &pbar, &affine(&pbar, f, [0.0; 2], -0.5), [0.0; 3]);
+    hs.inputs[4]
+        .as_flow_mut()
+        .unwrap()
+        .ids
+        .iter_mut()
+        .for_each(|i| *i += 100);
+    let ev = output_events(&mut hs, 1, DT);
+    assert!(ev.is_empty(), "{ev:?}");
+    assert_eq!(mu_out(&hs), mu1);
+}
