@@ -406,3 +406,26 @@ fn one_point_desired_law() {
     );
     close(hs.outputs[0].as_vector(), &want, 1e-9, "twist");
 }
+
+/// One point, marked lost: ν = (v̂_P, 0) and `feature_lost` (the single-point law must not run
+/// on a held feature).
+#[test]
+fn one_point_lost_holds_the_compensation() {
+    let mut hs = law(Params {
+        desired: vec![20.0, -15.0],
+        ..Default::default()
+    });
+    hs.inputs[0].as_vector_mut().copy_from_slice(&[130.0, 85.0]);
+    hs.inputs[1].as_vector_mut()[0] = 1.3;
+    hs.inputs[2]
+        .as_vector_mut()
+        .copy_from_slice(&[0.02, -0.03, 0.05]);
+    hs.inputs[3].as_vector_mut()[0] = 0.0;
+    assert_eq!(output_events(&mut hs, 0, DT), vec!["feature_lost"]);
+    close(
+        hs.outputs[0].as_vector(),
+        &[0.02, -0.03, 0.05, 0.0, 0.0, 0.0],
+        0.0,
+        "held",
+    );
+}
