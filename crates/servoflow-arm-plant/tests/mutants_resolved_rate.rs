@@ -80,11 +80,8 @@ fn exact_inverse_above_the_switch() {
     let rt = [c * nu[0] + s * nu[1], -s * nu[0] + c * nu[1]];
     let x = [rt[0] / a, rt[1] / b];
     let want = [c * x[0] - s * x[1], s * x[0] + c * x[1]];
-    for i in 0..2 {
-        assert!(
-            (hs.outputs[0].as_vector()[i] - want[i]).abs() < 1e-12,
-            "q̇[{i}]"
-        );
+    for (i, w) in want.iter().enumerate() {
+        assert!((hs.outputs[0].as_vector()[i] - w).abs() < 1e-12, "q̇[{i}]");
     }
     assert!((hs.outputs[1].as_vector()[0] - w).abs() < 1e-14);
 }

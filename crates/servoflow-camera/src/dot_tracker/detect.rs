@@ -466,7 +466,7 @@ mod tests {
         let d = det();
         // Dot at (25.5, 20.5) (2 × 2): from (20, 20) with ρ = 6 it is on the rim.
         let im = img(200, &[(25, 20, 0), (26, 20, 0), (25, 21, 0), (26, 21, 0)]);
-        assert!(matches!(d.measure(&im, 20.0, 20.0, 6.0).1, true));
+        assert!(d.measure(&im, 20.0, 20.0, 6.0).1);
         let (x, y, r) = ok(d.track(&im, 20.0, 20.0, 6.0));
         assert!(
             (x - 25.5).abs() < 1e-12 && (y - 20.5).abs() < 1e-12,

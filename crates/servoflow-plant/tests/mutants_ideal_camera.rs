@@ -1,0 +1,307 @@
+//! ideal_camera.rs through its `Block` interface: projections written out here (camera rotated
+//! about y, target about z, cP = R_Cᵀ (t_T + R_T oP − c)), visibility, hold / ignore, latency, the
+//! patch flow and the noise. Ports: inputs camera_pose, target_pose; outputs feature,
+//! feature_true, visible, depth, patch; events feature_lost, point_not_visible, input_nonfinite.
+
+use servoflow_core::testkit::Harness;
+use servoflow_core::{Events, Inputs, Outputs, Signal, Tick};
+use servoflow_plant::ideal_camera::{IdealCamera, Params, Visibility};
+
+const DT: f64 = 0.01;
+const L: f64 = 800.0;
+
+struct In<'a>(&'a [Signal], &'a [bool]);
+impl Inputs for In<'_> {
+    fn signal_at(&self, i: usize) -> &Signal {
+        &self.0[i]
+    }
+    fn connected_at(&self, i: usize) -> bool {
+        self.1[i]
+    }
+}
+
+/// output at tick k (events: lost, not visible, nonfinite), then update.
+fn tick(hs: &mut Harness, k: u64, update: bool) -> [bool; 3] {
+    let mut flags = [false; 3];
+    let t = Tick {
+        k,
+        t: k as f64 * DT,
+        dt: DT,
+    };
+    hs.block.output(
+        &t,
+        &In(&hs.inputs, &hs.connected),
+        &mut Outputs::new(&mut hs.outputs),
+        &mut Events::new(&mut flags),
+    );
+    if update {
+        hs.block.update(
+            &t,
+            &In(&hs.inputs, &hs.connected),
+            &mut Events::new(&mut flags),
+        );
+    }
+    flags
+}
+
+fn cam(hs: &mut Harness, c: [f64; 3], th_y: f64) {
+    let (s, co) = (0.5 * th_y).sin_cos();
+    hs.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&[c[0], c[1], c[2], co, 0.0, s, 0.0]);
+}
+
+fn tgt(hs: &mut Harness, t: [f64; 3], th_z: f64) {
+    let (s, co) = (0.5 * th_z).sin_cos();
+    hs.inputs[1]
+        .as_vector_mut()
+        .copy_from_slice(&[t[0], t[1], t[2], co, 0.0, 0.0, s]);
+}
+
+/// The camera-frame point and its projection, by hand.
+fn expect(c: [f64; 3], th_y: f64, t: [f64; 3], th_z: f64, o: [f64; 3]) -> ([f64; 2], f64) {
+    let (sz, cz) = th_z.sin_cos();
+    let w = [
+        t[0] + cz * o[0] - sz * o[1],
+        t[1] + sz * o[0] + cz * o[1],
+        t[2] + o[2],
+    ];
+    let d = [w[0] - c[0], w[1] - c[1], w[2] - c[2]];
+    // R_y(θ)ᵀ d
+    let (sy, cy) = th_y.sin_cos();
+    let p = [cy * d[0] - sy * d[2], d[1], sy * d[0] + cy * d[2]];
+    ([L * p[0] / p[2], L * p[1] / p[2]], p[2])
+}
+
+fn camera(p: Params) -> Harness {
+    Harness::new(Box::new(IdealCamera::new(p).unwrap()), DT, 3).unwrap()
+}
+
+fn two_points() -> Vec<Vec<f64>> {
+    vec![vec![0.1, 0.0, 0.0], vec![0.0, 0.2, 0.1]]
+}
+
+fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
+    assert_eq!(a.len(), b.len(), "{what}");
+    for (x, y) in a.iter().zip(b) {
+        assert!((x - y).abs() <= tol, "{what}: {a:?} vs {b:?}");
+    }
+}
+
+#[test]
+fn projections_depths_and_visibility() {
+    let mut hs = camera(Params {
+        points: two_points(),
+        patch_points: 0,
+        ..Default::default()
+    });
+    let (c, thy, t, thz) = ([0.02, -0.01, -0.1], 0.1, [0.1, -0.05, 1.0], 0.7);
+    cam(&mut hs, c, thy);
+    tgt(&mut hs, t, thz);
+    assert_eq!(tick(&mut hs, 0, true), [false; 3]);
+    let (f1, z1) = expect(c, thy, t, thz, [0.1, 0.0, 0.0]);
+    let (f2, z2) = expect(c, thy, t, thz, [0.0, 0.2, 0.1]);
+    let want = [f1[0], f1[1], f2[0], f2[1]];
+    close(hs.outputs[0].as_vector(), &want, 1e-9, "feature");
+    close(hs.outputs[1].as_vector(), &want, 1e-9, "feature_true");
+    close(hs.outputs[2].as_vector(), &[1.0, 1.0], 0.0, "visible");
+    close(hs.outputs[3].as_vector(), &[z1, z2], 1e-12, "depth");
+}
+
+/// A point leaving the image: visible 0, `point_not_visible`, and with visibility = hold its last
+/// visible measurement and `feature_lost`; with ignore its projection and no `feature_lost`.
+#[test]
+fn hidden_points_hold_or_pass() {
+    for vis in [Visibility::Hold, Visibility::Ignore] {
+        let mut hs = camera(Params {
+            points: vec![vec![0.0; 3], vec![0.05, 0.0, 0.0]],
+            patch_points: 0,
+            visibility: vis,
+            ..Default::default()
+        });
+        cam(&mut hs, [0.0; 3], 0.0);
+        tgt(&mut hs, [0.0, 0.0, 1.0], 0.0);
+        assert_eq!(tick(&mut hs, 0, true), [false; 3]);
+        let held = hs.outputs[0].as_vector().to_vec();
+        close(&held, &[0.0, 0.0, 40.0, 0.0], 1e-12, "first");
+        // Target at x = 0.37 m: point 0 at f_u = 296 (inside 320), point 1 at 336 (outside).
+        tgt(&mut hs, [0.37, 0.0, 1.0], 0.0);
+        let ev = tick(&mut hs, 1, true);
+        assert_eq!(ev, [vis == Visibility::Hold, true, false], "{vis:?}");
+        close(hs.outputs[2].as_vector(), &[1.0, 0.0], 0.0, "visible");
+        let f = hs.outputs[0].as_vector().to_vec();
+        assert!((f[0] - 296.0).abs() < 1e-9);
+        let want = if vis == Visibility::Hold { 40.0 } else { 336.0 };
+        assert!((f[2] - want).abs() < 1e-9, "{vis:?}: {f:?}");
+        close(
+            &hs.outputs[1].as_vector()[2..],
+            &[336.0, 0.0],
+            1e-9,
+            "feature_true",
+        );
+    }
+    // The bounds: |f_u| < W/2 and |f_v| < H/2 (strict); behind the camera is not visible.
+    let mut hs = camera(Params {
+        patch_points: 0,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    for (k, (t, seen)) in [
+        ([0.399, 0.0, 1.0], true),
+        ([0.4, 0.0, 1.0], false),
+        ([-0.4, 0.0, 1.0], false),
+        ([0.0, 0.299, 1.0], true),
+        ([0.0, 0.3, 1.0], false),
+        ([0.0, -0.3, 1.0], false),
+        ([0.0, 0.0, -1.0], false),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        // One measurement per tick: a new tick index for each pose.
+        tgt(&mut hs, t, 0.0);
+        tick(&mut hs, k as u64, true);
+        assert_eq!(
+            hs.outputs[2].as_vector()[0],
+            if seen { 1.0 } else { 0.0 },
+            "{t:?}"
+        );
+    }
+}
+
+/// latency = 2: the feature of tick k is the projection of tick k − 2 (tick 0's before that);
+/// feature_true and depth are this tick's.
+#[test]
+fn latency_delays_the_measurement() {
+    let mut hs = camera(Params {
+        latency: 2,
+        patch_points: 0,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    let x = |k: u64| 0.01 * k as f64;
+    for k in 0..6u64 {
+        tgt(&mut hs, [x(k), 0.0, 1.0 + x(k)], 0.0);
+        tick(&mut hs, k, true);
+        let shown = k.saturating_sub(2);
+        let fu = L * x(shown) / (1.0 + x(shown));
+        assert!((hs.outputs[0].as_vector()[0] - fu).abs() < 1e-9, "k {k}");
+        let now = L * x(k) / (1.0 + x(k));
+        assert!((hs.outputs[1].as_vector()[0] - now).abs() < 1e-9, "k {k}");
+        assert!(
+            (hs.outputs[3].as_vector()[0] - (1.0 + x(k))).abs() < 1e-12,
+            "k {k}"
+        );
+    }
+}
+
+/// The patch: a 3 × 3 grid, 4 cm wide, in the target's x-y plane; tick 0 has no previous frame
+/// (interval 0, invalid); tick 1's flow runs from tick 0's projections to tick 1's.
+#[test]
+fn patch_flow_between_frames() {
+    let mut hs = camera(Params {
+        patch_points: 3,
+        patch_size: 0.04,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    let proj = |x: f64, y: f64, z: f64| [L * x / z, L * y / z];
+    tgt(&mut hs, [0.05, 0.0, 1.0], 0.0);
+    tick(&mut hs, 0, true);
+    {
+        let fl = hs.outputs[4].as_flow().unwrap();
+        assert_eq!(fl.len, 9);
+        assert_eq!(fl.interval, 0.0);
+        assert!(fl.valid[..9].iter().all(|v| !v));
+    }
+    tgt(&mut hs, [0.06, 0.01, 1.1], 0.0);
+    tick(&mut hs, 1, true);
+    let fl = hs.outputs[4].as_flow().unwrap();
+    assert_eq!(fl.interval, DT);
+    for j in 0..3 {
+        for i in 0..3 {
+            let n = 3 * j + i;
+            let (a, b) = (0.02 * (i as f64 - 1.0), 0.02 * (j as f64 - 1.0));
+            let prev = proj(0.05 + a, b, 1.0);
+            let cur = proj(0.06 + a, 0.01 + b, 1.1);
+            close(&fl.prev[n], &prev, 1e-9, "prev");
+            close(&fl.cur[n], &cur, 1e-9, "cur");
+            assert!(fl.valid[n]);
+            assert_eq!(fl.ids[n], n as u64);
+        }
+    }
+    // One patch point: the target point itself.
+    let mut hs = camera(Params {
+        patch_points: 1,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    tgt(&mut hs, [0.05, 0.0, 1.0], 0.0);
+    tick(&mut hs, 0, true);
+    close(
+        &hs.outputs[4].as_flow().unwrap().cur[0],
+        &[40.0, 0.0],
+        1e-12,
+        "single",
+    );
+}
+
+#[test]
+fn non_finite_poses_and_bad_parameters() {
+    let mut hs = camera(Params {
+        patch_points: 0,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    tgt(&mut hs, [0.1, 0.0, 1.0], 0.0);
+    tick(&mut hs, 0, true);
+    hs.inputs[1].as_vector_mut()[0] = f64::NAN;
+    assert_eq!(tick(&mut hs, 1, true), [true, true, true]);
+    assert!(hs.outputs[1].as_vector().iter().all(|x| x.is_nan()));
+    assert!(hs.outputs[3].as_vector()[0].is_nan());
+    assert_eq!(hs.outputs[2].as_vector(), &[0.0]);
+    close(hs.outputs[0].as_vector(), &[80.0, 0.0], 1e-9, "held");
+    assert!(IdealCamera::new(Params {
+        points: vec![],
+        ..Default::default()
+    })
+    .is_err());
+    assert!(IdealCamera::new(Params {
+        points: vec![vec![0.0, 1.0]],
+        ..Default::default()
+    })
+    .is_err());
+}
+
+/// noise_px = σ: feature − feature_true over 4000 samples has mean 0 and std σ (standard errors
+/// 0.016σ and 0.011σ; bounds 5 of them); the same seed repeats it, another does not.
+#[test]
+fn seeded_gaussian_noise() {
+    let run = |seed: u64| {
+        let b = IdealCamera::new(Params {
+            noise_px: 0.5,
+            patch_points: 0,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut hs = Harness::new(Box::new(b), DT, seed).unwrap();
+        cam(&mut hs, [0.0; 3], 0.0);
+        tgt(&mut hs, [0.0, 0.0, 1.0], 0.0);
+        let mut e = vec![];
+        for k in 0..2000 {
+            tick(&mut hs, k, true);
+            let (f, t) = (hs.outputs[0].as_vector(), hs.outputs[1].as_vector());
+            e.push(f[0] - t[0]);
+            e.push(f[1] - t[1]);
+        }
+        e
+    };
+    let e = run(3);
+    let n = e.len() as f64;
+    let mean = e.iter().sum::<f64>() / n;
+    let sd = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+    assert!(mean.abs() < 5.0 * 0.016 * 0.5, "{mean}");
+    assert!((sd - 0.5).abs() < 5.0 * 0.011 * 0.5, "{sd}");
+    assert_eq!(run(3), e);
+    assert_ne!(run(4), e);
+}
