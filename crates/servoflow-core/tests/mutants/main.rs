@@ -1,0 +1,15 @@
+//! Tests written against the survivors of mutation testing (issue 17, docs/testing.md
+//! "servoflow-core"): the standard blocks against closed forms, the engine's scheduling, loops
+//! and recording through small pipelines, the metric reductions against hand-computed numbers,
+//! and the parameter schemas. One test binary (each mutant relinks every binary of the crate).
+
+#[allow(dead_code)]
+mod common;
+
+mod blocks_basic;
+mod blocks_linear;
+mod blocks_nonlinear;
+mod engine;
+mod metrics;
+mod output;
+mod params_diag;
