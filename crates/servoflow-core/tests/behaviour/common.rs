@@ -1,4 +1,4 @@
-//! Helpers shared by the mutation-hunting tests (`tests/mutants_*.rs`): build a standard block
+//! Helpers shared by the mutation-hunting tests (`tests/behaviour/`): build a standard block
 //! from TOML parameters through the public registry, drive it with the test kit's harness, or run
 //! a small pipeline and read its recording, events and loop statistics.
 

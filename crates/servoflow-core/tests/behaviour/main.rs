@@ -1,7 +1,8 @@
-//! Tests written against the survivors of mutation testing (issue 17, docs/testing.md
+//! Behaviour tests written against the survivors of mutation testing (issue 17, docs/testing.md
 //! "servoflow-core"): the standard blocks against closed forms, the engine's scheduling, loops
 //! and recording through small pipelines, the metric reductions against hand-computed numbers,
-//! and the parameter schemas. One test binary (each mutant relinks every binary of the crate).
+//! and the parameter schemas. One test binary (each mutant relinks every binary of the crate), named
+//! to run before the slow `deep_graphs` binary so that a caught mutant fails early.
 
 #[allow(dead_code)]
 mod common;
