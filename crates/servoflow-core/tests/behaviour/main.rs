@@ -14,3 +14,4 @@ mod engine;
 mod metrics;
 mod output;
 mod params_diag;
+mod signals_ports;
