@@ -12,6 +12,7 @@ mod blocks_linear;
 mod blocks_nonlinear;
 mod engine;
 mod metrics;
+mod model;
 mod output;
 mod params_diag;
 mod signals_ports;

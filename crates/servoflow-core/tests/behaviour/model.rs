@@ -1,0 +1,150 @@
+//! Building a model from a pipeline: block types and parameters checked at their positions,
+//! wires resolved, vector lengths inferred both ways along wires, and every wiring error with
+//! what to change.
+
+use crate::common;
+
+use common::{column, load_err, model, pipeline, ran};
+use servoflow_core::model::PortId;
+
+/// The messages of a rejected pipeline body, each as `LINE: message`.
+fn errors(body: &str) -> Vec<String> {
+    load_err(&pipeline(0.5, 1.0, body))
+        .0
+        .into_iter()
+        .map(|d| format!("{}: {}", d.line, d.message))
+        .collect()
+}
+
+fn has(errs: &[String], want: &str) {
+    assert!(
+        errs.iter().any(|e| e.contains(want)),
+        "no `{want}` in {errs:#?}"
+    );
+}
+
+#[test]
+fn block_types_and_parameters_are_checked_where_they_are_written() {
+    let e = errors("[blocks.g]\ntype = \"gian\"\n");
+    has(
+        &e,
+        "5: unknown block type `gian` (did you mean `gain`?); `servoflow blocks` lists",
+    );
+    let e = errors("[blocks.g]\ntype = \"gain\"\nkk = 2\n");
+    has(
+        &e,
+        "6: block `g` (gain) has no parameter `kk` (did you mean `k`?)",
+    );
+    let e = errors("[blocks.g]\ntype = \"gain\"\nk = \"two\"\n");
+    has(
+        &e,
+        "6: parameter `k` of block `g`: expected float, found a string",
+    );
+    // A build error naming a parameter is reported at that parameter's value.
+    let e = errors("[blocks.s]\ntype = \"saturation\"\nlower = 2\nupper = 1\n[blocks.c]\ntype = \"constant\"\n[[wire]]\nfrom = \"c.out\"\nto = \"s.in\"\n");
+    has(
+        &e,
+        "7: block `s` (saturation): parameter `upper`: lower = 2 > upper = 1",
+    );
+    // The period check uses the block's own sample period: 0.5 s is 1 tick of 0.5 s, 0.5 of 1 s.
+    let ok = "[blocks.c]\ntype = \"constant\"\n[blocks.d]\ntype = \"transport_delay\"\ndelay = 0.5\nsample_period = 0.5\n[[wire]]\nfrom = \"c.out\"\nto = \"d.in\"\n";
+    let _ = model(&pipeline(0.25, 1.0, ok));
+    let e: Vec<String> = load_err(&pipeline(
+        0.5,
+        1.0,
+        &ok.replace("sample_period = 0.5", "sample_period = 1.0"),
+    ))
+    .0
+    .into_iter()
+    .map(|d| format!("{}: {}", d.line, d.message))
+    .collect();
+    has(&e, "8: block `d` (transport_delay): parameter `delay`: a delay of 0.5 s is 0.5 ticks of dt = 1 s");
+}
+
+#[test]
+fn wires_name_the_missing_block_or_port_and_the_direction() {
+    let base = "[blocks.c]\ntype = \"constant\"\n[blocks.g]\ntype = \"gain\"\n";
+    let e = errors(&format!(
+        "{base}[[wire]]\nfrom = \"cc.out\"\nto = \"g.in\"\n"
+    ));
+    has(&e, "no block `cc` (did you mean `c`?)");
+    let e = errors(&format!(
+        "{base}[[wire]]\nfrom = \"g.in\"\nto = \"g.out\"\n"
+    ));
+    has(&e, "block `g` (gain) has no output `in` (`in` is an input of it: wires go from an output to an input)");
+    has(&e, "block `g` (gain) has no input `out` (`out` is an output of it: wires go from an output to an input)");
+    let e = errors(&format!(
+        "{base}[[wire]]\nfrom = \"c.out\"\nto = \"g.inn\"\n"
+    ));
+    has(
+        &e,
+        "block `g` (gain) has no input `inn` (did you mean `in`?)",
+    );
+    let e = errors(&format!(
+        "{base}[blocks.k]\ntype = \"clock\"\n[[wire]]\nfrom = \"c.out\"\nto = \"g.in\"\n[[wire]]\nfrom = \"k.out\"\nto = \"g.in\"\n"
+    ));
+    has(&e, "input `g.in` is wired twice: here and at line 10 (`c.out -> g.in`); remove one of the wires");
+    let e = errors(base);
+    has(
+        &e,
+        "6: input `g.in` is not wired: add a [[wire]] with to = \"g.in\" (input x)",
+    );
+    let e = errors("[blocks.c]\ntype = \"constant\"\nvalue = [1, 2]\n[blocks.ss]\ntype = \"state_space\"\n[[wire]]\nfrom = \"c.out\"\nto = \"ss.in\"\n");
+    has(&e, "10: shape mismatch: `c.out` is vector[2] but `ss.in` is vector[1]; wire `ss.in` from a port of shape vector[1]");
+    let e = errors("[blocks.g]\ntype = \"gain\"\n[[wire]]\nfrom = \"g.out\"\nto = \"g.in\"\n");
+    has(
+        &e,
+        "cannot infer the length of input `g.in` from the wiring",
+    );
+    has(
+        &e,
+        "cannot infer the length of output `g.out`: wire its input(s) from ports of known length",
+    );
+}
+
+#[test]
+fn lengths_are_inferred_against_the_file_order_and_within_groups() {
+    // sum.out → delay → gain → sum.b, with only sum.a's source known (length 2), wires listed
+    // so that the lengths must travel backwards: x_k = [1, 2] + 0.5·x_{k−1}.
+    let s = ran(&pipeline(
+        1.0,
+        3.0,
+        "[blocks.g]\ntype = \"gain\"\nk = 0.5\n[blocks.u]\ntype = \"unit_delay\"\n[blocks.s]\ntype = \"sum\"\n\
+         [blocks.c]\ntype = \"constant\"\nvalue = [1, 2]\n\
+         [[wire]]\nfrom = \"g.out\"\nto = \"s.b\"\n\
+         [[wire]]\nfrom = \"u.out\"\nto = \"g.in\"\n\
+         [[wire]]\nfrom = \"s.out\"\nto = \"u.in\"\n\
+         [[wire]]\nfrom = \"c.out\"\nto = \"s.a\"\n",
+    ));
+    assert_eq!(column(&s, "s.out[0]"), [1.0, 1.5, 1.75]);
+    assert_eq!(column(&s, "s.out[1]"), [2.0, 3.0, 3.5]);
+    assert_eq!(column(&s, "g.out[1]"), [0.0, 1.0, 1.5]);
+    assert_eq!(
+        s.output_shape("u", "out"),
+        Some(servoflow_core::Shape::Vector(Some(2)))
+    );
+}
+
+#[test]
+fn record_entries_are_checked_and_the_model_names_its_ports() {
+    let base = "[blocks.c]\ntype = \"constant\"\n[blocks.k]\ntype = \"clock\"\n";
+    let e = errors(&format!(
+        "{base}[record]\nsignals = [\"c.outt\", \"x.out\"]\n"
+    ));
+    has(&e, "block `c` has no output `outt` (did you mean `out`?)");
+    has(&e, "no block `x`");
+    let m = model(&pipeline(
+        0.5,
+        1.0,
+        &format!("{base}[record]\nsignals = [\"k.out\", \"c.out\"]\n"),
+    ));
+    assert_eq!(m.block_index("k"), Some(1));
+    assert_eq!(m.block_index("c"), Some(0));
+    assert_eq!(m.block_index("z"), None);
+    assert_eq!(
+        m.record,
+        [PortId { block: 1, port: 0 }, PortId { block: 0, port: 0 }]
+    );
+    assert_eq!(m.port_name(m.record[0]), "k.out");
+    assert_eq!(m.port_name(m.record[1]), "c.out");
+}
