@@ -90,7 +90,7 @@ fn wires_name_the_missing_block_or_port_and_the_direction() {
         "6: input `g.in` is not wired: add a [[wire]] with to = \"g.in\" (input x)",
     );
     let e = errors("[blocks.c]\ntype = \"constant\"\nvalue = [1, 2]\n[blocks.ss]\ntype = \"state_space\"\n[[wire]]\nfrom = \"c.out\"\nto = \"ss.in\"\n");
-    has(&e, "10: shape mismatch: `c.out` is vector[2] but `ss.in` is vector[1]; wire `ss.in` from a port of shape vector[1]");
+    has(&e, "9: shape mismatch: `c.out` is vector[2] but `ss.in` is vector[1]; wire `ss.in` from a port of shape vector[1]");
     let e = errors("[blocks.g]\ntype = \"gain\"\n[[wire]]\nfrom = \"g.out\"\nto = \"g.in\"\n");
     has(
         &e,
