@@ -238,6 +238,30 @@ fn white_noise_draws_on_every_tick_from_the_first_and_odd_sizes_fill_every_eleme
 }
 
 #[test]
+fn white_noise_is_box_muller_on_the_seeded_chacha8_stream() {
+    // The documented algorithm, written here from its doc comment: u = (next_u64 >> 11)·2⁻⁵³,
+    // per pair r = √(−2·ln(1 − u₁)), a = 2π·u₂, out = mean + σ·r·(cos a, sin a), from a ChaCha8
+    // stream seeded with the setup's seed (the harness passes 7).
+    use rand_chacha::rand_core::{Rng as _, SeedableRng as _};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut u = || (rng.next_u64() >> 11) as f64 / 9007199254740992.0;
+    let (m, s) = (0.5, 1.5);
+    let mut want = Vec::new();
+    for _tick in 0..4 {
+        for pair in 0..2 {
+            let r = (-2.0 * (1.0 - u()).ln()).sqrt();
+            let a = 2.0 * std::f64::consts::PI * u();
+            want.push(m + s * r * a.cos());
+            if pair == 0 {
+                want.push(m + s * r * a.sin());
+            }
+        }
+    }
+    let got = noise("mean = 0.5\nsigma = 1.5\nsize = 3", 4);
+    close(&got, &want, 1e-12, "draws");
+}
+
+#[test]
 fn norm_handles_zero_infinite_and_nan_vectors() {
     let n = |ord: &str, x: &[f64]| {
         run_vec("norm", &format!("ord = \"{ord}\""), 0.1, &[x.to_vec()])[0][0]
