@@ -279,3 +279,26 @@ fn resolution_errors_name_the_metric_and_the_port() {
     let e = errors("[metrics]\nsurely = \"r.out\"\n");
     has(&e, "unknown metric key `surely`");
 }
+
+#[test]
+fn a_nan_sample_makes_min_and_max_nan_wherever_it_falls() {
+    // x/x for x = −1, 0, 1: samples 1, NaN (0/0), 1. The NaN is neither the first nor the last
+    // sample, so only NaN-propagating min and max carry it.
+    let r = ran(&pipeline(
+        1.0,
+        3.0,
+        "[blocks.a]\ntype = \"ramp\"\ninitial = -1\n[blocks.q]\ntype = \"divide\"\n\
+         [[wire]]\nfrom = \"a.out\"\nto = \"q.a\"\n[[wire]]\nfrom = \"a.out\"\nto = \"q.b\"\n\
+         [metrics.m]\nsignal = \"q.out\"\nreduce = [\"min\", \"max\", \"final\"]\n\
+         [metrics.p]\nsignal = \"q.out\"\nper_component = true\nreduce = [\"min\", \"max\"]\n",
+    ))
+    .metrics()
+    .results();
+    assert!(
+        r[0].values[0].is_nan() && r[0].values[1].is_nan(),
+        "{:?}",
+        r[0].values
+    );
+    assert_eq!(r[0].values[2], 1.0);
+    assert!(r[1].per_component[0].iter().all(|v| v.is_nan()));
+}
