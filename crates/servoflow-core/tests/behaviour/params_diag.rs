@@ -474,3 +474,19 @@ fn hints_suggest_or_list_a_few_choices() {
     );
     assert_eq!(hint("zz", std::iter::empty::<&str>()), "");
 }
+
+#[test]
+fn a_schema_serialises_its_default_and_bounds() {
+    let s = serde_json::to_value(ParamSpec::float("k", 1.5, "s", "gain").gt(0.0)).unwrap();
+    assert_eq!(s["default"], 1.5);
+    assert_eq!(s["bounds"]["gt"], 0.0);
+    assert_eq!(
+        (s["name"].as_str(), s["kind"].as_str()),
+        (Some("k"), Some("float"))
+    );
+    let none = serde_json::to_value(ParamSpec::declare("o", &None::<f64>, "", "opt")).unwrap();
+    assert!(
+        none["default"].is_null() && none.get("bounds").is_none(),
+        "{none}"
+    );
+}
