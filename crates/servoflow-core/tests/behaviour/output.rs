@@ -81,6 +81,16 @@ fn summary_json_has_the_run_its_metrics_events_and_loops() {
 }
 
 #[test]
+fn summary_json_of_a_run_not_started_has_a_zero_iteration_mean() {
+    let m = model(&pipeline(0.5, 2.0, LOOPED));
+    let def = m.def.clone();
+    let s = Simulation::new(m).unwrap();
+    let j = summary_json(&s, &def, 0.0, false);
+    assert_eq!(j["samples"], 0);
+    assert_eq!(j["loops"]["fp"]["iterations_mean"], 0.0);
+}
+
+#[test]
 fn summary_json_lists_non_finite_events_that_happened_and_no_loops_without_any() {
     let m = model(&pipeline(
         0.5,
@@ -142,6 +152,11 @@ fn the_resolved_pipeline_loads_again_into_the_same_run() {
     ] {
         assert!(resolved.contains(want), "no `{want}` in\n{resolved}");
     }
+    assert_eq!(
+        resolved.matches("delay = ").count(),
+        1,
+        "only the delayed wire has a delay"
+    );
     let m2 = model(&resolved);
     assert_eq!(m2.def.metric_defs[0].spec, m1.def.metric_defs[0].spec);
     let (s1, s2) = (run_model(m1), run_model(m2));
@@ -213,6 +228,15 @@ fn write_atomic_leaves_only_the_finished_file() {
         .collect();
     assert_eq!(names, ["a.txt"]);
     std::fs::remove_dir_all(&d).unwrap();
+    // The temporary file is made next to the target, so the rename never crosses file systems:
+    // a target in shared memory (another file system than the working folder) works too.
+    let shm = std::path::Path::new("/dev/shm");
+    if shm.is_dir() {
+        let p = shm.join(format!("sf-mutcore-{}.txt", std::process::id()));
+        write_atomic(&p, b"three").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"three");
+        std::fs::remove_file(&p).unwrap();
+    }
 }
 
 #[test]
@@ -235,6 +259,14 @@ fn staged_folders_replace_the_old_one_as_a_whole() {
     std::fs::write(st.path().join("y"), "2").unwrap();
     st.commit().unwrap();
     assert!(!target.join("x").exists() && target.join("y").exists());
+    // A file replacing a file of the same name.
+    let st = Staged::new(&target).unwrap();
+    std::fs::write(st.path().join("y"), "3").unwrap();
+    st.commit().unwrap();
+    assert_eq!(std::fs::read_to_string(target.join("y")).unwrap(), "3");
+    let st = Staged::new(&target).unwrap();
+    std::fs::write(st.path().join("y"), "2").unwrap();
+    st.commit().unwrap();
     // Dropped without a commit: the folder stays, the staging folder goes.
     let st = Staged::new(&target).unwrap();
     let staging = st.path().to_path_buf();
