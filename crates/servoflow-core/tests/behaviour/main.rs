@@ -11,6 +11,7 @@ mod blocks_basic;
 mod blocks_linear;
 mod blocks_nonlinear;
 mod engine;
+mod graph_plan;
 mod metrics;
 mod model;
 mod output;
