@@ -16,4 +16,5 @@ mod metrics;
 mod model;
 mod output;
 mod params_diag;
+mod presets_runs;
 mod signals_ports;
