@@ -166,7 +166,7 @@ fn a_failure_at_a_later_tick_carries_its_time() {
          [[loop]]\nblocks = [\"s\", \"g\"]\npolicy = \"fixed_point\"\nmax_iterations = 10\n",
     );
     let mut s = common::sim(&text);
-    let e = s.run(&mut |_, _| {}).err().expect("rejected");
+    let e = s.run(&mut |_, _| {}).unwrap_err();
     assert_eq!((e.tick, e.t), (3, 1.5));
     assert!(
         e.to_string()
