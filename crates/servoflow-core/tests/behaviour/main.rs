@@ -16,5 +16,6 @@ mod metrics;
 mod model;
 mod output;
 mod params_diag;
+mod pipeline_file;
 mod presets_runs;
 mod signals_ports;
