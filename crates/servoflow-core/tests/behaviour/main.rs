@@ -19,3 +19,4 @@ mod params_diag;
 mod pipeline_file;
 mod presets_runs;
 mod signals_ports;
+mod testkit;

@@ -1,0 +1,230 @@
+//! The block authors' test kit (`testkit.rs`): every check finds the fault it is for in a block
+//! built wrong on purpose, and passes the standard blocks.
+
+use std::cell::Cell;
+
+use servoflow_core::block::{In, Out, Port, Ports};
+use servoflow_core::testkit::{check_type, Harness};
+use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, Registry, Signal, Tick};
+
+/// What is wrong with a [`Faulty`] block.
+#[derive(Clone, Copy, PartialEq)]
+enum Fault {
+    /// out = in but no feedthrough declared.
+    HiddenFeedthrough,
+    /// out = a counter shared by every instance (two instances differ).
+    Shared,
+    /// has_update() is false but update() changes the output.
+    SkippedUpdate,
+    /// panics on a non-finite input.
+    Panics,
+    /// out = 2·in, declared in → out: no fault.
+    None,
+}
+
+static SHARED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+struct Faulty {
+    fault: Fault,
+    ports: Ports,
+    x: In,
+    y: Out,
+    state: f64,
+}
+
+fn faulty(name: &'static str, fault: Fault) -> BlockType {
+    BlockType::with_schema(name, "test", vec![], move |_| {
+        let mut ports = Ports::new();
+        let x = ports.input(Port::scalar("in", "x"));
+        let deps: Vec<&dyn servoflow_core::block::AnyInput> = if fault == Fault::HiddenFeedthrough {
+            vec![]
+        } else {
+            vec![&x]
+        };
+        let y = ports.output(Port::scalar("out", "y"), &deps);
+        Ok(Box::new(Faulty {
+            fault,
+            ports,
+            x,
+            y,
+            state: 0.0,
+        }) as Box<dyn Block>)
+    })
+}
+
+impl Block for Faulty {
+    fn ports(&self) -> &Ports {
+        &self.ports
+    }
+    fn has_update(&self) -> bool {
+        self.fault != Fault::SkippedUpdate
+    }
+    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+        let x = inp.scalar(self.x);
+        let y = match self.fault {
+            Fault::Shared => SHARED.fetch_add(1, std::sync::atomic::Ordering::Relaxed) as f64,
+            Fault::SkippedUpdate => self.state,
+            Fault::Panics if !x.is_finite() => panic!("non-finite"),
+            _ => 2.0 * x,
+        };
+        out.set_scalar(self.y, y);
+    }
+    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+        self.state += inp.scalar(self.x);
+    }
+}
+
+fn registry() -> Registry {
+    let mut reg = Registry::new();
+    servoflow_core::std_blocks::register(&mut reg);
+    for (n, f) in [
+        ("hidden", Fault::HiddenFeedthrough),
+        ("shared", Fault::Shared),
+        ("skipped", Fault::SkippedUpdate),
+        ("panics", Fault::Panics),
+        ("fine", Fault::None),
+    ] {
+        reg.register(faulty(n, f));
+    }
+    reg
+}
+
+fn problems(ty: &str) -> Vec<String> {
+    check_type(&registry(), ty, "", None).unwrap().problems
+}
+
+#[test]
+fn each_check_finds_its_fault() {
+    assert_eq!(problems("fine"), Vec::<String>::new());
+    let p = problems("hidden");
+    assert!(p.iter().any(|m| m.contains("output `out` changes with input `in` within the tick, but feedthrough(in, out) is declared false")), "{p:?}");
+    let p = problems("shared");
+    assert!(
+        p.iter().any(|m| m.starts_with(
+            "not deterministic: two instances with the same params and inputs differ at tick 0"
+        )),
+        "{p:?}"
+    );
+    let p = problems("skipped");
+    assert!(
+        p.iter().any(|m| m.starts_with(
+            "has_update() is false but skipping update changes the outputs at tick 1"
+        )),
+        "{p:?}"
+    );
+    let p = problems("panics");
+    assert_eq!(
+        p,
+        [
+            "panics when its inputs are NaN",
+            "panics when its inputs are inf",
+            "panics when its inputs are -inf"
+        ]
+    );
+    // Conservative feedthrough (declared, never seen) is listed apart, not a problem.
+    let r = check_type(&registry(), "skipped", "", None).unwrap();
+    assert_eq!(
+        r.conservative_feedthrough,
+        [("in".to_string(), "out".to_string())]
+    );
+    let r = check_type(&registry(), "fine", "", None).unwrap();
+    assert!(r.conservative_feedthrough.is_empty() && r.allocations_per_tick.is_none());
+}
+
+#[test]
+fn allocations_are_counted_per_tick_and_params_are_checked() {
+    let n = Cell::new(0u64);
+    let count = || {
+        n.set(n.get() + 3);
+        n.get()
+    };
+    // A counter that moves by 3 between its two reads: 3 allocations over 200 ticks.
+    let r = check_type(&registry(), "gain", "k = 2", Some(&count)).unwrap();
+    assert_eq!(r.allocations_per_tick, Some(3.0 / 200.0));
+    assert!(
+        r.problems
+            .iter()
+            .any(|m| m.starts_with("allocates 0.015 times per tick")),
+        "{:?}",
+        r.problems
+    );
+    let still = || 5u64;
+    let r = check_type(&registry(), "gain", "k = 2", Some(&still)).unwrap();
+    assert_eq!((r.allocations_per_tick, r.problems.len()), (Some(0.0), 0));
+    assert_eq!(
+        check_type(&registry(), "nope", "", None).unwrap_err(),
+        "unknown block type `nope`"
+    );
+    assert_eq!(
+        check_type(&registry(), "gain", "kk = 1", None).unwrap_err(),
+        "`gain` has no parameter `kk`"
+    );
+    assert!(check_type(&registry(), "gain", "k = \"x\"", None)
+        .unwrap_err()
+        .starts_with("k: expected float"));
+    assert!(check_type(&registry(), "gain", "k = ", None)
+        .unwrap_err()
+        .starts_with("params: "));
+    // A parameter value that does not build the block is an error, not a panic.
+    assert!(
+        check_type(&registry(), "saturation", "lower = 2\nupper = 1", None)
+            .unwrap_err()
+            .contains("lower = 2 > upper = 1")
+    );
+}
+
+#[test]
+fn every_standard_block_passes_the_kit() {
+    let reg = registry();
+    for ty in reg
+        .names()
+        .filter(|n| !["hidden", "shared", "skipped", "panics", "fine"].contains(n))
+    {
+        let r = check_type(&reg, ty, "", None).unwrap();
+        assert!(r.problems.is_empty(), "{ty}: {:?}", r.problems);
+    }
+    assert_eq!(reg.names().count(), 33 + 5);
+    assert_eq!(reg.types().count(), 33 + 5);
+    let names: Vec<&str> = reg.names().collect();
+    assert!(names.windows(2).all(|w| w[0] < w[1]), "sorted: {names:?}");
+    assert_eq!(
+        reg.get("gain").unwrap().build_default().unwrap().inputs()[0].name,
+        "in"
+    );
+}
+
+#[test]
+fn the_harness_steps_time_and_fills_inputs_near_their_base() {
+    let b = registry().get("clock").unwrap().build_default().unwrap();
+    let mut h = Harness::new(b, 0.25, 1).unwrap();
+    let mut ts = vec![];
+    for _ in 0..3 {
+        h.step();
+        ts.push(h.outputs[0].as_vector()[0]);
+    }
+    assert_eq!(ts, [0.0, 0.25, 0.5]);
+    let b = registry().get("sum").unwrap().build_default().unwrap();
+    let mut h = Harness::with_len(b, 0.1, 1, 4).unwrap();
+    assert!(h.connected.iter().all(|c| *c));
+    h.fill_inputs(3, 5.0);
+    let (a, b) = (
+        h.inputs[0].as_vector().to_vec(),
+        h.inputs[1].as_vector().to_vec(),
+    );
+    assert_eq!(a.len(), 4);
+    assert!(
+        a.iter().chain(&b).all(|x| (x - 5.0).abs() <= 0.1),
+        "{a:?} {b:?}"
+    );
+    assert_ne!(a, b, "each input its own pattern");
+    let mut distinct = a.clone();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 4, "each element its own value");
+    h.fill_inputs(4, 5.0);
+    assert_ne!(
+        h.inputs[0].as_vector(),
+        a.as_slice(),
+        "each tick its own pattern"
+    );
+    assert!(matches!(h.outputs[0], Signal::Vector(ref v) if v.len() == 4));
+}
