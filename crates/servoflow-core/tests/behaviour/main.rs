@@ -17,6 +17,7 @@ mod model;
 mod output;
 mod params_diag;
 mod pipeline_file;
+mod pipeline_params;
 mod presets_runs;
 mod signals_ports;
 mod testkit;

@@ -1,0 +1,182 @@
+//! `[params]`, `$name` references, `--set`, `--seed` and variants (`[variants.NAME]`): what each
+//! changes in the loaded pipeline, and each mistake reported with the names that exist.
+
+use crate::common;
+
+use common::{column, registry};
+use servoflow_core::diag::Source;
+use servoflow_core::{load_model_from_source, LoadOptions, Model, Simulation};
+
+fn load(text: &str, opts: &LoadOptions) -> Result<Model, Vec<String>> {
+    load_model_from_source(&Source::new("t.toml", text), opts, &registry()).map_err(|d| {
+        d.0.into_iter()
+            .map(|e| format!("{}: {}", e.line, e.message))
+            .collect()
+    })
+}
+
+fn ok(text: &str, opts: &LoadOptions) -> Model {
+    load(text, opts).unwrap_or_else(|e| panic!("{e:#?}"))
+}
+
+fn errs(text: &str, opts: &LoadOptions) -> Vec<String> {
+    load(text, opts).err().expect("rejected")
+}
+
+fn has(errs: &[String], want: &str) {
+    assert!(
+        errs.iter().any(|e| e.contains(want)),
+        "no `{want}` in {errs:#?}"
+    );
+}
+
+fn run(m: Model) -> Simulation {
+    let mut s = Simulation::new(m).unwrap();
+    s.run(&mut |_, _| {}).unwrap();
+    s
+}
+
+fn set(sets: &[(&str, &str)]) -> LoadOptions {
+    LoadOptions {
+        sets: sets
+            .iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect(),
+        ..Default::default()
+    }
+}
+
+const P: &str = "[params]\nk = 2.0\nv = [1, 2]\nstep = 0.5\nseed = 11\n\
+[run]\ndt = \"$step\"\nduration = 1.0\nseed = \"$seed\"\n\
+[blocks.c]\ntype = \"constant\"\nvalue = \"$v\"\n[blocks.g]\ntype = \"gain\"\nk = \"$k\"\n\
+[[wire]]\nfrom = \"c.out\"\nto = \"g.in\"\n\
+[variants.big.params]\nk = 10.0\n\
+[variants.cut]\nremove_blocks = [\"g\"]\n\
+[variants.rewire]\nremove_wires = [\"c.out -> g.in\"]\n[variants.rewire.blocks.z]\ntype = \"constant\"\nvalue = [5, 6]\n\
+[[variants.rewire.wire]]\nfrom = \"z.out\"\nto = \"g.in\"\n\
+[variants.patch.blocks.g]\nk = -1.0\n";
+
+#[test]
+fn references_take_the_params_values_everywhere() {
+    let m = ok(P, &LoadOptions::default());
+    assert_eq!(
+        (m.def.run.dt, m.def.run.seed, m.def.run.ticks),
+        (0.5, 11, 2)
+    );
+    let s = run(m);
+    assert_eq!(column(&s, "g.out[1]"), [4.0, 4.0]);
+    assert_eq!(
+        s.columns(),
+        ["t", "c.out[0]", "c.out[1]", "g.out[0]", "g.out[1]"]
+    );
+}
+
+#[test]
+fn sets_and_seed_override_the_file() {
+    let m = ok(P, &set(&[("k", "3"), ("v", "[1, 2, 4]")]));
+    let s = run(m);
+    assert_eq!(column(&s, "g.out[2]"), [12.0, 12.0]);
+    let m = ok(
+        P,
+        &LoadOptions {
+            seed: Some(99),
+            ..Default::default()
+        },
+    );
+    assert_eq!(m.def.run.seed, 99);
+    let m = ok(P, &set(&[("seed", "5")]));
+    assert_eq!(m.def.run.seed, 5);
+    has(
+        &errs(P, &set(&[("kk", "3")])),
+        "--set kk=3: [params] has no `kk` (did you mean `k`?); add it to [params] first",
+    );
+    has(
+        &errs(P, &set(&[("k", "inf")])),
+        "--set k=inf: the number inf is not finite",
+    );
+    has(
+        &errs(P, &set(&[("v", "[1, nan]")])),
+        "--set v=[1, nan]: the number NaN is not finite",
+    );
+}
+
+#[test]
+fn variants_patch_remove_and_rewire() {
+    let with = |v: &str| LoadOptions {
+        variant: Some(v.into()),
+        ..Default::default()
+    };
+    let s = run(ok(P, &with("big")));
+    assert_eq!(column(&s, "g.out[0]"), [10.0, 10.0]);
+    let m = ok(P, &with("cut"));
+    assert_eq!(m.instances.len(), 1);
+    assert!(
+        m.def.wires.is_empty(),
+        "the wire into the removed block goes too"
+    );
+    let s = run(ok(P, &with("rewire")));
+    assert_eq!(column(&s, "g.out[1]"), [12.0, 12.0]);
+    let s = run(ok(P, &with("patch")));
+    assert_eq!(column(&s, "g.out[0]"), [-1.0, -1.0]);
+    assert_eq!(ok(P, &with("patch")).def.variant.as_deref(), Some("patch"));
+    has(
+        &errs(P, &with("bigg")),
+        "unknown variant `bigg` (did you mean `big`?)",
+    );
+    let plain = "[run]\ndt = 0.5\nduration = 1.0\n[blocks.c]\ntype = \"constant\"\n";
+    has(
+        &errs(plain, &with("x")),
+        "unknown variant `x`: this file declares no [variants.*]",
+    );
+    let names: Vec<String> = ok(P, &LoadOptions::default()).def.variant_names;
+    assert_eq!(names, ["big", "cut", "rewire", "patch"]);
+}
+
+#[test]
+fn reference_and_variant_mistakes_name_what_exists() {
+    let bad = P.replace("k = \"$k\"", "k = \"$kk\"");
+    has(
+        &errs(&bad, &LoadOptions::default()),
+        "unknown parameter `$kk`: [params] has no `kk` (did you mean `k`?)",
+    );
+    let bad = P.replace("k = 2.0\n", "k = 2.0\nq = \"$k\"\n");
+    has(&errs(&bad, &LoadOptions::default()), "`q = \"$k\"`: [params] values are literal, a `$name` reference works only outside [params]");
+    let bad = P.replace(
+        "[variants.big.params]\nk = 10.0",
+        "[variants.big.params]\nkk = 10.0",
+    );
+    let with = LoadOptions {
+        variant: Some("big".into()),
+        ..Default::default()
+    };
+    has(
+        &errs(&bad, &with),
+        "variant sets `kk`, which [params] does not have (did you mean `k`?)",
+    );
+    let bad = P.replace("remove_blocks = [\"g\"]", "remove_blocks = [\"gg\"]");
+    let with = LoadOptions {
+        variant: Some("cut".into()),
+        ..Default::default()
+    };
+    has(
+        &errs(&bad, &with),
+        "remove_blocks: no block `gg` (did you mean `g`?)",
+    );
+    let bad = P.replace(
+        "remove_wires = [\"c.out -> g.in\"]",
+        "remove_wires = [\"c.out -> g.a\"]",
+    );
+    let with = LoadOptions {
+        variant: Some("rewire".into()),
+        ..Default::default()
+    };
+    has(
+        &errs(&bad, &with),
+        "remove_wires: no wire `c.out -> g.a` in the base pipeline",
+    );
+    let bad = "params = 3\n[run]\ndt = 0.5\nduration = 1.0\n[blocks.c]\ntype = \"constant\"\n";
+    has(
+        &errs(bad, &LoadOptions::default()),
+        "[params] must be a table of named values",
+    );
+}
