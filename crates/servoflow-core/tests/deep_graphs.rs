@@ -107,8 +107,11 @@ fn an_undeclared_loop_through_thousands_of_blocks_is_reported_at_once() {
             msg.contains(&format!("sum.out -> g0.in (line {})", from_line - 1)),
             "{msg:.200}"
         );
+        // A regression guard against quadratic planning, not a speed target (speed is measured
+        // by benchmarks): quadratic planning took 29 s for 8 000 blocks and minutes for 20 000;
+        // near-linear planning takes well under a second on a quiet machine, 6 s at load 20.
         assert!(
-            took < Duration::from_secs(5),
+            took < Duration::from_secs(60),
             "{n} blocks took {took:?} (was 29 s for 8 000 before planning was near-linear)"
         );
     }
@@ -165,5 +168,6 @@ fn a_large_loop_that_is_not_a_simple_cycle_is_reported_at_once() {
     // the branch (n/2 + 2 to reach g{n/2}, then m + 1).
     let wires = msg.matches(" (line ").count();
     assert!(wires == n + 2 || wires == n / 2 + m + 3, "{wires} wires");
-    assert!(took < Duration::from_secs(5), "took {took:?}");
+    // A regression guard against a search that is not near-linear, not a speed target.
+    assert!(took < Duration::from_secs(60), "took {took:?}");
 }
