@@ -24,7 +24,7 @@ import sys
 
 import numpy as np
 
-# Gains and guards: equations.md §11 (block defaults = R1 values).
+# Gains and guards: equations.md §11 (block defaults = R1 values; K, k1..k3, h are per scenario).
 K_GAIN = 1.0
 K1, K2, K3 = 10.0, 10.0, 2e-4
 H_BW = 5.0
@@ -47,11 +47,17 @@ R1 = dict(
     omega=(0.4, 0.6, 0.3),
     phase=(0.0, 0.0, math.pi / 2),
     h=H_BW,
+    gain=K_GAIN,
+    k1=K1,
+    k2=K2,
+    k3=K3,
     patch_size=0.05,
     patch_points=5,
 )
 
 VARIANTS = ["classical", "proposed", "no_foe", "constant_depth", "no_compensation", "ideal"]
+# `proposed` with the z-estimators (c) line LS and (d) divergence of §6 (pipeline: foe_method).
+EXTRA_VARIANTS = ["proposed_line_ls", "proposed_divergence"]
 
 # What each variant wires (scenarios.md table): depth source, velocity estimate, compensation.
 WIRING = {
@@ -122,8 +128,12 @@ def project(Pc, lam):
     return lam * Pc[..., :2] / Pc[..., 2:3]
 
 
-def foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu_prev):
-    """§6b homogeneous LS + §7 lag-consistent μ with the §10 guards; returns (μ, held)."""
+def foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu_prev, method="homogeneous_ls", zh=None, dt=None):
+    """§6 FOE estimator + §7 lag-consistent μ with the §10 guards; returns (μ, held).
+
+    method: "homogeneous_ls" (§6b, the reference), "line_ls" (§6c: μ in closed form on the line
+    through f along its flow), "divergence" (§6d: affine fit d_i = a + b (p_i − f_P), v̂_Rz = −Ẑ b/dt).
+    """
     if len(dbar) < MIN_TRACKS:
         return mu_prev, True
     norms = np.sqrt((dbar**2).sum(axis=1))
@@ -134,11 +144,23 @@ def foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu_prev):
     du, dv = dbar[:, 0], dbar[:, 1]
     pu, pv = pbar[:, 0], pbar[:, 1]
     M = np.stack([-dv, du, (dv * pu - du * pv) / lam], axis=1)
+    n = ray(f, lam)
+    a = vperp - vcbar  # v̂_R = a + μ n (§7)
+    if method == "line_ls":
+        mn = M @ n
+        mu = -float(mn @ (M @ a)) / float(mn @ mn)
+        return max(-VZ_MAX, min(VZ_MAX, mu)), False
+    if method == "divergence":
+        dp = pbar - pbar.mean(axis=0)
+        dd = dbar - dbar.mean(axis=0)
+        b = float((dp * dd).sum()) / float((dp * dp).sum())
+        vrz = -zh * b / dt
+        mu = (vrz - a[2]) / n[2]
+        return max(-VZ_MAX, min(VZ_MAX, mu)), False
     _, s, vt = np.linalg.svd(M)
     if s[1] <= 0.0 or s[2] / s[1] > MAX_SINGULAR_RATIO:
         return mu_prev, True
     q = vt[2] / np.linalg.norm(vt[2])
-    n = ray(f, lam)
     nq = np.cross(n, q)
     nq2 = float(nq @ nq)
     if math.sqrt(nq2) < MIN_RAY_SIN:
@@ -148,9 +170,17 @@ def foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu_prev):
 
 
 def simulate(sc, variant):
-    """Runs one scenario × variant; returns an (N, len(COLUMNS)) array."""
+    """Runs one scenario × variant; returns an (N, len(COLUMNS)) array.
+
+    `variant` is a scenarios.md variant, or `proposed_line_ls` / `proposed_divergence`: `proposed`
+    with the other z-estimators of §6 (c), (d)."""
+    method = "homogeneous_ls"
+    if variant.startswith("proposed_"):
+        method = variant[len("proposed_"):]
+        variant = "proposed"
     depth_src, vel_src, comp = WIRING[variant]
     lam, dt, h, z0 = sc["focal"], sc["dt"], sc["h"], sc["depth_guess"]
+    kg, k1, k2, k3 = sc["gain"], sc["k1"], sc["k2"], sc["k3"]
     ticks = int(round(sc["duration"] / dt))
     off, amp = np.array(sc["offset"], float), np.array(sc["amplitude"], float)
     om, ph = np.array(sc["omega"], float), np.array(sc["phase"], float)
@@ -196,7 +226,7 @@ def simulate(sc, variant):
                 d[i] = (patch[i] - prev_patch[i]) - dt * Jw @ prev_omega
             dbar = d if dbar is None else dbar + h * dt * (d - dbar)
             if vel_src == "fusion":
-                mu, held = foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu)
+                mu, held = foe_mu(pbar, dbar, f, vperp, vcbar, lam, mu, method, zh, dt)
         if vel_src == "fusion":
             vhat = vperp + mu * ray(f, lam)
         elif vel_src == "dob":
@@ -206,7 +236,7 @@ def simulate(sc, variant):
         else:
             vhat = np.zeros(3)
         # 5 IBVS law (eq. 5; classical without the compensation)
-        nu = right_pinv(Jh) @ (K_GAIN * e)
+        nu = right_pinv(Jh) @ (kg * e)
         if comp:
             nu[:3] += vhat
         out[k] = [t, f[0], f[1], Z, zh, *vP, *vhat, *nu, math.hypot(e[0], e[1]),
@@ -223,7 +253,7 @@ def simulate(sc, variant):
         e1, e2 = y1 - xhat[0], y2 - xhat[1]
         c1 = -lam * u[0] + y1 * u[2]
         c2 = -lam * u[1] + y2 * u[2]
-        beta = np.array([K1 * e1, K2 * e2, K3 * (c1 * e1 + c2 * e2)])
+        beta = np.array([k1 * e1, k2 * e2, k3 * (c1 * e1 + c2 * e2)])
         xhat = xhat + dt * (alpha @ u + beta)
         xhat[2] = min(max(xhat[2], 1.0 / Z_MAX), 1.0 / Z_MIN)
         # 7 DOB state and the camera-velocity filter
@@ -307,17 +337,19 @@ SCENARIOS = {
     # Longer focal length, slower sampling, a high depth guess, another DOB bandwidth.
     "s2": dict(R1, focal=1000.0, dt=0.02, duration=20.0, depth_guess=1.6,
                offset=(-0.05, 0.03, 2.0), amplitude=(0.1, 0.3, -0.2),
-               omega=(0.9, 0.3, 0.5), phase=(0.0, 0.0, 1.2), h=2.0),
-    # Centred start, a target approaching the camera, depth guess wrong by +30 %.
+               omega=(0.9, 0.3, 0.5), phase=(0.0, 0.0, 1.2), h=2.0, k1=8.0, k2=12.0),
+    # Centred start, a target approaching the camera, a depth guess 4 % long, another IBVS gain
+    # and a faster depth adaptation k3.
     "s3": dict(R1, focal=700.0, dt=0.01, duration=15.0, depth_guess=1.3,
                offset=(0.0, 0.0, 1.25), amplitude=(0.25, -0.15, 0.3),
-               omega=(0.5, 0.8, 0.2), phase=(0.0, 0.0, 0.0)),
+               omega=(0.5, 0.8, 0.2), phase=(0.0, 0.0, 0.0), gain=1.5, k3=1e-3),
 }
 
 # The pipeline parameter (pipelines/r1.toml [params]) of each scenario key.
 PARAM_NAMES = dict(focal="focal_px", dt="dt", duration="duration", depth_guess="depth_guess",
                    offset="target_offset", amplitude="target_amplitude",
-                   omega="target_omega", phase="target_phase", h="dob_bandwidth")
+                   omega="target_omega", phase="target_phase", h="dob_bandwidth",
+                   gain="ibvs_gain", k1="k1", k2="k2", k3="k3")
 
 
 def fmt(x):
@@ -334,7 +366,7 @@ def generate(out_dir):
                 val = "[" + ", ".join(fmt(x) for x in v) + "]" if isinstance(v, tuple) else fmt(v)
                 fh.write(f'{name},{param},"{val}"\n')
     for name, sc in SCENARIOS.items():
-        for variant in VARIANTS:
+        for variant in VARIANTS + (EXTRA_VARIANTS if name == "s1" else []):
             got = simulate(sc, variant)
             path = os.path.join(out_dir, f"{name}_{variant}.csv")
             with open(path, "w") as fh:

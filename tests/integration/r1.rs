@@ -103,78 +103,53 @@ fn r1o_off_centre_start_reproduces_the_reference_table() {
     check_table(&R1O, &[("target_offset", "[0.05, -0.03, 1.476]")]);
 }
 
-/// Compares a run with a reference trace, column by column, with the tolerance of equations.md §11:
-/// |a − b| ≤ 1e-6·max(|b|, RMS of the column). Columns that are analytically zero (w_cz: a single
-/// centred point never needs a rotation about the optical axis) hold only round-off (RMS ~5e-21 in
-/// the trace); there the bound is 1e-15 absolute, since two evaluation orders cannot agree on noise.
-fn compare_with_trace(sim: &Simulation, case: &str, depth: &str, vphat: Option<&str>) {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/traces_r1/{case}.csv"));
-    let text = std::fs::read_to_string(&path).expect("trace");
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    assert_eq!(rows.len(), sim.data().len() / sim.columns().len());
-    let mut map: Vec<(&str, String)> = vec![
-        ("t", "t".into()),
-        ("f_u", "camera.feature[0]".into()),
-        ("f_v", "camera.feature[1]".into()),
-        ("Z_true", "plant.depth".into()),
-        ("Z_hat", depth.into()),
-        ("vP_x", "plant.target_velocity[0]".into()),
-        ("vP_y", "plant.target_velocity[1]".into()),
-        ("vP_z", "plant.target_velocity[2]".into()),
-    ];
-    if let Some(v) = vphat {
-        for (i, c) in ["vPhat_x", "vPhat_y", "vPhat_z"].iter().enumerate() {
-            map.push((c, format!("{v}[{i}]")));
+/// Compares a run of `variant` with a reference trace, every column the trace holds, with the
+/// tolerance `tol` (see [`assert_column_matches`]).
+fn compare_with_trace(sim: &Simulation, path: &Path, variant: &str, tol: f64) {
+    let (header, rows) = read_trace(path);
+    let label = path.file_stem().unwrap().to_string_lossy();
+    let col = |name: &str| {
+        let j = header.iter().position(|h| h == name).unwrap();
+        rows.iter().map(|r| r[j]).collect::<Vec<f64>>()
+    };
+    for (rc, sc) in reference_columns(variant) {
+        if header.iter().any(|h| h == rc) {
+            assert_column_matches(&format!("{label} {rc}"), &column(sim, &sc), &col(rc), tol);
         }
     }
-    for (i, c) in ["v_cx", "v_cy", "v_cz", "w_cx", "w_cy", "w_cz"]
-        .iter()
-        .enumerate()
-    {
-        map.push((c, format!("law.twist[{i}]")));
-    }
-    for (rc, sc) in map {
-        let j = header.iter().position(|h| *h == rc).unwrap();
-        let b: Vec<f64> = rows.iter().map(|r| r[j]).collect();
-        let a = column(sim, &sc);
-        let rms = (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt();
-        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-            let bound = if rms < 1e-12 {
-                1e-15
-            } else {
-                1e-6 * y.abs().max(rms)
-            };
-            assert!(
-                (x - y).abs() <= bound,
-                "{case} {rc} at sample {k}: {x} vs {y} (bound {bound:e})"
-            );
-        }
+    if header.iter().any(|h| h == "e_norm") {
+        let (e0, e1) = (column(sim, "law.error[0]"), column(sim, "law.error[1]"));
+        let e: Vec<f64> = e0.iter().zip(&e1).map(|(a, b)| a.hypot(*b)).collect();
+        assert_column_matches(&format!("{label} e_norm"), &e, &col("e_norm"), tol);
     }
 }
+
+fn trace_r1(case: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/data/traces_r1/{case}.csv"))
+}
+
+/// equations.md §11: the reference traces match an implementation of §9 to about 1e-6 relative
+/// (they carry 9 significant digits).
+const TRACE_TOL: f64 = 1e-6;
 
 #[test]
 fn proposed_matches_trace_case_b_sample_by_sample() {
     let (sim, _) = run_r1("proposed", &[]);
-    compare_with_trace(&sim, "case_b", "depth.depth", Some("fusion.velocity"));
+    compare_with_trace(&sim, &trace_r1("case_b"), "proposed", TRACE_TOL);
 }
 
 #[test]
 fn other_variants_match_their_traces() {
-    let (sim, _) = run_r1("classical", &[]);
-    compare_with_trace(&sim, "case_a", "zbar.depth", None);
-    let (sim, _) = run_r1("no_foe", &[]);
-    compare_with_trace(&sim, "case_c", "depth.depth", Some("dob.velocity"));
-    let (sim, _) = run_r1("constant_depth", &[]);
-    compare_with_trace(&sim, "case_d", "zbar.depth", Some("fusion.velocity"));
-    let (sim, _) = run_r1("no_compensation", &[]);
-    compare_with_trace(&sim, "case_e2", "depth.depth", Some("fusion.velocity"));
-    let (sim, _) = run_r1("ideal", &[]);
-    compare_with_trace(&sim, "case_f", "plant.depth", Some("plant.target_velocity"));
+    for (variant, case) in [
+        ("classical", "case_a"),
+        ("no_foe", "case_c"),
+        ("constant_depth", "case_d"),
+        ("no_compensation", "case_e2"),
+        ("ideal", "case_f"),
+    ] {
+        let (sim, _) = run_r1(variant, &[]);
+        compare_with_trace(&sim, &trace_r1(case), variant, TRACE_TOL);
+    }
 }
 
 const A_POSTERIORI: &str = r#"
@@ -294,110 +269,161 @@ to = "depth.target_velocity"
     );
 }
 
+/// One stored scenario of `tests/data/r1_scenarios/scenarios.csv`: its id and the `--set`s.
+fn stored_scenarios() -> Vec<(String, Vec<(String, String)>)> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/r1_scenarios");
+    let text = std::fs::read_to_string(dir.join("scenarios.csv")).expect("scenarios.csv");
+    let mut out: Vec<(String, Vec<(String, String)>)> = Vec::new();
+    for line in text.lines().skip(1) {
+        let mut it = line.splitn(3, ',');
+        let (id, param, value) = (it.next().unwrap(), it.next().unwrap(), it.next().unwrap());
+        let value = value.trim_matches('"').to_string();
+        match out.last_mut() {
+            Some((last, sets)) if last == id => sets.push((param.into(), value)),
+            _ => out.push((id.into(), vec![(param.into(), value)])),
+        }
+    }
+    out
+}
+
+/// Reads a stored reference trace: its header and rows.
+fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Relative tolerance against `scripts/r1_reference.py` (an independent numpy loop, 17 significant
+/// digits stored): the two evaluation orders differ by round-off only, which the closed loop
+/// carries to ~1e-11 relative at most over these runs (measured: see docs/testing.md); 1e-9
+/// leaves two decades of margin and is 1000× below the smallest effect a wrong term has.
+const REF_TOL: f64 = 1e-9;
+
+/// Compares `a` with the reference column `b` sample by sample: |a − b| ≤ tol·max(|b|, RMS(b)), or
+/// 1e-15 absolute for an analytically zero column (w_cz of one centred point holds only round-off,
+/// RMS ~1e-20, on which two evaluation orders cannot agree).
+fn assert_column_matches(label: &str, a: &[f64], b: &[f64], tol: f64) {
+    assert_eq!(a.len(), b.len(), "{label}: sample count");
+    let rms = (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt();
+    for (k, (x, y)) in a.iter().zip(b).enumerate() {
+        let bound = if rms < 1e-12 {
+            1e-15
+        } else {
+            tol * y.abs().max(rms)
+        };
+        assert!(
+            (x - y).abs() <= bound,
+            "{label} at sample {k}: {x} vs reference {y} (bound {bound:e})"
+        );
+    }
+}
+
+/// Pipeline columns of each variant, named as `scripts/r1_reference.py` writes them.
+fn reference_columns(variant: &str) -> Vec<(&'static str, String)> {
+    let (depth, vphat, mu) = match variant {
+        "classical" => ("zbar.depth", None, None),
+        "proposed" | "no_compensation" => ("depth.depth", Some("fusion.velocity"), Some("fusion.mu")),
+        "no_foe" => ("depth.depth", Some("dob.velocity"), None),
+        "constant_depth" => ("zbar.depth", Some("fusion.velocity"), Some("fusion.mu")),
+        "ideal" => ("plant.depth", Some("plant.target_velocity"), None),
+        v => panic!("no reference wiring for {v}"),
+    };
+    let mut map: Vec<(&str, String)> = vec![
+        ("t", "t".into()),
+        ("f_u", "camera.feature[0]".into()),
+        ("f_v", "camera.feature[1]".into()),
+        ("Z_true", "plant.depth".into()),
+        ("Z_hat", depth.into()),
+    ];
+    for (i, c) in ["vP_x", "vP_y", "vP_z"].iter().enumerate() {
+        map.push((c, format!("plant.target_velocity[{i}]")));
+    }
+    if let Some(v) = vphat {
+        for (i, c) in ["vPhat_x", "vPhat_y", "vPhat_z"].iter().enumerate() {
+            map.push((c, format!("{v}[{i}]")));
+        }
+    }
+    for (i, c) in ["v_cx", "v_cy", "v_cz", "w_cx", "w_cy", "w_cz"].iter().enumerate() {
+        map.push((c, format!("law.twist[{i}]")));
+    }
+    if let Some(m) = mu {
+        map.push(("mu", m.into()));
+    }
+    map
+}
+
+const REFERENCE_VARIANTS: [&str; 6] = [
+    "classical",
+    "proposed",
+    "no_foe",
+    "constant_depth",
+    "no_compensation",
+    "ideal",
+];
+
 #[test]
-fn not_tuned_to_r1_other_scenarios_match_the_hand_written_reference() {
-    // The same pipeline with other named params against servoflow::fused, an independent
-    // one-loop implementation of equations.md §9 (no framework, no blocks).
+fn not_tuned_to_r1_other_scenarios_match_the_independent_reference() {
+    // The same pipeline with every named param changed, against the stored traces of
+    // scripts/r1_reference.py: a numpy loop written from equations.md §9 and scenarios.md, sharing
+    // no code with servoflow (it reproduces traces_r1 to their 9 stored digits and the R1o table).
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/r1_scenarios");
+    for (id, sets) in stored_scenarios() {
+        let sets: Vec<(&str, &str)> = sets.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+        for variant in REFERENCE_VARIANTS {
+            let (sim, _) = run_r1(variant, &sets);
+            compare_with_trace(&sim, &dir.join(format!("{id}_{variant}.csv")), variant, REF_TOL);
+        }
+    }
+}
+
+#[test]
+fn the_fused_bench_loop_matches_the_independent_reference() {
+    // servoflow::fused (the baseline of `servoflow bench`) computes the same scheme as the
+    // pipeline: its ‖e‖ and Ẑ against the stored reference traces of R1 scenario s1.
     use nalgebra::Vector3;
     use servoflow::fused::{run, FusedConfig, FusedTrace};
     use servoflow_plant::trajectory::Trajectory;
-    struct Sc {
-        focal: f64,
-        dt: f64,
-        duration: f64,
-        depth_guess: f64,
-        offset: [f64; 3],
-        amplitude: [f64; 3],
-        omega: [f64; 3],
-        phase: [f64; 3],
-        h: f64,
-    }
-    let scenarios = [
-        Sc {
-            focal: 600.0,
-            dt: 0.005,
-            duration: 12.0,
-            depth_guess: 1.0,
-            offset: [0.04, 0.02, 1.3],
-            amplitude: [0.2, 0.25, 0.15],
-            omega: [0.7, 0.5, 0.4],
-            phase: [0.3, 1.0, 0.0],
-            h: 5.0,
-        },
-        Sc {
-            focal: 1000.0,
-            dt: 0.02,
-            duration: 20.0,
-            depth_guess: 1.6,
-            offset: [-0.05, 0.03, 2.0],
-            amplitude: [0.1, 0.3, -0.2],
-            omega: [0.9, 0.3, 0.5],
-            phase: [0.0, 0.0, 1.2],
-            h: 2.0,
-        },
-    ];
-    let arr = |a: [f64; 3]| format!("[{}, {}, {}]", a[0], a[1], a[2]);
-    for (i, sc) in scenarios.iter().enumerate() {
-        for (variant, proposed) in [("proposed", true), ("classical", false)] {
-            let sets = [
-                ("focal_px", sc.focal.to_string()),
-                ("dt", sc.dt.to_string()),
-                ("duration", sc.duration.to_string()),
-                ("depth_guess", sc.depth_guess.to_string()),
-                ("target_offset", arr(sc.offset)),
-                ("target_amplitude", arr(sc.amplitude)),
-                ("target_omega", arr(sc.omega)),
-                ("target_phase", arr(sc.phase)),
-                ("dob_bandwidth", sc.h.to_string()),
-            ];
-            let sets: Vec<(&str, &str)> = sets.iter().map(|(k, v)| (*k, v.as_str())).collect();
-            let (sim, _) = run_r1(variant, &sets);
-            let cfg = FusedConfig {
-                focal_px: sc.focal,
-                dt: sc.dt,
-                ticks: (sc.duration / sc.dt).round() as usize,
-                depth_guess: sc.depth_guess,
-                trajectory: Trajectory::Sinusoid {
-                    offset: Vector3::from(sc.offset),
-                    amplitude: Vector3::from(sc.amplitude),
-                    omega: Vector3::from(sc.omega),
-                    phase: Vector3::from(sc.phase),
-                },
-                h: sc.h,
-                proposed,
-                ..FusedConfig::r1()
-            };
-            let mut tr = FusedTrace::default();
-            run(&cfg, &mut tr);
-            let e = column(&sim, "law.error[0]")
-                .iter()
-                .zip(column(&sim, "law.error[1]"))
-                .map(|(a, b)| (a * a + b * b).sqrt())
-                .collect::<Vec<_>>();
-            assert_eq!(e.len(), tr.error_norm.len());
-            let scale = tr.error_norm.iter().fold(0.0f64, |m, x| m.max(*x));
-            for (k, (a, b)) in e.iter().zip(&tr.error_norm).enumerate() {
-                assert!(
-                    (a - b).abs() <= 1e-9 * scale,
-                    "scenario {i} {variant} tick {k}: ‖e‖ {a} vs {b}"
-                );
-            }
-            let zcol = if proposed {
-                "depth.depth"
-            } else {
-                "zbar.depth"
-            };
-            for (k, (a, b)) in column(&sim, zcol)
-                .iter()
-                .zip(&tr.depth_estimate)
-                .enumerate()
-            {
-                assert!(
-                    (a - b).abs() <= 1e-9 * b,
-                    "scenario {i} {variant} tick {k}: Ẑ {a} vs {b}"
-                );
-            }
-        }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/r1_scenarios");
+    let (id, sets) = stored_scenarios().remove(0);
+    let get = |k: &str| sets.iter().find(|(n, _)| n == k).unwrap().1.clone();
+    let num = |k: &str| get(k).parse::<f64>().unwrap();
+    let vec3 = |k: &str| {
+        let v: Vec<f64> = get(k)
+            .trim_matches(|c| c == '[' || c == ']')
+            .split(',')
+            .map(|x| x.trim().parse().unwrap())
+            .collect();
+        Vector3::new(v[0], v[1], v[2])
+    };
+    for (variant, proposed) in [("proposed", true), ("classical", false)] {
+        let cfg = FusedConfig {
+            focal_px: num("focal_px"),
+            dt: num("dt"),
+            ticks: (num("duration") / num("dt")).round() as usize,
+            depth_guess: num("depth_guess"),
+            trajectory: Trajectory::Sinusoid {
+                offset: vec3("target_offset"),
+                amplitude: vec3("target_amplitude"),
+                omega: vec3("target_omega"),
+                phase: vec3("target_phase"),
+            },
+            h: num("dob_bandwidth"),
+            proposed,
+            ..FusedConfig::r1()
+        };
+        let mut tr = FusedTrace::default();
+        run(&cfg, &mut tr);
+        let (header, rows) = read_trace(&dir.join(format!("{id}_{variant}.csv")));
+        let col = |name: &str| {
+            let j = header.iter().position(|h| h == name).unwrap();
+            rows.iter().map(|r| r[j]).collect::<Vec<f64>>()
+        };
+        assert_column_matches(&format!("fused {id} {variant} e_norm"), &tr.error_norm, &col("e_norm"), REF_TOL);
+        assert_column_matches(&format!("fused {id} {variant} Z_hat"), &tr.depth_estimate, &col("Z_hat"), REF_TOL);
     }
 }
 
