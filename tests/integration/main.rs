@@ -18,6 +18,7 @@ mod four_points_paper;
 mod guarded;
 mod kit;
 mod metrics;
+mod options;
 mod paper;
 mod r1;
 mod reliability;

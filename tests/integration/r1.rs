@@ -105,23 +105,41 @@ fn r1o_off_centre_start_reproduces_the_reference_table() {
 
 /// Compares a run of `variant` with a reference trace, every column the trace holds, with the
 /// tolerance `tol` (see [`assert_column_matches`]).
-fn compare_with_trace(sim: &Simulation, path: &Path, variant: &str, tol: f64) {
+fn compare_with_trace(sim: &Simulation, path: &Path, variant: &str, tol: f64) -> (f64, String) {
     let (header, rows) = read_trace(path);
     let label = path.file_stem().unwrap().to_string_lossy();
     let col = |name: &str| {
         let j = header.iter().position(|h| h == name).unwrap();
         rows.iter().map(|r| r[j]).collect::<Vec<f64>>()
     };
+    let mut worst = (0.0f64, String::new());
+    let mut keep = |w: (f64, String)| {
+        if w.0 > worst.0 {
+            worst = w;
+        }
+    };
     for (rc, sc) in reference_columns(variant) {
         if header.iter().any(|h| h == rc) {
-            assert_column_matches(&format!("{label} {rc}"), &column(sim, &sc), &col(rc), tol);
+            let label = format!("{label} {rc}");
+            keep(assert_column_matches(
+                &label,
+                &column(sim, &sc),
+                &col(rc),
+                tol,
+            ));
         }
     }
     if header.iter().any(|h| h == "e_norm") {
         let (e0, e1) = (column(sim, "law.error[0]"), column(sim, "law.error[1]"));
         let e: Vec<f64> = e0.iter().zip(&e1).map(|(a, b)| a.hypot(*b)).collect();
-        assert_column_matches(&format!("{label} e_norm"), &e, &col("e_norm"), tol);
+        keep(assert_column_matches(
+            &format!("{label} e_norm"),
+            &e,
+            &col("e_norm"),
+            tol,
+        ));
     }
+    worst
 }
 
 fn trace_r1(case: &str) -> std::path::PathBuf {
@@ -298,21 +316,35 @@ fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// Relative tolerance against `scripts/r1_reference.py` (an independent numpy loop, 17 significant
-/// digits stored): the two evaluation orders differ by round-off only, which the closed loop
-/// carries to ~1e-11 relative at most over these runs (measured: see docs/testing.md); 1e-9
-/// leaves two decades of margin and is 1000× below the smallest effect a wrong term has.
-const REF_TOL: f64 = 1e-9;
+/// digits stored). The two implementations differ by round-off only, which the closed loop carries
+/// to at most 1.5e-11 relative (measured, every column of every variant but `ideal`; the test
+/// prints the figures with --nocapture): 1e-10 leaves a margin of 7. In `ideal` the image error is
+/// a ~0.2 px residual of ~0.3 m positions accumulated over up to 1600 ticks, so f, e and ω carry
+/// that cancellation: 4.6e-10 measured (ω in s3), hence 2e-9 there. A wrong term moves these
+/// columns by far more (docs/testing.md, mutations).
+fn ref_tol(variant: &str) -> f64 {
+    if variant == "ideal" {
+        2e-9
+    } else {
+        1e-10
+    }
+}
 
 /// Compares `a` with the reference column `b` sample by sample: |a − b| ≤ tol·max(|b|, RMS(b)), or
 /// 1e-15 absolute for an analytically zero column (w_cz of one centred point holds only round-off,
 /// RMS ~1e-20, on which two evaluation orders cannot agree).
-fn assert_column_matches(label: &str, a: &[f64], b: &[f64], tol: f64) {
+fn assert_column_matches(label: &str, a: &[f64], b: &[f64], tol: f64) -> (f64, String) {
     assert_eq!(a.len(), b.len(), "{label}: sample count");
     let rms = (b.iter().map(|x| x * x).sum::<f64>() / b.len() as f64).sqrt();
+    let mut worst = (0.0f64, String::new());
     for (k, (x, y)) in a.iter().zip(b).enumerate() {
         let bound = if rms < 1e-12 {
             1e-15
         } else {
+            let d = (x - y).abs() / y.abs().max(rms);
+            if d > worst.0 {
+                worst = (d, format!("{label} at sample {k}"));
+            }
             tol * y.abs().max(rms)
         };
         assert!(
@@ -320,13 +352,16 @@ fn assert_column_matches(label: &str, a: &[f64], b: &[f64], tol: f64) {
             "{label} at sample {k}: {x} vs reference {y} (bound {bound:e})"
         );
     }
+    worst
 }
 
 /// Pipeline columns of each variant, named as `scripts/r1_reference.py` writes them.
 fn reference_columns(variant: &str) -> Vec<(&'static str, String)> {
     let (depth, vphat, mu) = match variant {
         "classical" => ("zbar.depth", None, None),
-        "proposed" | "no_compensation" => ("depth.depth", Some("fusion.velocity"), Some("fusion.mu")),
+        "proposed" | "no_compensation" => {
+            ("depth.depth", Some("fusion.velocity"), Some("fusion.mu"))
+        }
         "no_foe" => ("depth.depth", Some("dob.velocity"), None),
         "constant_depth" => ("zbar.depth", Some("fusion.velocity"), Some("fusion.mu")),
         "ideal" => ("plant.depth", Some("plant.target_velocity"), None),
@@ -347,7 +382,10 @@ fn reference_columns(variant: &str) -> Vec<(&'static str, String)> {
             map.push((c, format!("{v}[{i}]")));
         }
     }
-    for (i, c) in ["v_cx", "v_cy", "v_cz", "w_cx", "w_cy", "w_cz"].iter().enumerate() {
+    for (i, c) in ["v_cx", "v_cy", "v_cz", "w_cx", "w_cy", "w_cz"]
+        .iter()
+        .enumerate()
+    {
         map.push((c, format!("law.twist[{i}]")));
     }
     if let Some(m) = mu {
@@ -371,12 +409,44 @@ fn not_tuned_to_r1_other_scenarios_match_the_independent_reference() {
     // scripts/r1_reference.py: a numpy loop written from equations.md §9 and scenarios.md, sharing
     // no code with servoflow (it reproduces traces_r1 to their 9 stored digits and the R1o table).
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/r1_scenarios");
+    // The largest deviation per variant (printed with --nocapture; docs/testing.md quotes them).
+    let mut worst: std::collections::BTreeMap<&str, (f64, String)> = Default::default();
+    let mut keep = |v: &'static str, w: (f64, String)| {
+        let e = worst.entry(v).or_insert((0.0, String::new()));
+        if w.0 > e.0 {
+            *e = w;
+        }
+    };
     for (id, sets) in stored_scenarios() {
         let sets: Vec<(&str, &str)> = sets.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
         for variant in REFERENCE_VARIANTS {
             let (sim, _) = run_r1(variant, &sets);
-            compare_with_trace(&sim, &dir.join(format!("{id}_{variant}.csv")), variant, REF_TOL);
+            let path = dir.join(format!("{id}_{variant}.csv"));
+            keep(
+                variant,
+                compare_with_trace(&sim, &path, variant, ref_tol(variant)),
+            );
         }
+        // `proposed` with the other z-estimators of §6 (c), (d), where the reference has them.
+        for (method, v) in [
+            ("line_ls", "proposed_line_ls"),
+            ("divergence", "proposed_divergence"),
+        ] {
+            let path = dir.join(format!("{id}_proposed_{method}.csv"));
+            if path.exists() {
+                let mut with = sets.clone();
+                with.push(("foe_method", method));
+                let (sim, _) = run_r1("proposed", &with);
+                keep(
+                    v,
+                    compare_with_trace(&sim, &path, "proposed", ref_tol("proposed")),
+                );
+            }
+        }
+    }
+    assert!(dir.join("s1_proposed_divergence.csv").exists());
+    for (v, (d, at)) in &worst {
+        eprintln!("{v}: largest deviation from the reference {d:e} relative ({at})");
     }
 }
 
@@ -422,8 +492,18 @@ fn the_fused_bench_loop_matches_the_independent_reference() {
             let j = header.iter().position(|h| h == name).unwrap();
             rows.iter().map(|r| r[j]).collect::<Vec<f64>>()
         };
-        assert_column_matches(&format!("fused {id} {variant} e_norm"), &tr.error_norm, &col("e_norm"), REF_TOL);
-        assert_column_matches(&format!("fused {id} {variant} Z_hat"), &tr.depth_estimate, &col("Z_hat"), REF_TOL);
+        assert_column_matches(
+            &format!("fused {id} {variant} e_norm"),
+            &tr.error_norm,
+            &col("e_norm"),
+            ref_tol("proposed"),
+        );
+        assert_column_matches(
+            &format!("fused {id} {variant} Z_hat"),
+            &tr.depth_estimate,
+            &col("Z_hat"),
+            ref_tol("proposed"),
+        );
     }
 }
 

@@ -276,13 +276,19 @@ fn max_singular_ratio_holds_an_ambiguous_fit() {
             assert!(mu != 0.0 && mu.is_finite(), "ratio below the limit: μ {mu}");
         }
     }
-    assert!(ratio > 1e-4, "the perturbation makes the fit inexact: {ratio}");
+    assert!(
+        ratio > 1e-4,
+        "the perturbation makes the fit inexact: {ratio}"
+    );
 }
 
 #[test]
 fn min_ray_angle_deg_holds_mu_near_the_target_ray() {
     // The camera is static, so q ∝ v_R = v_P; its angle to the ray n(f) is computed here.
-    let f = project([C[0] + VP[0] * DT, C[1] + VP[1] * DT, C[2] + VP[2] * DT], 800.0);
+    let f = project(
+        [C[0] + VP[0] * DT, C[1] + VP[1] * DT, C[2] + VP[2] * DT],
+        800.0,
+    );
     let n = unit([f[0], f[1], 800.0]);
     let angle = dot(unit(VP), n).acos().to_degrees();
     assert!(angle > 5.0, "{angle}");
@@ -307,16 +313,21 @@ fn min_ray_angle_deg_holds_mu_near_the_target_ray() {
 #[test]
 fn image_size_and_border_margin_hold_mu_near_the_border() {
     // The FOE is unavailable when |f_u| > W/2 − m or |f_v| > H/2 − m (§10).
-    let f = project([C[0] + VP[0] * DT, C[1] + VP[1] * DT, C[2] + VP[2] * DT], 800.0);
+    let f = project(
+        [C[0] + VP[0] * DT, C[1] + VP[1] * DT, C[2] + VP[2] * DT],
+        800.0,
+    );
     let (fu, fv) = (f[0].abs(), f[1].abs());
     let m = 30.0;
+    assert!(240.0 - fv < 320.0 - fu);
     let cases = [
         ("width", 2.0 * (fu + m) + 1.0, 480.0, m, false),
         ("width", 2.0 * (fu + m) - 1.0, 480.0, m, true),
         ("height", 640.0, 2.0 * (fv + m) + 1.0, m, false),
         ("height", 640.0, 2.0 * (fv + m) - 1.0, m, true),
-        ("border_margin_px", 640.0, 480.0, 320.0 - fu - 0.5, false),
-        ("border_margin_px", 640.0, 480.0, 320.0 - fu + 0.5, true),
+        // The margin applies to both axes; the v one binds first (240 − |f_v| < 320 − |f_u|).
+        ("border_margin_px", 640.0, 480.0, 240.0 - fv - 0.5, false),
+        ("border_margin_px", 640.0, 480.0, 240.0 - fv + 0.5, true),
     ];
     for (what, width, height, margin, held) in cases {
         let (mu, mu_true) = first_mu(
@@ -377,7 +388,10 @@ fn matched_filter_2d_outside_the_window_uses_the_flow_direction() {
     // FOE = λ(0.533, −0.267) ≈ (427, −213) px: outside the 640 × 480 window; the minimum is on the
     // border and q = (d̂_P, 0) replaces it (§6 degenerate cases), which gives a different μ.
     let (mu, mu_true) = first_mu(params(FoeMethod::MatchedFilter2d), VP);
-    assert!(mu.is_finite() && (mu - mu_true).abs() > 1e-3, "μ {mu} vs {mu_true}");
+    assert!(
+        mu.is_finite() && (mu - mu_true).abs() > 1e-3,
+        "μ {mu} vs {mu_true}"
+    );
 }
 
 #[test]
