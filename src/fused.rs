@@ -2,7 +2,9 @@
 //! `equations.md` §9 for the `proposed` scheme (depth observer + DOB + homogeneous-LS FOE with
 //! lag-consistent fusion + compensated law) or the `classical` one, with the same plant calls
 //! (SE(3) exponential, rapier pose update). It is the baseline of `framework_overhead_ratio`
-//! (`servoflow bench`) and a second implementation the tests compare the pipelines with.
+//! (`servoflow bench`). It calls the library's own functions, so it is not an independent check of
+//! them: `tests/integration/r1.rs` compares it (and the pipelines) with the stored traces of
+//! `scripts/r1_reference.py`, a separate numpy implementation of §9.
 
 use nalgebra::{Vector2, Vector3, Vector6};
 use rapier3d::prelude::{ColliderBuilder, PhysicsWorld, RigidBodyBuilder};
