@@ -5,10 +5,11 @@ use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
 mod metrics;
+mod plan;
 
 use crate::block::{Block, PortSpec};
 use crate::diag::{hint, Diagnostic, Diagnostics};
-use crate::graph::{self, Plan};
+use crate::graph::Plan;
 use crate::metrics::{ResolvedMetric, SummaryFn};
 use crate::params::ParamValues;
 use crate::pipeline::{PipelineDef, PortRef, RecordDef};
@@ -96,11 +97,7 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .collect();
 
     // 5. Loops and order.
-    let topology: Vec<graph::BlockTopology> = instances
-        .iter()
-        .map(|i| graph::BlockTopology::of(&i.name, i.block.as_ref()))
-        .collect();
-    let plan = graph::plan(&def, &topology, &mut wires)?;
+    let plan = plan::plan(&def, &instances, &mut wires)?;
 
     let (metrics, metric_summaries, record) = metrics_and_record(&def, &instances, registry)?;
     Ok(Model {

@@ -69,22 +69,6 @@ pub(super) fn parse_loop(cx: &mut Ctx, l: &Node) -> Option<LoopDef> {
     })
 }
 
-/// Reports a `[[loop]]` naming the same blocks as an earlier one (one policy per loop).
-pub(super) fn check_duplicates(cx: &mut Ctx, loops: &[LoopDef]) {
-    for (i, l) in loops.iter().enumerate() {
-        if let Some(first) = loops[..i].iter().find(|f| f.blocks == l.blocks) {
-            let (line, _) = cx.src.line_col(first.span.start);
-            cx.err(
-                &l.span,
-                format!(
-                    "a second [[loop]] for the blocks [{}] (the first is at line {line}): keep one policy per loop",
-                    l.blocks.join(", ")
-                ),
-            );
-        }
-    }
-}
-
 /// `policy = "fixed_point"` with its `tolerance`, `max_iterations` and `on_nonconvergence`.
 fn fixed_point(cx: &mut Ctx, l: &Node) -> LoopPolicy {
     let tolerance = match l.get("tolerance") {

@@ -132,24 +132,8 @@ impl WireDef {
     }
 }
 
-/// How a loop is resolved.
-#[derive(Clone, Debug, PartialEq)]
-pub enum LoopPolicy {
-    /// Iterate the loop's blocks within the tick.
-    FixedPoint {
-        /// Stop when no output of the loop changes by more than this between two iterations.
-        tolerance: f64,
-        /// Give up after this many iterations.
-        max_iterations: u32,
-        /// Carry on (and count) instead of stopping when it does not converge.
-        record: bool,
-    },
-    /// A unit delay on the named wire (`a.out -> b.in`).
-    Delay {
-        /// The wire, `from -> to`.
-        wire: (PortRef, PortRef),
-    },
-}
+/// How a loop is resolved: `fixed_point`, or `delay` on the wire `from -> to`.
+pub type LoopPolicy = crate::graph::LoopPolicy<(PortRef, PortRef)>;
 
 /// One `[[loop]]`.
 #[derive(Clone, Debug)]
@@ -366,7 +350,6 @@ fn resolve(
             loops.push(d);
         }
     }
-    loops::check_duplicates(cx, &loops);
     let metrics = sections::parse_metrics(cx, &parts.metrics, lookup);
     let record = sections::parse_record(cx, root.get("record"), &parts.removed);
     (run, blocks, wires, loops, metrics, record)

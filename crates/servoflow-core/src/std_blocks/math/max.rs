@@ -1,25 +1,13 @@
 //! `max`: out = max(a_i, b_i), element-wise (NaN if either is NaN).
 
-use super::no_params::NoParams;
 use crate::registry::BlockType;
-use crate::std_blocks::util::Binary;
 
 pub(crate) fn block_type() -> BlockType {
-    BlockType::of(
+    super::extremum(
         "max",
         "Element-wise maximum: out = max(a, b) (NaN if either is NaN), direct feedthrough.",
-        |_: NoParams| {
-            Ok(Binary::new(
-                |a: f64, b: f64| {
-                    if a.is_nan() || b.is_nan() {
-                        f64::NAN
-                    } else {
-                        a.max(b)
-                    }
-                },
-                "max(a_i, b_i)",
-            ))
-        },
+        f64::max,
+        "max(a_i, b_i)",
     )
 }
 

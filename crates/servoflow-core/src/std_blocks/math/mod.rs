@@ -9,6 +9,32 @@ pub mod norm;
 pub mod product;
 pub mod sign;
 
+use crate::registry::BlockType;
+use crate::std_blocks::util::Binary;
+use no_params::NoParams;
+
+/// The element-wise `min` or `max` block: out_i = pick(a_i, b_i), NaN if either is NaN (where
+/// `f64::min` and `f64::max` would return the other operand). `out_doc` says what the output is.
+fn extremum(
+    name: &'static str,
+    doc: &'static str,
+    pick: impl Fn(f64, f64) -> f64 + Copy + Send + Sync + 'static,
+    out_doc: &'static str,
+) -> BlockType {
+    BlockType::of(name, doc, move |_: NoParams| {
+        Ok(Binary::new(
+            move |a: f64, b: f64| {
+                if a.is_nan() || b.is_nan() {
+                    f64::NAN
+                } else {
+                    pick(a, b)
+                }
+            },
+            out_doc,
+        ))
+    })
+}
+
 /// The parameter struct of blocks without parameters.
 pub(crate) mod no_params {
     use crate::params::{ParamSpec, ParamValues, Params};

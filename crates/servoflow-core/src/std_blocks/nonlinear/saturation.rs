@@ -1,13 +1,11 @@
 //! `saturation`: out = clamp(in, lower, upper), element-wise.
 
-use super::bounds;
-use crate::block::{Block, Event, Events, In, Inputs, Out, Outputs, Ports, Setup, Tick};
+use super::Limited;
 use crate::params::FloatOrArray;
 use crate::registry::BlockType;
-use crate::std_blocks::util::{fit, sized_port};
 
 crate::params! {
-    /// Parameters of [`Saturation`]; numbers are broadcast, arrays fix the length.
+    /// Parameters of the `saturation` block; numbers are broadcast, arrays fix the length.
     pub struct SaturationParams {
         /// lower limit (number or array)
         lower: FloatOrArray = FloatOrArray(vec![-1.0]), unit = "as in", max_len = crate::limits::MAX_VECTOR_LEN;
@@ -18,66 +16,20 @@ crate::params! {
 
 /// Saturation: out_i = min(max(in_i, lower_i), upper_i) (NaN stays NaN). Direct feedthrough; the
 /// event `saturated` is raised on ticks where an element was limited.
-pub struct Saturation {
-    lower: Vec<f64>,
-    upper: Vec<f64>,
-    ports: Ports,
-    x: In,
-    y: Out,
-    saturated: Event,
-}
-
 pub(crate) fn block_type() -> BlockType {
     BlockType::of(
         "saturation",
         "Saturation: out = clamp(in, lower, upper) element-wise (numbers broadcast), direct feedthrough.",
         |p: SaturationParams| {
-            let (lower, upper) = bounds(p.lower.0, p.upper.0)?;
-            let n = lower.len();
-            let mut ports = Ports::new();
-            let x = ports.input(sized_port("in", n, "signal x"));
-            let y = ports.output(sized_port("out", n, "x clamped to [lower, upper]"), &[&x]);
-            let saturated = ports.event("saturated");
-            Ok(Saturation {
-                lower,
-                upper,
-                ports,
-                x,
-                y,
-                saturated,
-            })
+            Limited::new(
+                p.lower.0,
+                p.upper.0,
+                "x clamped to [lower, upper]",
+                Some("saturated"),
+                f64::clamp,
+            )
         },
     )
-}
-
-impl Block for Saturation {
-    fn ports(&self) -> &Ports {
-        &self.ports
-    }
-    fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
-        let n = setup.output_len(self.y).max(1);
-        self.lower = fit(&self.lower, n);
-        self.upper = fit(&self.upper, n);
-        Ok(())
-    }
-    fn has_update(&self) -> bool {
-        false
-    }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
-        let mut hit = false;
-        for (i, (o, x)) in out
-            .vector(self.y)
-            .iter_mut()
-            .zip(inp.vector(self.x))
-            .enumerate()
-        {
-            *o = x.clamp(self.lower[i], self.upper[i]);
-            hit |= *o != *x && !x.is_nan();
-        }
-        if hit {
-            ev.raise(self.saturated);
-        }
-    }
 }
 
 #[cfg(test)]
