@@ -9,13 +9,13 @@ use serde_json::Value;
 use servoflow_core::diag::Source;
 use servoflow_core::metrics::{Column, MetricResult};
 use servoflow_core::pipeline::load_with_distributions;
-use servoflow_core::{model, Registry};
+use servoflow_core::{model, LoadOptions, Registry};
 
 use rayon::prelude::*;
 
 use super::grid::Plan;
 use super::{AblateArgs, Failure};
-use crate::run::{progress_bar, run_model_with, WriteOptions};
+use crate::run::{progress_bar, run_model_with, RunOutcome, WriteOptions};
 
 /// The metrics of one run of the grid, as `runs.json` and `shard.json` hold them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -132,19 +132,13 @@ pub(super) fn run_one(
     dir: &Path,
     all_signals: bool,
 ) -> RunResult {
-    let fail = |m: String| RunResult::failed(j, plan.run_name(j), m);
-    let opts = plan.load_options(j);
-    let model = match load_with_distributions(src, &opts, dsrc).and_then(|d| model::build(d, reg)) {
-        Ok(m) => m,
-        Err(d) => return fail(d.to_string()),
-    };
     let (_, _, si) = plan.cell(j);
     let write = WriteOptions {
         signals: all_signals || si == 0,
         plots: false,
     };
     let run_dir = dir.join("runs").join(plan.run_name(j));
-    match run_model_with(model, Some(&run_dir), &mut |_, _| {}, write) {
+    match load_and_run(src, dsrc, &plan.load_options(j), reg, Some(&run_dir), write) {
         Ok(o) => RunResult::from_metrics(
             j,
             plan.run_name(j),
@@ -153,8 +147,36 @@ pub(super) fn run_one(
             &plan.columns,
             o.error.clone(),
         ),
-        Err(e) => fail(e),
+        Err(m) => RunResult::failed(j, plan.run_name(j), m),
     }
+}
+
+/// `RUN_NAME: message` of every run that failed, in result order.
+pub(super) fn failures(plan: &Plan, results: &[RunResult]) -> Vec<String> {
+    results
+        .iter()
+        .filter_map(|r| {
+            r.message
+                .as_ref()
+                .map(|m| format!("{}: {m}", plan.run_name(r.index)))
+        })
+        .collect()
+}
+
+/// Loads one run of a pipeline (`opts`; `dsrc`: a `--distributions` file), builds it and runs
+/// it, writing its folder to `dir` if given: the outcome, or why it could not be built or run.
+pub(crate) fn load_and_run(
+    src: &Source,
+    dsrc: Option<&Source>,
+    opts: &LoadOptions,
+    reg: &Registry,
+    dir: Option<&Path>,
+    write: WriteOptions,
+) -> Result<RunOutcome, String> {
+    let model = load_with_distributions(src, opts, dsrc)
+        .and_then(|d| model::build(d, reg))
+        .map_err(|d| d.to_string())?;
+    run_model_with(model, dir, &mut |_, _| {}, write)
 }
 
 /// The `runs` array of `runs.json` and `shard.json` (each run's keys sorted, as serde_json's
@@ -200,22 +222,38 @@ pub(super) fn run_grid(
     dir: &Path,
     args: &AblateArgs,
 ) -> Result<Vec<RunResult>, Failure> {
-    let bar = progress_bar(args.progress, indices.len() as u64, "runs");
-    let jobs = args.jobs.unwrap_or_else(|| {
+    let results = par_grid(indices, args.jobs, args.progress, "ablate", |j| {
+        run_one(plan, j, src, dsrc, reg, dir, args.all_signals)
+    })?;
+    Ok(results)
+}
+
+/// `run(j)` for each grid run `j` of `indices`, on `jobs` worker threads (default: every core)
+/// named `servoflow-WHAT-i`, with a progress bar when `progress`. The results are in the order
+/// of `indices`, whatever the thread scheduling (so no output depends on `--jobs`).
+pub(crate) fn par_grid<T: Send>(
+    indices: &[usize],
+    jobs: Option<usize>,
+    progress: bool,
+    what: &'static str,
+    run: impl Fn(usize) -> T + Sync + Send,
+) -> Result<Vec<T>, String> {
+    let bar = progress_bar(progress, indices.len() as u64, "runs");
+    let jobs = jobs.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(1)
     });
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs.max(1))
-        .thread_name(|i| format!("servoflow-ablate-{i}"))
+        .thread_name(move |i| format!("servoflow-{what}-{i}"))
         .build()
         .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
-    let results: Vec<RunResult> = pool.install(|| {
+    let results: Vec<T> = pool.install(|| {
         indices
             .par_iter()
             .map(|&j| {
-                let r = run_one(plan, j, src, dsrc, reg, dir, args.all_signals);
+                let r = run(j);
                 bar.inc(1);
                 r
             })

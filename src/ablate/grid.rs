@@ -130,6 +130,14 @@ pub(super) fn fnv_bytes(bytes: &[u8]) -> String {
     format!("{h:016x}")
 }
 
+/// The grid indices `0..len` that shard `i/n` runs (every index with j mod n = i − 1; all of
+/// them without a shard).
+pub(crate) fn shard_indices(len: usize, shard: Option<(u64, u64)>) -> Vec<usize> {
+    (0..len)
+        .filter(|j| shard.is_none_or(|(i, n)| (*j as u64) % n == i - 1))
+        .collect()
+}
+
 pub(crate) fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     let bad =
         || format!("--shard {s}: expected i/n with 1 ≤ i ≤ n (e.g. --shard 1/4 … --shard 4/4)");
@@ -305,59 +313,13 @@ pub(super) fn plan_of(
     let file_variants = variant_names(src);
     let has_variants = !file_variants.is_empty();
     let variants = select_variants(args, src, &file_variants)?;
-    let baseline = match &args.baseline {
-        Some(b) if !variants.contains(b) => {
-            return Err(Failure(format!(
-                "--baseline {b}: not among the variants run ({}){}",
-                variants.join(", "),
-                hint(b, variants.iter().map(String::as_str))
-            )))
-        }
-        Some(b) => Some(b.clone()),
-        None => servoflow_core::pipeline::load(src, &LoadOptions::default())
-            .ok()
-            .and_then(|d| d.ablate_baseline.map(|(b, _)| b))
-            .filter(|b| variants.contains(b))
-            .or_else(|| has_variants.then(|| variants[0].clone())),
-    };
-    let sweep = match &args.sweep {
-        None => None,
-        Some(s) => {
-            let sw = parse_sweep(s)?;
-            if let Some(p) = servoflow_core::pipeline::name_problem(&sw.param) {
-                return Err(Failure(format!(
-                    "--sweep {}: the param name {p}, and it becomes part of the run folder names",
-                    sw.param
-                )));
-            }
-            let names = param_names(src);
-            if !names.contains(&sw.param) {
-                return Err(Failure(format!(
-                    "{}: --sweep {}: [params] has no `{}`{}",
-                    src.name,
-                    sw.param,
-                    sw.param,
-                    hint(&sw.param, names.iter().map(String::as_str))
-                )));
-            }
-            Some(sw)
-        }
-    };
-    if args.seeds == Some(0) {
-        return Err(Failure("--seeds must be at least 1".into()));
-    }
-    if let Some(n) = args.seeds.filter(|&n| n > MAX_SEEDS) {
-        return Err(Failure(format!(
-            "--seeds {n}: more than the {MAX_SEEDS} seeds an ablation may run"
-        )));
-    }
-    let seed = args.seed.unwrap_or_else(|| file_seed(src));
-    if seed.checked_add(args.seeds.unwrap_or(1) - 1).is_none() {
-        return Err(Failure(format!(
-            "--seed {seed} --seeds {}: the last seed would overflow a 64-bit integer",
-            args.seeds.unwrap_or(1)
-        )));
-    }
+    let baseline = baseline_of(args, src, &variants, has_variants)?;
+    let sweep = args
+        .sweep
+        .as_deref()
+        .map(|s| sweep_of(s, src))
+        .transpose()?;
+    let seed = seed_of(args, src)?;
     let mut plan = Plan {
         pipeline: args
             .file
@@ -381,7 +343,86 @@ pub(super) fn plan_of(
             plan.len()
         )));
     }
-    // Every (variant, sweep point) must load and build: errors now, before anything is written.
+    check_cells(&mut plan, src, dsrc, reg)?;
+    Ok(plan)
+}
+
+/// The variant the change columns compare against: `--baseline` (one of the variants run), else
+/// the file's `[ablate] baseline` when it runs, else the first variant (none without variants).
+fn baseline_of(
+    args: &AblateArgs,
+    src: &Source,
+    variants: &[String],
+    has_variants: bool,
+) -> Result<Option<String>, Failure> {
+    Ok(match &args.baseline {
+        Some(b) if !variants.contains(b) => {
+            return Err(Failure(format!(
+                "--baseline {b}: not among the variants run ({}){}",
+                variants.join(", "),
+                hint(b, variants.iter().map(String::as_str))
+            )))
+        }
+        Some(b) => Some(b.clone()),
+        None => servoflow_core::pipeline::load(src, &LoadOptions::default())
+            .ok()
+            .and_then(|d| d.ablate_baseline.map(|(b, _)| b))
+            .filter(|b| variants.contains(b))
+            .or_else(|| has_variants.then(|| variants[0].clone())),
+    })
+}
+
+/// `--sweep S` parsed, its param a usable name that the file's `[params]` has.
+fn sweep_of(s: &str, src: &Source) -> Result<Sweep, Failure> {
+    let sw = parse_sweep(s)?;
+    if let Some(p) = servoflow_core::pipeline::name_problem(&sw.param) {
+        return Err(Failure(format!(
+            "--sweep {}: the param name {p}, and it becomes part of the run folder names",
+            sw.param
+        )));
+    }
+    let names = param_names(src);
+    if !names.contains(&sw.param) {
+        return Err(Failure(format!(
+            "{}: --sweep {}: [params] has no `{}`{}",
+            src.name,
+            sw.param,
+            sw.param,
+            hint(&sw.param, names.iter().map(String::as_str))
+        )));
+    }
+    Ok(sw)
+}
+
+/// The first seed (`--seed`, else the file's), with `--seeds` checked: at least 1, at most
+/// [`MAX_SEEDS`], the last seed within 64 bits.
+fn seed_of(args: &AblateArgs, src: &Source) -> Result<u64, Failure> {
+    if args.seeds == Some(0) {
+        return Err(Failure("--seeds must be at least 1".into()));
+    }
+    if let Some(n) = args.seeds.filter(|&n| n > MAX_SEEDS) {
+        return Err(Failure(format!(
+            "--seeds {n}: more than the {MAX_SEEDS} seeds an ablation may run"
+        )));
+    }
+    let seed = args.seed.unwrap_or_else(|| file_seed(src));
+    if seed.checked_add(args.seeds.unwrap_or(1) - 1).is_none() {
+        return Err(Failure(format!(
+            "--seed {seed} --seeds {}: the last seed would overflow a 64-bit integer",
+            args.seeds.unwrap_or(1)
+        )));
+    }
+    Ok(seed)
+}
+
+/// Every (variant, sweep point) must load and build: errors now, before anything is written.
+/// Collects the plan's metric columns from the models built.
+fn check_cells(
+    plan: &mut Plan,
+    src: &Source,
+    dsrc: Option<&Source>,
+    reg: &Registry,
+) -> Result<(), Failure> {
     let mut errors: Vec<String> = vec![];
     let s = plan.n_seeds();
     for vp in 0..plan.variants.len() * plan.n_points() {
@@ -413,7 +454,7 @@ pub(super) fn plan_of(
     if !errors.is_empty() {
         return Err(Failure(errors.join("\n")));
     }
-    Ok(plan)
+    Ok(())
 }
 
 #[cfg(test)]

@@ -353,14 +353,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<MergeReport, Failure> {
         bar.inc(1);
     }
     bar.finish_and_clear();
-    let failures = results
-        .iter()
-        .filter_map(|r| {
-            r.message
-                .as_ref()
-                .map(|m| format!("{}: {m}", plan.run_name(r.index)))
-        })
-        .collect();
+    let failures = super::exec::failures(&plan, &results);
     let (text, _) = write_outputs(&plan, &results, &stage)?;
     staged.commit().map_err(|e| {
         Failure(format!(

@@ -26,9 +26,10 @@ mod stats;
 mod table;
 
 pub use exec::RunResult;
+pub(crate) use exec::{load_and_run, par_grid};
 pub use figures::plot_ablation_dir;
-pub(crate) use grid::parse_shard;
 pub use grid::{default_out_dir, parse_sweep, Plan, Sweep};
+pub(crate) use grid::{parse_shard, shard_indices};
 pub use merge::{merge, MergeReport};
 pub(crate) use stats::{num, stats};
 
@@ -119,9 +120,7 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
         .out
         .clone()
         .unwrap_or_else(|| default_out_dir(&args.file, shard));
-    let indices: Vec<usize> = (0..plan.len())
-        .filter(|j| shard.is_none_or(|(i, n)| (*j as u64) % n == i - 1))
-        .collect();
+    let indices = grid::shard_indices(plan.len(), shard);
     let staged = Staged::new(&dir)
         .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
     let stage = staged.path().to_path_buf();
@@ -129,14 +128,7 @@ pub fn ablate(args: &AblateArgs, reg: &Registry) -> Result<AblateReport, Failure
         .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
 
     let results = exec::run_grid(&plan, &indices, &src, dsrc.as_ref(), reg, &stage, args)?;
-    let failures: Vec<String> = results
-        .iter()
-        .filter_map(|r| {
-            r.message
-                .as_ref()
-                .map(|m| format!("{}: {m}", plan.run_name(r.index)))
-        })
-        .collect();
+    let failures = exec::failures(&plan, &results);
     if let Some((i, n)) = shard {
         let doc = json!({
             "servoflow_shard": 1,

@@ -1,17 +1,16 @@
-//! Running the study's grid: every run built from the plan alone, in parallel on a rayon pool,
-//! results collected in grid order (so nothing depends on `--jobs` or on thread scheduling).
+//! Running one run of the study's grid, built from the plan alone (the grid runs in parallel
+//! through [`crate::ablate::par_grid`], results in grid order), and the metric columns it yields.
 
 use std::collections::BTreeMap;
 
-use rayon::prelude::*;
 use serde_json::{json, Value};
 use servoflow_core::diag::Source;
 use servoflow_core::metrics::{Column, MetricResult, MetricSpec, TableRole};
-use servoflow_core::pipeline::load;
-use servoflow_core::{model, Registry};
+use servoflow_core::Registry;
 
 use super::grid::StudyPlan;
-use crate::run::{run_model_with, WriteOptions};
+use crate::ablate::load_and_run;
+use crate::run::WriteOptions;
 
 /// The metrics of one run of the grid.
 #[derive(Clone, Debug, PartialEq)]
@@ -101,23 +100,13 @@ pub fn result_columns(results: &[MetricResult]) -> BTreeMap<String, f64> {
     out
 }
 
-/// Runs run `j` of the plan.
+/// Runs run `j` of the plan (through the ablation's execution path, writing nothing).
 pub fn run_one(plan: &StudyPlan, j: usize, src: &Source, reg: &Registry) -> StudyRun {
-    let fail = |m: String| StudyRun {
-        index: j,
-        completed: false,
-        values: vec![None; plan.metrics.len()],
-        message: Some(m),
-    };
-    let model = match load(src, &plan.load_options(j)).and_then(|d| model::build(d, reg)) {
-        Ok(m) => m,
-        Err(d) => return fail(d.to_string()),
-    };
     let write = WriteOptions {
         signals: false,
         plots: false,
     };
-    match run_model_with(model, None, &mut |_, _| {}, write) {
+    match load_and_run(src, None, &plan.load_options(j), reg, None, write) {
         Ok(o) => {
             let cols = result_columns(&o.sim.metrics().results());
             StudyRun {
@@ -127,32 +116,11 @@ pub fn run_one(plan: &StudyPlan, j: usize, src: &Source, reg: &Registry) -> Stud
                 message: o.error,
             }
         }
-        Err(e) => fail(e),
+        Err(m) => StudyRun {
+            index: j,
+            completed: false,
+            values: vec![None; plan.metrics.len()],
+            message: Some(m),
+        },
     }
-}
-
-/// Runs the grid indices `indices` on `jobs` threads; results in the order of `indices`.
-pub fn run_all(
-    plan: &StudyPlan,
-    indices: &[usize],
-    src: &Source,
-    reg: &Registry,
-    jobs: usize,
-    bar: &indicatif::ProgressBar,
-) -> Result<Vec<StudyRun>, String> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(jobs.max(1))
-        .thread_name(|i| format!("servoflow-study-{i}"))
-        .build()
-        .map_err(|e| format!("cannot start {jobs} worker threads: {e}"))?;
-    Ok(pool.install(|| {
-        indices
-            .par_iter()
-            .map(|&j| {
-                let r = run_one(plan, j, src, reg);
-                bar.inc(1);
-                r
-            })
-            .collect()
-    }))
 }

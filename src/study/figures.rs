@@ -6,6 +6,7 @@
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -105,6 +106,35 @@ fn point_text(plan: &StudyPlan, r: usize) -> String {
     }
 }
 
+/// The chart a Pareto figure is drawn on.
+type Chart<'a, 'b> =
+    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// What one Pareto figure shows: the level's rows with both metrics, the metric columns, the
+/// axes and the front.
+struct Figure<'a> {
+    plan: &'a StudyPlan,
+    rows: &'a [Row],
+    at: Vec<&'a Row>,
+    xi: usize,
+    yi: usize,
+    ax: Axis,
+    ay: Axis,
+    front: Vec<usize>,
+}
+
+impl Figure<'_> {
+    /// A row's point in axis units (NaN when a mean is missing or not finite).
+    fn pt(&self, r: &Row) -> (f64, f64) {
+        match (r.cells[self.xi], r.cells[self.yi]) {
+            (Some(x), Some(y)) if x.mean.is_finite() && y.mean.is_finite() => {
+                (self.ax.at(x.mean), self.ay.at(y.mean))
+            }
+            _ => (f64::NAN, f64::NAN),
+        }
+    }
+}
+
 /// One Pareto figure.
 fn pareto_figure(
     path: &Path,
@@ -128,7 +158,16 @@ fn pareto_figure(
             .collect()
     };
     let (ax, ay) = (Axis::of(&ends(xi)), Axis::of(&ends(yi)));
-    let front = front_at(plan, rows, level, pair);
+    let fig = Figure {
+        plan,
+        rows,
+        front: front_at(plan, rows, level, pair),
+        at,
+        xi,
+        yi,
+        ax,
+        ay,
+    };
     let title = format!(
         "{} — {yn} against {xn} at {} ({} seeds)",
         plan.study,
@@ -136,6 +175,7 @@ fn pareto_figure(
         plan.seeds
     );
     draw_png(path, (1200, 800), |root| {
+        let (ax, ay) = (&fig.ax, &fig.ay);
         let mut chart = ChartBuilder::on(root)
             .caption(&title, (FONT, 24))
             .margin(16)
@@ -146,8 +186,8 @@ fn pareto_figure(
         let log_note = |a: &Axis| if a.log { " (log)" } else { "" };
         chart
             .configure_mesh()
-            .x_desc(format!("{xn}{}", log_note(&ax)))
-            .y_desc(format!("{yn}{}", log_note(&ay)))
+            .x_desc(format!("{xn}{}", log_note(ax)))
+            .y_desc(format!("{yn}{}", log_note(ay)))
             .x_label_formatter(&|c| ax.label(*c))
             .y_label_formatter(&|c| ay.label(*c))
             .label_style((FONT, 16))
@@ -156,98 +196,9 @@ fn pareto_figure(
             .bold_line_style(BLACK.mix(0.15))
             .draw()
             .map_err(e2s)?;
-        let pt = |r: &Row| match (r.cells[xi], r.cells[yi]) {
-            (Some(x), Some(y)) if x.mean.is_finite() && y.mean.is_finite() => {
-                (ax.at(x.mean), ay.at(y.mean))
-            }
-            _ => (f64::NAN, f64::NAN),
-        };
-        // The front first, under the curves: a staircase through the non-dominated points.
-        let fp: Vec<(f64, f64)> = front.iter().map(|&r| pt(&rows[r])).collect();
-        let mut stair = vec![];
-        for (k, p) in fp.iter().enumerate() {
-            if k > 0 {
-                stair.push((p.0, fp[k - 1].1));
-            }
-            stair.push(*p);
-        }
-        chart
-            .draw_series(DashedLineSeries::new(
-                stair,
-                8,
-                6,
-                BLACK.mix(0.6).stroke_width(2),
-            ))
-            .map_err(e2s)?
-            .label("Pareto front")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-        for (vi, v) in plan.variants.iter().enumerate() {
-            let mine: Vec<&&Row> = at
-                .iter()
-                .filter(|r| {
-                    plan.rows[r.row].variant == vi && pt(r).0.is_finite() && pt(r).1.is_finite()
-                })
-                .collect();
-            if mine.is_empty() {
-                continue;
-            }
-            let c = color(vi);
-            for r in &mine {
-                let (Some(cx), Some(cy)) = (r.cells[xi], r.cells[yi]) else {
-                    continue;
-                };
-                let (px, py) = pt(r);
-                let bars = [
-                    vec![
-                        (ax.at(cx.mean - cx.ci95), py),
-                        (ax.at(cx.mean + cx.ci95), py),
-                    ],
-                    vec![
-                        (px, ay.at(cy.mean - cy.ci95)),
-                        (px, ay.at(cy.mean + cy.ci95)),
-                    ],
-                ];
-                chart
-                    .draw_series(
-                        bars.into_iter()
-                            .map(|b| PathElement::new(b, c.mix(0.7).stroke_width(2))),
-                    )
-                    .map_err(e2s)?;
-            }
-            chart
-                .draw_series(LineSeries::new(
-                    mine.iter().map(|r| pt(r)),
-                    c.stroke_width(2),
-                ))
-                .map_err(e2s)?
-                .label(&v.label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3))
-                });
-            chart
-                .draw_series(mine.iter().map(|r| {
-                    let on = front.contains(&r.row);
-                    let p = pt(r);
-                    EmptyElement::at(p)
-                        + Circle::new((0, 0), 5, c.filled())
-                        + Circle::new(
-                            (0, 0),
-                            9,
-                            if on {
-                                BLACK.stroke_width(2)
-                            } else {
-                                TRANSPARENT.stroke_width(0)
-                            },
-                        )
-                        + Text::new(
-                            point_text(plan, r.row),
-                            (8, -8),
-                            TextStyle::from((FONT, 14).into_font())
-                                .color(&c)
-                                .pos(Pos::new(HPos::Left, VPos::Bottom)),
-                        )
-                }))
-                .map_err(e2s)?;
+        draw_front(&mut chart, &fig)?;
+        for vi in 0..plan.variants.len() {
+            draw_variant(&mut chart, &fig, vi)?;
         }
         chart
             .configure_series_labels()
@@ -259,4 +210,100 @@ fn pareto_figure(
             .map_err(e2s)?;
         Ok(())
     })
+}
+
+/// The front first, under the curves: a staircase through the non-dominated points.
+fn draw_front(chart: &mut Chart<'_, '_>, fig: &Figure<'_>) -> Result<(), String> {
+    let fp: Vec<(f64, f64)> = fig.front.iter().map(|&r| fig.pt(&fig.rows[r])).collect();
+    let mut stair = vec![];
+    for (k, p) in fp.iter().enumerate() {
+        if k > 0 {
+            stair.push((p.0, fp[k - 1].1));
+        }
+        stair.push(*p);
+    }
+    chart
+        .draw_series(DashedLineSeries::new(
+            stair,
+            8,
+            6,
+            BLACK.mix(0.6).stroke_width(2),
+        ))
+        .map_err(e2s)?
+        .label("Pareto front")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    Ok(())
+}
+
+/// Variant `vi`'s curve: its points' error bars, the line through them, and the points (ringed
+/// when on the front) labelled with their gains.
+fn draw_variant(chart: &mut Chart<'_, '_>, fig: &Figure<'_>, vi: usize) -> Result<(), String> {
+    let (plan, ax, ay) = (fig.plan, &fig.ax, &fig.ay);
+    let (xi, yi) = (fig.xi, fig.yi);
+    let mine: Vec<&&Row> = fig
+        .at
+        .iter()
+        .filter(|r| {
+            plan.rows[r.row].variant == vi && fig.pt(r).0.is_finite() && fig.pt(r).1.is_finite()
+        })
+        .collect();
+    if mine.is_empty() {
+        return Ok(());
+    }
+    let c = color(vi);
+    for r in &mine {
+        let (Some(cx), Some(cy)) = (r.cells[xi], r.cells[yi]) else {
+            continue;
+        };
+        let (px, py) = fig.pt(r);
+        let bars = [
+            vec![
+                (ax.at(cx.mean - cx.ci95), py),
+                (ax.at(cx.mean + cx.ci95), py),
+            ],
+            vec![
+                (px, ay.at(cy.mean - cy.ci95)),
+                (px, ay.at(cy.mean + cy.ci95)),
+            ],
+        ];
+        chart
+            .draw_series(
+                bars.into_iter()
+                    .map(|b| PathElement::new(b, c.mix(0.7).stroke_width(2))),
+            )
+            .map_err(e2s)?;
+    }
+    chart
+        .draw_series(LineSeries::new(
+            mine.iter().map(|r| fig.pt(r)),
+            c.stroke_width(2),
+        ))
+        .map_err(e2s)?
+        .label(&plan.variants[vi].label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(3)));
+    chart
+        .draw_series(mine.iter().map(|r| {
+            let on = fig.front.contains(&r.row);
+            let p = fig.pt(r);
+            EmptyElement::at(p)
+                + Circle::new((0, 0), 5, c.filled())
+                + Circle::new(
+                    (0, 0),
+                    9,
+                    if on {
+                        BLACK.stroke_width(2)
+                    } else {
+                        TRANSPARENT.stroke_width(0)
+                    },
+                )
+                + Text::new(
+                    point_text(plan, r.row),
+                    (8, -8),
+                    TextStyle::from((FONT, 14).into_font())
+                        .color(&c)
+                        .pos(Pos::new(HPos::Left, VPos::Bottom)),
+                )
+        }))
+        .map_err(e2s)?;
+    Ok(())
 }

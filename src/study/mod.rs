@@ -256,19 +256,12 @@ pub fn study(args: &StudyArgs, reg: &Registry) -> Result<StudyReport, Failure> {
         .out
         .clone()
         .unwrap_or_else(|| default_out_dir(&args.file, shard));
-    let indices: Vec<usize> = (0..plan.len())
-        .filter(|j| shard.is_none_or(|(i, n)| (*j as u64) % n == i - 1))
-        .collect();
+    let indices = crate::ablate::shard_indices(plan.len(), shard);
     std::fs::create_dir_all(&dir)
         .map_err(|e| format!("cannot create the output folder {}: {e}", dir.display()))?;
-    let bar = crate::run::progress_bar(args.progress, indices.len() as u64, "runs");
-    let jobs = args.jobs.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    let runs = exec::run_all(&plan, &indices, &psrc, reg, jobs, &bar)?;
-    bar.finish_and_clear();
+    let runs = crate::ablate::par_grid(&indices, args.jobs, args.progress, "study", |j| {
+        exec::run_one(&plan, j, &psrc, reg)
+    })?;
     let failures = output::failures(&plan, &runs);
     let text = match shard {
         Some((i, n)) => output::write_shard(&dir, &plan, (i, n), &runs)?,

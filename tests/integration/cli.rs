@@ -485,6 +485,25 @@ const CATALOG: &[Case] = &[
         message: "a second [[loop]] for the blocks [gain, sum] (the first is at line 29)",
     },
     Case {
+        // Two delay policies for one loop: reported at the second, naming the first.
+        file: "tests/bad/duplicate_loop_delays.toml",
+        args: &[],
+        line: 35,
+        message: "a second [[loop]] for the blocks [gain, sum] (the first is at line 29): keep one policy per loop",
+    },
+    Case {
+        file: "tests/bad/delay_wire_not_on_loop.toml",
+        args: &[],
+        line: 29,
+        message: "loop `gain+sum`: the wire `src.out -> sum.a` (line 17) is not on the loop of [gain, sum], so delaying it cannot break the loop; set wire to one of the loop's wires: \"sum.out -> gain.in\" (line 21), \"gain.out -> sum.b\" (line 25)",
+    },
+    Case {
+        file: "tests/bad/delay_wire_missing.toml",
+        args: &[],
+        line: 29,
+        message: "loop `gain+sum`: there is no wire `gain.out -> sum.a` to delay; set wire to one of the loop's wires: \"sum.out -> gain.in\" (line 21)",
+    },
+    Case {
         file: "tests/bad/record_unknown_key.toml",
         args: &[],
         line: 12,

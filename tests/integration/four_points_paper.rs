@@ -9,7 +9,9 @@ use servoflow::core::diag::Source;
 use servoflow::core::{load_model_from_source, LoadOptions, Simulation};
 use servoflow::run::run_model;
 
-fn run(file: &str, variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) {
+/// Runs `pipelines/FILE` under `variant` with the `--set` pairs `sets`: the simulation (its
+/// recorded columns) and the summary. Shared with `paper.rs`.
+pub(super) fn run(file: &str, variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("pipelines")
         .join(file);
@@ -29,7 +31,8 @@ fn run(file: &str, variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) 
     (out.sim, out.summary)
 }
 
-fn column(sim: &Simulation, name: &str) -> Vec<f64> {
+/// The recorded column `name`, one value a tick.
+pub(super) fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     let cols = sim.columns();
     let i = cols
         .iter()
@@ -38,21 +41,43 @@ fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     sim.data().chunks(cols.len()).map(|r| r[i]).collect()
 }
 
-fn mean_err(s: &Value) -> f64 {
+/// The summary's mean image error (px).
+pub(super) fn mean_err(s: &Value) -> f64 {
     s["error_norm_px"]["mean"].as_f64().unwrap()
 }
 
-/// RMS distance (px) between each tracked dot and its own true projection, and the count.
-fn dot_rms(sim: &Simulation) -> (f64, usize) {
+/// The columns of one tracked dot: visibility, tracked u and v, true u and v.
+pub(super) type DotColumns = [String; 5];
+
+/// The columns of the dots `0..n` of a tracker of several dots.
+fn dots(n: usize) -> Vec<DotColumns> {
+    (0..n)
+        .map(|i| {
+            [
+                format!("tracker.visible[{i}]"),
+                format!("tracker.feature[{}]", 2 * i),
+                format!("tracker.feature[{}]", 2 * i + 1),
+                format!("camera.feature_true[{}]", 2 * i),
+                format!("camera.feature_true[{}]", 2 * i + 1),
+            ]
+        })
+        .collect()
+}
+
+/// RMS distance (px) between each tracked dot and its own true projection over the ticks where
+/// it is visible and `mask` holds, and the count of those dot-ticks.
+pub(super) fn dot_rms(
+    sim: &Simulation,
+    dots: &[DotColumns],
+    mask: impl Fn(usize) -> bool,
+) -> (f64, usize) {
     let (mut s, mut n) = (0.0, 0);
-    for i in 0..4 {
-        let vis = column(sim, &format!("tracker.visible[{i}]"));
-        let fu = column(sim, &format!("tracker.feature[{}]", 2 * i));
-        let fv = column(sim, &format!("tracker.feature[{}]", 2 * i + 1));
-        let tu = column(sim, &format!("camera.feature_true[{}]", 2 * i));
-        let tv = column(sim, &format!("camera.feature_true[{}]", 2 * i + 1));
+    for [vis, fu, fv, tu, tv] in dots {
+        let vis = column(sim, vis);
+        let (fu, fv) = (column(sim, fu), column(sim, fv));
+        let (tu, tv) = (column(sim, tu), column(sim, tv));
         for k in 0..vis.len() {
-            if vis[k] > 0.5 {
+            if vis[k] > 0.5 && mask(k) {
                 s += (fu[k] - tu[k]).powi(2) + (fv[k] - tv[k]).powi(2);
                 n += 1;
             }
@@ -71,7 +96,7 @@ fn four_points_paper_tracks_every_dot_and_matches_its_geometric_twin() {
     for (name, sets) in [("tutorial", &[][..]), ("moving", &moving[..])] {
         let (sim, img) = run("four_points_paper.toml", "proposed", sets);
         let (_, geo) = run("four_points.toml", "proposed", sets);
-        let (rms, n) = dot_rms(&sim);
+        let (rms, n) = dot_rms(&sim, &dots(4), |_| true);
         let (mi, mg) = (mean_err(&img), mean_err(&geo));
         eprintln!(
             "{name}: proposed mean {mi:.4} px on images, {mg:.4} px geometric ({:.3}×); dot RMS {rms:.4} px over {n} dot-frames",
@@ -117,7 +142,7 @@ fn four_points_paper_loses_and_reacquires_an_occluded_dot() {
         "lost {lost} frames (0.4 s at 25 Hz)"
     );
     assert_eq!(s["events"]["tracker.dot_reacquired"], 1);
-    let (rms, _) = dot_rms(&sim);
+    let (rms, _) = dot_rms(&sim, &dots(4), |_| true);
     assert!(rms <= 0.1, "identities kept: dot RMS {rms} px");
     assert_eq!(s["completed"], true);
 }

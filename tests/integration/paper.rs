@@ -2,51 +2,15 @@
 //! against ground truth, every variant against the geometric reference, depth keeping with the
 //! FOE, and the bad conditions (docs/image-chain.md).
 
-use std::path::Path;
-
 use serde_json::Value;
-use servoflow::core::diag::Source;
 use servoflow::core::testkit::Harness;
-use servoflow::core::{load_model_from_source, LoadOptions, ParamValues, Simulation};
-use servoflow::run::run_model;
+use servoflow::core::{ParamValues, Simulation};
+
+use super::four_points_paper::{column, mean_err, run};
 use servoflow_camera::geometry::{card_homography, exact_flow};
 
-fn paper_text() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/paper.toml"))
-        .expect("pipelines/paper.toml")
-}
-
 fn run_paper(variant: &str, sets: &[(&str, &str)]) -> (Simulation, Value) {
-    let opts = LoadOptions {
-        variant: Some(variant.to_string()),
-        sets: sets
-            .iter()
-            .map(|(k, v)| (k.to_string(), v.to_string()))
-            .collect(),
-        seed: None,
-    };
-    let model = load_model_from_source(
-        &Source::new("paper.toml", paper_text()),
-        &opts,
-        &servoflow::registry(),
-    )
-    .unwrap_or_else(|d| panic!("{d}"));
-    let out = run_model(model, None, &mut |_, _| {}).expect("runs");
-    assert!(out.error.is_none(), "{:?}", out.error);
-    (out.sim, out.summary)
-}
-
-fn column(sim: &Simulation, name: &str) -> Vec<f64> {
-    let cols = sim.columns();
-    let i = cols
-        .iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
-    sim.data().chunks(cols.len()).map(|r| r[i]).collect()
-}
-
-fn mean_err(s: &Value) -> f64 {
-    s["error_norm_px"]["mean"].as_f64().unwrap()
+    run("paper.toml", variant, sets)
 }
 
 fn event(s: &Value, name: &str) -> u64 {
@@ -61,23 +25,15 @@ const GEO_PROPOSED_MEAN: f64 = 6.7581;
 
 /// RMS of the distance between the tracked dot and the true projection, over ticks where `mask`.
 fn dot_rms(sim: &Simulation, mask: impl Fn(usize) -> bool) -> (f64, usize) {
-    let (fu, fv) = (
-        column(sim, "tracker.feature[0]"),
-        column(sim, "tracker.feature[1]"),
-    );
-    let (tu, tv) = (
-        column(sim, "camera.feature_true[0]"),
-        column(sim, "camera.feature_true[1]"),
-    );
-    let vis = column(sim, "tracker.visible");
-    let (mut s, mut n) = (0.0, 0);
-    for k in 0..fu.len() {
-        if vis[k] > 0.5 && mask(k) {
-            s += (fu[k] - tu[k]).powi(2) + (fv[k] - tv[k]).powi(2);
-            n += 1;
-        }
-    }
-    ((s / n.max(1) as f64).sqrt(), n)
+    let dot = [
+        "tracker.visible",
+        "tracker.feature[0]",
+        "tracker.feature[1]",
+        "camera.feature_true[0]",
+        "camera.feature_true[1]",
+    ]
+    .map(String::from);
+    super::four_points_paper::dot_rms(sim, &[dot], mask)
 }
 
 #[test]
