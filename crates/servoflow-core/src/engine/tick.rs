@@ -1,0 +1,327 @@
+//! The run's storage and the per-block calls of the hot loop (see the module doc of
+//! [`engine`](super) for the storage layout).
+
+use crate::block::{Block, Events, Inputs, Outputs, Tick};
+use crate::graph::FixedPointLoop;
+use crate::signal::Signal;
+
+use super::{LoopStats, RunError};
+
+/// A delayed wire: a ring of `len` signals at `signals[base..base + len]`. Tick k reads slot
+/// k mod len (what was written `len` ticks earlier) and then writes this tick's source value there.
+pub(super) struct DelayLine {
+    /// The source output, an index into `signals`.
+    pub src: usize,
+    /// First ring slot, an index into `signals`.
+    pub base: usize,
+    /// Ring length (the wire's delay in ticks).
+    pub len: u64,
+    /// The entry of `flat_sources` that reads this ring.
+    pub reader: usize,
+}
+
+/// A same-block wire (an output read back as an input of its own block within the tick): the
+/// value, at `signals[dst]`, is copied from the output `signals[src]` after each `output` call.
+#[derive(Clone, Copy)]
+pub(super) struct Latch {
+    pub src: usize,
+    pub dst: usize,
+}
+
+/// The inputs of one block call: each input is one index into the signal storage, which is
+/// split around the block's own outputs (`lo` = `signals[..start]`, `hi` = `signals[end..]`).
+struct View<'a> {
+    lo: &'a [Signal],
+    hi: &'a [Signal],
+    end: usize,
+    srcs: &'a [usize],
+    connected: &'a [bool],
+}
+
+impl Inputs for View<'_> {
+    #[inline]
+    fn signal_at(&self, i: usize) -> &Signal {
+        // An input never reads its own block's outputs (same-block wires go through latches).
+        let g = self.srcs[i];
+        match self.lo.get(g) {
+            Some(s) => s,
+            None => &self.hi[g - self.end],
+        }
+    }
+    fn connected_at(&self, i: usize) -> bool {
+        self.connected[i]
+    }
+}
+
+/// What the hot loop needs of one block, in one place (one bounds check, one cache line).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Slot {
+    /// Its outputs are `signals[start..end]`.
+    pub start: usize,
+    pub end: usize,
+    /// Its event flags are `event_flags[e0..e1]` (the last one is the framework's non-finite event).
+    pub e0: usize,
+    pub e1: usize,
+    /// Its input sources are `flat_sources[s0..s1]` (and `flat_connected[s0..s1]`).
+    pub s0: usize,
+    pub s1: usize,
+    /// The latches its outputs feed are `latches[l0..l1]`.
+    pub l0: usize,
+    pub l1: usize,
+    /// Sample period in base ticks, and in seconds.
+    pub period: u64,
+    pub dt: f64,
+}
+
+/// Per-block wall time of `output` + `update`, per active tick (ns), preallocated for the run.
+pub(super) struct Profile {
+    pub this_tick: Vec<u64>,
+    pub samples: Vec<Vec<u32>>,
+}
+
+/// Everything that changes during a run (kept apart from the plan so the tick can borrow both).
+pub(super) struct State {
+    pub blocks: Vec<Box<dyn Block>>,
+    pub slots: Vec<Slot>,
+    /// Per block input, the index into `signals` it reads (see [`Slot::s0`]).
+    pub flat_sources: Vec<usize>,
+    pub flat_connected: Vec<bool>,
+    pub periods: Vec<u64>,
+    /// Time of the current tick, t_k = k·dt (s).
+    pub t: f64,
+    /// Blocks with a non-trivial `update`, in file order.
+    pub updating: Vec<usize>,
+    pub dt: f64,
+    /// Outputs (block after block, `offsets`), then zeros, latched values and delay rings.
+    pub signals: Vec<Signal>,
+    pub offsets: Vec<usize>,
+    pub delays: Vec<DelayLine>,
+    /// Sorted by source block (each block's latches are `latches[slot.l0..slot.l1]`).
+    pub latches: Vec<Latch>,
+    pub event_flags: Vec<bool>,
+    pub event_counts: Vec<u64>,
+    pub loop_scratch: Vec<Vec<Signal>>,
+    pub k: u64,
+    /// Optional per-block timing (see [`Simulation::enable_profiling`](super::Simulation::enable_profiling)).
+    pub profile: Option<Profile>,
+}
+
+/// Whether every element of every vector signal in `sigs` is finite (accumulated without a
+/// branch per element).
+#[inline]
+fn all_finite(sigs: &[Signal]) -> bool {
+    let mut finite = true;
+    for sig in sigs {
+        if let Signal::Vector(v) = sig {
+            for x in v {
+                finite &= x.is_finite();
+            }
+        }
+    }
+    finite
+}
+
+impl State {
+    /// Points each delayed wire's reader at this tick's ring slot; sets t_k.
+    pub fn begin_tick(&mut self) {
+        self.t = self.k as f64 * self.dt;
+        for d in &self.delays {
+            self.flat_sources[d.reader] = d.base + (self.k % d.len) as usize;
+        }
+    }
+
+    fn active(&self, b: usize) -> bool {
+        // Most blocks run every tick: skip the 64-bit division (it dominated the tick's overhead).
+        let p = self.slots[b].period;
+        p == 1 || self.k.is_multiple_of(p)
+    }
+
+    /// Calls block `b`'s `output` if it runs this tick.
+    #[inline]
+    pub fn output_if_active(&mut self, b: usize) {
+        if self.active(b) {
+            self.output(b)
+        }
+    }
+
+    fn output(&mut self, b: usize) {
+        if self.profile.is_none() {
+            return self.output_inner(b);
+        }
+        let t0 = std::time::Instant::now();
+        self.output_inner(b);
+        if let Some(p) = self.profile.as_mut() {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    fn output_inner(&mut self, b: usize) {
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at_mut(slot.start);
+        let (mine, hi) = rest.split_at_mut(slot.end - slot.start);
+        let view = View {
+            lo,
+            hi,
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
+            connected: &self.flat_connected[slot.s0..slot.s1],
+        };
+        let flags = &mut self.event_flags[slot.e0..slot.e1];
+        self.blocks[b].output(
+            &tick,
+            &view,
+            &mut Outputs::new(mine),
+            &mut Events::new(flags),
+        );
+        // The framework's own event, last in the block's list: a non-finite number on an output.
+        if !all_finite(mine) {
+            flags[flags.len() - 1] = true;
+        }
+        for l in &self.latches[slot.l0..slot.l1] {
+            hi[l.dst - slot.end].copy_from(&mine[l.src - slot.start]);
+        }
+    }
+
+    /// Runs `update` of every block that has one and is active this tick.
+    pub fn update_phase(&mut self) {
+        for i in 0..self.updating.len() {
+            let b = self.updating[i];
+            if self.active(b) {
+                self.update(b);
+            }
+        }
+    }
+
+    fn update(&mut self, b: usize) {
+        if self.profile.is_none() {
+            return self.update_inner(b);
+        }
+        let t0 = std::time::Instant::now();
+        self.update_inner(b);
+        if let Some(p) = self.profile.as_mut() {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    fn update_inner(&mut self, b: usize) {
+        let slot = self.slots[b];
+        let tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: slot.dt,
+        };
+        let (lo, rest) = self.signals.split_at(slot.start);
+        let view = View {
+            lo,
+            hi: &rest[slot.end - slot.start..],
+            end: slot.end,
+            srcs: &self.flat_sources[slot.s0..slot.s1],
+            connected: &self.flat_connected[slot.s0..slot.s1],
+        };
+        self.blocks[b].update(
+            &tick,
+            &view,
+            &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
+        );
+    }
+
+    /// Iterates the blocks of fixed-point loop `li` until no output moves by more than its
+    /// tolerance (or `max_iterations`); an error when it does not converge and the loop does not
+    /// record non-convergence.
+    pub fn fixed_point(
+        &mut self,
+        li: usize,
+        lp: &FixedPointLoop,
+        stats: &mut LoopStats,
+    ) -> Result<(), RunError> {
+        let mut converged = false;
+        let mut iterations = 0;
+        while iterations < lp.max_iterations {
+            iterations += 1;
+            let mut j = 0;
+            for &b in &lp.blocks {
+                for g in self.offsets[b]..self.offsets[b + 1] {
+                    self.loop_scratch[li][j].copy_from(&self.signals[g]);
+                    j += 1;
+                }
+            }
+            for &b in &lp.blocks {
+                self.output_if_active(b);
+            }
+            let mut change = 0.0f64;
+            let mut j = 0;
+            for &b in &lp.blocks {
+                for g in self.offsets[b]..self.offsets[b + 1] {
+                    change = change.max(self.loop_scratch[li][j].max_abs_diff(&self.signals[g]));
+                    j += 1;
+                }
+            }
+            if change <= lp.tolerance {
+                converged = true;
+                break;
+            }
+        }
+        stats.total_iterations += iterations as u64;
+        stats.max_iterations = stats.max_iterations.max(iterations);
+        stats.last_iterations = iterations;
+        if !converged {
+            stats.nonconverged_ticks += 1;
+            if !lp.record {
+                return Err(RunError {
+                    tick: self.k,
+                    t: self.t,
+                    message: format!(
+                        "loop `{}` did not converge: its outputs still moved by more than the tolerance {:e} after {} iterations \
+                         (the loop gain may be ≥ 1); raise max_iterations, change the gains, or set on_nonconvergence = \"record\"",
+                        lp.name, lp.tolerance, lp.max_iterations
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Latches the delayed wires, closes the profile's tick and counts this tick's events.
+    pub fn end_tick(&mut self) {
+        for d in &self.delays {
+            let (src, ring) = self.signals.split_at_mut(d.base);
+            ring[(self.k % d.len) as usize].copy_from(&src[d.src]);
+        }
+        if let Some(p) = self.profile.as_mut() {
+            for b in 0..p.this_tick.len() {
+                if self.k.is_multiple_of(self.periods[b])
+                    && p.samples[b].len() < p.samples[b].capacity()
+                {
+                    p.samples[b].push(p.this_tick[b].min(u32::MAX as u64) as u32);
+                }
+                p.this_tick[b] = 0;
+            }
+        }
+        // Branch-free (and vectorisable): a count goes up by 1 in each tick its flag was raised.
+        for (f, c) in self
+            .event_flags
+            .iter_mut()
+            .zip(self.event_counts.iter_mut())
+        {
+            *c += *f as u64;
+            *f = false;
+        }
+    }
+
+    /// Allocates the per-block timing buffers for a run of `ticks` ticks.
+    pub fn enable_profiling(&mut self, ticks: u64) {
+        let n = self.blocks.len();
+        let ticks = ticks as usize;
+        self.profile = Some(Profile {
+            this_tick: vec![0; n],
+            samples: (0..n)
+                .map(|b| Vec::with_capacity(ticks / self.periods[b] as usize + 1))
+                .collect(),
+        });
+    }
+}
