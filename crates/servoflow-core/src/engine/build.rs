@@ -18,8 +18,7 @@ struct Wiring {
     offsets: Vec<usize>,
     sources: Vec<Vec<usize>>,
     connected: Vec<Vec<bool>>,
-    /// Delay lines with `reader` = (block, input) until the flat table is built.
-    delays: Vec<(DelayLine, (usize, usize))>,
+    delays: Vec<DelayLine>,
     /// Same-block wires, per block.
     latches: Vec<Vec<Latch>>,
 }
@@ -53,13 +52,12 @@ fn wire_inputs(instances: &[Instance], wires: &[Wire]) -> Wiring {
             let shape = instances[wire.from_block].output_shapes[wire.from_port];
             let base = w.signals.len();
             w.signals.extend((0..wire.delay).map(|_| shape.allocate()));
-            let line = DelayLine {
+            w.delays.push(DelayLine {
                 src: g,
                 base,
                 len: wire.delay,
-                reader: 0,
-            };
-            w.delays.push((line, (wire.to_block, wire.to_port)));
+                reader: (wire.to_block, wire.to_port),
+            });
             base
         } else if wire.from_block == wire.to_block {
             let dst = w.signals.len();
@@ -177,7 +175,7 @@ fn allocate_recording(ticks: u64, columns: usize) -> Result<Vec<f64>, String> {
     Ok(data)
 }
 
-/// The run state: the per-block slots and the flat input tables of the hot loop.
+/// The run state: the per-block slots of the hot loop.
 fn state(
     w: Wiring,
     blocks: Vec<Box<dyn crate::Block>>,
@@ -186,38 +184,24 @@ fn state(
     dt: f64,
     plan: &Plan,
 ) -> State {
-    let mut flat_sources = Vec::new();
-    let mut flat_connected = Vec::new();
-    let mut latches = Vec::new();
+    let updating = (0..blocks.len())
+        .filter(|&b| blocks[b].has_update())
+        .collect();
     let mut slots = Vec::with_capacity(blocks.len());
-    let mut input_base = Vec::with_capacity(blocks.len());
-    for b in 0..blocks.len() {
-        let (s0, l0) = (flat_sources.len(), latches.len());
-        input_base.push(s0);
-        flat_sources.extend_from_slice(&w.sources[b]);
-        flat_connected.extend_from_slice(&w.connected[b]);
-        latches.extend_from_slice(&w.latches[b]);
+    for (b, block) in blocks.into_iter().enumerate() {
         slots.push(Slot {
+            block,
+            srcs: w.sources[b].clone().into_boxed_slice(),
+            connected: w.connected[b].clone().into_boxed_slice(),
+            latches: w.latches[b].clone().into_boxed_slice(),
             start: w.offsets[b],
             end: w.offsets[b + 1],
             e0: event_offsets[b],
             e1: event_offsets[b + 1],
-            s0,
-            s1: flat_sources.len(),
-            l0,
-            l1: latches.len(),
             period: periods[b],
             dt: dt * periods[b] as f64,
         });
     }
-    let delays = w
-        .delays
-        .into_iter()
-        .map(|(line, (b, i))| DelayLine {
-            reader: input_base[b] + i,
-            ..line
-        })
-        .collect();
     let loop_scratch = plan
         .loops
         .iter()
@@ -230,20 +214,14 @@ fn state(
         .collect();
     let n_events = event_offsets.last().copied().unwrap_or(0);
     State {
-        updating: (0..blocks.len())
-            .filter(|&b| blocks[b].has_update())
-            .collect(),
-        blocks,
+        updating,
         slots,
-        flat_sources,
-        flat_connected,
         t: 0.0,
         periods,
         dt,
         signals: w.signals,
         offsets: w.offsets,
-        delays,
-        latches,
+        delays: w.delays,
         event_flags: vec![false; n_events],
         event_counts: vec![0; n_events],
         loop_scratch,

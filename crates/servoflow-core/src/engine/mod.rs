@@ -243,7 +243,8 @@ impl Simulation {
     /// The current value of output `port` of block `block` (by name), if it exists.
     pub fn output(&self, block: &str, port: &str) -> Option<&Signal> {
         let b = self.names.iter().position(|n| n == block)?;
-        let p = self.state.blocks[b]
+        let p = self.state.slots[b]
+            .block
             .outputs()
             .iter()
             .position(|o| o.name == port)?;

@@ -16,8 +16,8 @@ pub(super) struct DelayLine {
     pub base: usize,
     /// Ring length (the wire's delay in ticks).
     pub len: u64,
-    /// The entry of `flat_sources` that reads this ring.
-    pub reader: usize,
+    /// The (block, input) that reads this ring.
+    pub reader: (usize, usize),
 }
 
 /// A same-block wire (an output read back as an input of its own block within the tick): the
@@ -53,21 +53,21 @@ impl Inputs for View<'_> {
     }
 }
 
-/// What the hot loop needs of one block, in one place (one bounds check, one cache line).
-#[derive(Clone, Copy, Debug)]
+/// What the hot loop needs of one block, in one place (one bounds check per call).
 pub(super) struct Slot {
+    pub block: Box<dyn Block>,
+    /// Per input, the index into `signals` it reads.
+    pub srcs: Box<[usize]>,
+    /// Per input, whether it is wired.
+    pub connected: Box<[bool]>,
+    /// The same-block wires its outputs feed.
+    pub latches: Box<[Latch]>,
     /// Its outputs are `signals[start..end]`.
     pub start: usize,
     pub end: usize,
     /// Its event flags are `event_flags[e0..e1]` (the last one is the framework's non-finite event).
     pub e0: usize,
     pub e1: usize,
-    /// Its input sources are `flat_sources[s0..s1]` (and `flat_connected[s0..s1]`).
-    pub s0: usize,
-    pub s1: usize,
-    /// The latches its outputs feed are `latches[l0..l1]`.
-    pub l0: usize,
-    pub l1: usize,
     /// Sample period in base ticks, and in seconds.
     pub period: u64,
     pub dt: f64,
@@ -81,11 +81,8 @@ pub(super) struct Profile {
 
 /// Everything that changes during a run (kept apart from the plan so the tick can borrow both).
 pub(super) struct State {
-    pub blocks: Vec<Box<dyn Block>>,
+    /// The blocks, in file order.
     pub slots: Vec<Slot>,
-    /// Per block input, the index into `signals` it reads (see [`Slot::s0`]).
-    pub flat_sources: Vec<usize>,
-    pub flat_connected: Vec<bool>,
     pub periods: Vec<u64>,
     /// Time of the current tick, t_k = k·dt (s).
     pub t: f64,
@@ -96,8 +93,6 @@ pub(super) struct State {
     pub signals: Vec<Signal>,
     pub offsets: Vec<usize>,
     pub delays: Vec<DelayLine>,
-    /// Sorted by source block (each block's latches are `latches[slot.l0..slot.l1]`).
-    pub latches: Vec<Latch>,
     pub event_flags: Vec<bool>,
     pub event_counts: Vec<u64>,
     pub loop_scratch: Vec<Vec<Signal>>,
@@ -126,7 +121,8 @@ impl State {
     pub fn begin_tick(&mut self) {
         self.t = self.k as f64 * self.dt;
         for d in &self.delays {
-            self.flat_sources[d.reader] = d.base + (self.k % d.len) as usize;
+            let (b, i) = d.reader;
+            self.slots[b].srcs[i] = d.base + (self.k % d.len) as usize;
         }
     }
 
@@ -139,15 +135,17 @@ impl State {
     /// Calls block `b`'s `output` if it runs this tick.
     #[inline]
     pub fn output_if_active(&mut self, b: usize) {
-        if self.active(b) {
-            self.output(b)
+        if !self.active(b) {
+            return;
         }
+        if self.profile.is_some() {
+            return self.output_profiled(b);
+        }
+        self.output_inner(b)
     }
 
-    fn output(&mut self, b: usize) {
-        if self.profile.is_none() {
-            return self.output_inner(b);
-        }
+    #[inline(never)]
+    fn output_profiled(&mut self, b: usize) {
         let t0 = std::time::Instant::now();
         self.output_inner(b);
         if let Some(p) = self.profile.as_mut() {
@@ -155,24 +153,26 @@ impl State {
         }
     }
 
+    #[inline(always)]
     fn output_inner(&mut self, b: usize) {
-        let slot = self.slots[b];
+        let slot = &mut self.slots[b];
         let tick = Tick {
             k: self.k,
             t: self.t,
             dt: slot.dt,
         };
-        let (lo, rest) = self.signals.split_at_mut(slot.start);
-        let (mine, hi) = rest.split_at_mut(slot.end - slot.start);
+        let (start, end) = (slot.start, slot.end);
+        let (lo, rest) = self.signals.split_at_mut(start);
+        let (mine, hi) = rest.split_at_mut(end - start);
         let view = View {
             lo,
             hi,
-            end: slot.end,
-            srcs: &self.flat_sources[slot.s0..slot.s1],
-            connected: &self.flat_connected[slot.s0..slot.s1],
+            end,
+            srcs: &slot.srcs,
+            connected: &slot.connected,
         };
         let flags = &mut self.event_flags[slot.e0..slot.e1];
-        self.blocks[b].output(
+        slot.block.output(
             &tick,
             &view,
             &mut Outputs::new(mine),
@@ -182,8 +182,8 @@ impl State {
         if !all_finite(mine) {
             flags[flags.len() - 1] = true;
         }
-        for l in &self.latches[slot.l0..slot.l1] {
-            hi[l.dst - slot.end].copy_from(&mine[l.src - slot.start]);
+        for l in slot.latches.iter() {
+            hi[l.dst - end].copy_from(&mine[l.src - start]);
         }
     }
 
@@ -209,7 +209,7 @@ impl State {
     }
 
     fn update_inner(&mut self, b: usize) {
-        let slot = self.slots[b];
+        let slot = &mut self.slots[b];
         let tick = Tick {
             k: self.k,
             t: self.t,
@@ -220,10 +220,10 @@ impl State {
             lo,
             hi: &rest[slot.end - slot.start..],
             end: slot.end,
-            srcs: &self.flat_sources[slot.s0..slot.s1],
-            connected: &self.flat_connected[slot.s0..slot.s1],
+            srcs: &slot.srcs,
+            connected: &slot.connected,
         };
-        self.blocks[b].update(
+        slot.block.update(
             &tick,
             &view,
             &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
@@ -315,7 +315,7 @@ impl State {
 
     /// Allocates the per-block timing buffers for a run of `ticks` ticks.
     pub fn enable_profiling(&mut self, ticks: u64) {
-        let n = self.blocks.len();
+        let n = self.slots.len();
         let ticks = ticks as usize;
         self.profile = Some(Profile {
             this_tick: vec![0; n],
