@@ -14,6 +14,7 @@ mod doc_commands;
 mod docs;
 mod experiments;
 mod four_points;
+mod four_points_moving;
 mod four_points_paper;
 mod guarded;
 mod kit;
