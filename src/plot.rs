@@ -2,7 +2,8 @@
 //! library is needed):
 //! - a run: `error_norm.png` (‖e‖ vs t, the paper's Fig. 6 for one scheme), `depth.png` (true vs
 //!   estimated depth, Fig. 7), `target_velocity.png` (true vs estimated v_P, three panels, Fig. 8)
-//!   and `paths.png` (camera and target 3-D paths, Fig. 5);
+//!   and `paths.png` (camera and target 3-D paths, Fig. 5); `features.png` (N-point feature
+//!   trajectories in the image) for an N-point law, `joints.png` for an arm;
 //! - an ablation: `error_norms.png` (‖e‖ of every variant overlaid, Fig. 6), `boxplot.png` (the
 //!   per-seed metrics of each variant, with `--seeds`) and `sweep.png` (each metric against the
 //!   swept param).
@@ -10,9 +11,11 @@
 //! Every PNG is drawn to a temporary file in the same folder and renamed, so a failed or
 //! interrupted plot never leaves a half-written image.
 
+mod features;
 mod joints;
 mod metrics;
 
+pub use features::feature_figure;
 pub use joints::joint_figure;
 pub use metrics::metric_figures;
 
@@ -361,17 +364,42 @@ pub fn read_signals_csv(path: &Path) -> Result<(Vec<String>, Vec<f64>), String> 
     Ok((columns, data))
 }
 
-/// The `[metrics]` of a resolved `pipeline.toml` (metric key → `block.port`).
+/// The `[metrics]` of a resolved `pipeline.toml` (metric key → `block.port`): the preset keys,
+/// and the `[metrics.NAME]` tables that plot as one: a table of the whole signal (no
+/// `reference`, `components` or `rate`) as NAME → its signal (so `[metrics.error]` draws the
+/// error-norm figures), and `[metrics.target_velocity_error]` (signal − reference) as the
+/// `target_velocity_estimate` and `true_target_velocity` it compares.
 pub fn metrics_of(pipeline_toml: &str) -> Vec<(String, String)> {
-    toml::from_str::<toml::Table>(pipeline_toml)
+    let Some(m) = toml::from_str::<toml::Table>(pipeline_toml)
         .ok()
         .and_then(|t| t.get("metrics").and_then(|m| m.as_table()).cloned())
-        .map(|m| {
-            m.iter()
-                .filter_map(|(k, v)| Some((k.clone(), v.as_str()?.to_string())))
-                .collect()
-        })
-        .unwrap_or_default()
+    else {
+        return vec![];
+    };
+    let mut out = vec![];
+    for (k, v) in &m {
+        if let Some(p) = v.as_str() {
+            out.push((k.clone(), p.to_string()));
+            continue;
+        }
+        let Some(t) = v.as_table() else { continue };
+        let (Some(signal), reference) = (
+            t.get("signal").and_then(|s| s.as_str()),
+            t.get("reference").and_then(|s| s.as_str()),
+        ) else {
+            continue;
+        };
+        let whole = !t.contains_key("components") && !t.contains_key("rate");
+        match reference {
+            None if whole => out.push((k.clone(), signal.to_string())),
+            Some(r) if whole && k == "target_velocity_error" => {
+                out.push(("target_velocity_estimate".into(), signal.to_string()));
+                out.push(("true_target_velocity".into(), r.to_string()));
+            }
+            _ => {}
+        }
+    }
+    out
 }
 
 fn metric<'a>(metrics: &'a [(String, String)], key: &str) -> Option<&'a str> {

@@ -180,8 +180,9 @@ pub fn write_outcome(
             .and_then(|_| {
                 crate::plot::metric_figures(dir, &outcome.label, &table, &outcome.resolved)
             })
+            .and_then(|_| crate::plot::joint_figure(dir, &outcome.label, &table, &outcome.resolved))
             .and_then(|_| {
-                crate::plot::joint_figure(dir, &outcome.label, &table, &outcome.resolved)
+                crate::plot::feature_figure(dir, &outcome.label, &table, &outcome.resolved)
             });
         if let Err(e) = drawn {
             outcome.plot_error = Some(e);
@@ -298,5 +299,6 @@ pub fn plot_run_dir(dir: &Path) -> Result<Vec<PathBuf>, String> {
         crate::plot::plot_run(dir, &label, &table, &crate::plot::metrics_of(&resolved))?;
     written.extend(crate::plot::metric_figures(dir, &label, &table, &resolved)?);
     written.extend(crate::plot::joint_figure(dir, &label, &table, &resolved)?);
+    written.extend(crate::plot::feature_figure(dir, &label, &table, &resolved)?);
     Ok(written)
 }

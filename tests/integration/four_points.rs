@@ -1,7 +1,8 @@
 //! N-point IBVS (multipoint.md) against ViSP 3.5: every reference trace of tests/data/visp/
 //! (free camera: the tutorial, other poses, desired/mean, saturated runs, 5 non-coplanar points,
 //! moving targets plain and with ideal compensation) reproduced sample by sample by
-//! pipelines/four_points.toml — error (features), camera pose — to 1e-6 relative.
+//! pipelines/four_points.toml — error (features), camera pose — to 1e-6 relative; and the
+//! feature-trajectory figure of an N-point run.
 
 use std::path::Path;
 
@@ -272,4 +273,38 @@ fn moving_targets_match_visp_plain_and_ideal() {
     sat.push(("initial_pose", sat0));
     sat.push(("ibvs_gain", "1.5".into()));
     check("fp_sin_sat_ideal.csv", "ideal", 4, &sat);
+}
+
+/// `servoflow run` of an N-point pipeline draws `features.png` (the feature trajectories in the
+/// image, src/plot/features.rs) and `paths.png`; a one-point pipeline draws no `features.png`.
+#[test]
+fn an_n_point_run_draws_its_feature_trajectories() {
+    let run = |file: &str, tag: &str| {
+        let out = std::env::temp_dir().join(format!("servoflow-fp-{tag}-{}", std::process::id()));
+        let status = std::process::Command::new(env!("CARGO_BIN_EXE_servoflow"))
+            .args(["run", file, "--set", "duration=0.4", "--out"])
+            .arg(&out)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("servoflow runs");
+        assert!(
+            status.status.success(),
+            "{}",
+            String::from_utf8_lossy(&status.stderr)
+        );
+        out
+    };
+    let out = run("pipelines/four_points.toml", "features");
+    for png in ["features.png", "paths.png", "error_norm.png"] {
+        let m = std::fs::metadata(out.join(png)).unwrap_or_else(|e| panic!("{png}: {e}"));
+        assert!(m.len() > 10_000, "{png} is {} bytes", m.len());
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let one = run("pipelines/r1.toml", "one-point");
+    assert!(one.join("error_norm.png").exists());
+    assert!(
+        !one.join("features.png").exists(),
+        "one point: no feature figure"
+    );
+    let _ = std::fs::remove_dir_all(&one);
 }

@@ -13,7 +13,10 @@
 //! Tolerance convention (equations.md §11): |a − b| ≤ tol · max(|b|, RMS of that column).
 //! Both sides evaluate the same formulas in a different order (SVD pseudo-inverses from different
 //! libraries, another SE(3) exponential), so they differ by rounding only; the measured worst
-//! deviations are printed by each test (run with `--nocapture`).
+//! deviations are printed by each test (run with `--nocapture`): 5.5e-11 relative and 3.2e-10 px
+//! (`five_ideal`, `sat4_ideal`), 3.5e-12 for every case without `ideal`. The largest part is the
+//! SE(3) exponential at small ‖ω‖dt: servoflow-plant's closed form (1 − cos θ)/θ² loses digits
+//! for 1e-6 ≤ θ ≪ 1 where the reference uses its series (below 1e-3).
 
 use std::path::Path;
 
@@ -27,10 +30,11 @@ const SQUARE: &str = "[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0
 const FIVE: &str =
     "[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0], [0.03, 0.02, -0.12]]";
 
-/// Bound for `ideal` and `classical*` (relative, convention above). The acceptance is 0.01 px;
-/// the rounding-only difference supports this much tighter bound.
+/// Bound for `ideal` and `classical*` (relative, convention above). The acceptance is 0.01 px
+/// (also asserted); the rounding-only difference (worst 5.5e-11) supports this much tighter bound.
 const TOL_PLAIN: f64 = 1e-9;
-/// Bound for the estimator variants (acceptance: 1 %).
+/// Bound for the estimator variants (acceptance: 1 %; worst measured 3.5e-12): the observers and
+/// the DOB are contracting, so rounding does not grow and the same bound holds.
 const TOL_ESTIMATORS: f64 = 1e-9;
 
 /// One scenario: trace prefix, number of points, `--set` params, variants with a trace.
@@ -54,7 +58,10 @@ fn pose(t: [f64; 3], deg: [f64; 3]) -> String {
 }
 
 fn sets(pairs: &[(&str, String)]) -> Vec<(String, String)> {
-    pairs.iter().map(|(k, v)| (k.to_string(), v.clone())).collect()
+    pairs
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.clone()))
+        .collect()
 }
 
 fn sinusoid() -> Vec<(&'static str, String)> {
@@ -83,7 +90,10 @@ fn scenarios() -> Vec<Scenario> {
     ]);
     let five = vec![
         ("points", FIVE.to_string()),
-        ("initial_pose", pose([-0.1, 0.05, 1.2], [-15.0, 20.0, -30.0])),
+        (
+            "initial_pose",
+            pose([-0.1, 0.05, 1.2], [-15.0, 20.0, -30.0]),
+        ),
         ("duration", "15.0".into()),
         ("target_velocity", "[0.02, -0.01, 0.01]".into()),
         ("target_amplitude", "[0.05, 0.08, 0.06]".into()),
@@ -99,8 +109,18 @@ fn scenarios() -> Vec<Scenario> {
     let mut mean = sin4.clone();
     mean.push(("interaction", "\"mean\"".into()));
     vec![
-        Scenario { name: "sin4", n: 4, sets: sets(&sin4), variants: ALL },
-        Scenario { name: "five", n: 5, sets: sets(&five), variants: ALL },
+        Scenario {
+            name: "sin4",
+            n: 4,
+            sets: sets(&sin4),
+            variants: ALL,
+        },
+        Scenario {
+            name: "five",
+            n: 5,
+            sets: sets(&five),
+            variants: ALL,
+        },
         Scenario {
             name: "sat4",
             n: 4,
@@ -163,7 +183,12 @@ fn trace(file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
         .join(file);
     let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     let mut lines = text.lines();
-    let head = lines.next().unwrap().split(',').map(str::to_string).collect();
+    let head = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
     let rows = lines
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect();
@@ -187,7 +212,10 @@ fn servoflow_columns(sim: &Simulation, variant: &str, n: usize) -> Vec<(String, 
     let mut out = vec![];
     for i in 0..n {
         for (a, c) in ["u", "v"].iter().enumerate() {
-            out.push((format!("e{i}{c}"), column(sim, &format!("law.error[{}]", 2 * i + a))));
+            out.push((
+                format!("e{i}{c}"),
+                column(sim, &format!("law.error[{}]", 2 * i + a)),
+            ));
         }
     }
     let depth = match variant {
@@ -207,10 +235,16 @@ fn servoflow_columns(sim: &Simulation, variant: &str, n: usize) -> Vec<(String, 
         if let Some(v) = vhat {
             out.push((format!("vhat_{c}"), column(sim, &format!("{v}[{i}]"))));
         }
-        out.push((format!("vP_{c}"), column(sim, &format!("plant.target_velocity[{i}]"))));
+        out.push((
+            format!("vP_{c}"),
+            column(sim, &format!("plant.target_velocity[{i}]")),
+        ));
     }
     for i in 0..6 {
-        out.push((format!("nu{i}"), column(sim, &format!("saturation.out[{i}]"))));
+        out.push((
+            format!("nu{i}"),
+            column(sim, &format!("saturation.out[{i}]")),
+        ));
     }
     out.push(("sat_scale".into(), column(sim, "saturation.scale")));
     let pose: Vec<Vec<f64>> = (0..7)

@@ -39,7 +39,7 @@ fn column(sim: &Simulation, name: &str) -> Vec<f64> {
 }
 
 fn mean_err(s: &Value) -> f64 {
-    s["error_norm_px"]["mean"].as_f64().unwrap()
+    s["metrics"]["error"]["mean"].as_f64().unwrap()
 }
 
 /// RMS distance (px) between each tracked dot and its own true projection, and the count.
@@ -95,8 +95,8 @@ fn four_points_paper_classical_true_matches_the_tutorial_trace_shape() {
     let (_, img) = run("four_points_paper.toml", "classical_true", &[]);
     let (_, geo) = run("four_points.toml", "classical_true", &[]);
     let (fi, fg) = (
-        img["error_norm_px"]["final"].as_f64().unwrap(),
-        geo["error_norm_px"]["final"].as_f64().unwrap(),
+        img["metrics"]["error"]["final"].as_f64().unwrap(),
+        geo["metrics"]["error"]["final"].as_f64().unwrap(),
     );
     eprintln!("classical_true final error: {fi:.4} px on images, {fg:.4} px geometric");
     assert!((fi - fg).abs() <= 0.2, "{fi} vs {fg}");
