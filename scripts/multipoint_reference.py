@@ -11,7 +11,8 @@ pipelines/four_points.toml sample by sample. Needs numpy only; the Rust tests ne
 What it implements, per tick k (t_k = k·dt, rows 0 … N−1; row k is the state before ν_k):
   * Plant (multipoint.md §3): world = the initial camera frame, wMc(0) = I, wMo(0) = cMo(0)
     (translation + theta-u). Camera wMc ← wMc·exp(dt[ν]^), the exact SE(3) exponential of the
-    applied body twist. Target: orientation fixed, position wMo(0).t + v·t + a⊙(sin(ωt+φ) − sin φ)
+    applied body twist (series below ‖ω‖dt = 1e-3, where the closed form loses digits).
+    Target: orientation fixed, position wMo(0).t + v·t + a⊙(sin(ωt+φ) − sin φ)
     (interface.md); its world velocity v + a⊙ω⊙cos(ωt+φ), expressed in the camera frame, is v_P.
   * Projection (§1): cP_i = cMw·wMo·oP_i, f_i = λ(X_i/Z_i, Y_i/Z_i), Z_i = true depth; every point
     is used (no image bounds). Desired f_d, Z_d from cdMo the same way. e = f_d − f (2N).
