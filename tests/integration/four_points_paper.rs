@@ -41,9 +41,14 @@ pub(super) fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     sim.data().chunks(cols.len()).map(|r| r[i]).collect()
 }
 
-/// The summary's mean image error (px).
+/// The summary's mean image error (px), from the preset's `error_norm_px` (paper.toml, r1.toml).
 pub(super) fn mean_err(s: &Value) -> f64 {
     s["error_norm_px"]["mean"].as_f64().unwrap()
+}
+
+/// The mean image error (px) of a pipeline that declares `[metrics.error]` (four_points*.toml).
+fn fp_mean_err(s: &Value) -> f64 {
+    s["metrics"]["error"]["mean"].as_f64().unwrap()
 }
 
 /// The columns of one tracked dot: visibility, tracked u and v, true u and v.
@@ -97,7 +102,7 @@ fn four_points_paper_tracks_every_dot_and_matches_its_geometric_twin() {
         let (sim, img) = run("four_points_paper.toml", "proposed", sets);
         let (_, geo) = run("four_points.toml", "proposed", sets);
         let (rms, n) = dot_rms(&sim, &dots(4), |_| true);
-        let (mi, mg) = (mean_err(&img), mean_err(&geo));
+        let (mi, mg) = (fp_mean_err(&img), fp_mean_err(&geo));
         eprintln!(
             "{name}: proposed mean {mi:.4} px on images, {mg:.4} px geometric ({:.3}×); dot RMS {rms:.4} px over {n} dot-frames",
             mi / mg
@@ -120,8 +125,8 @@ fn four_points_paper_classical_true_matches_the_tutorial_trace_shape() {
     let (_, img) = run("four_points_paper.toml", "classical_true", &[]);
     let (_, geo) = run("four_points.toml", "classical_true", &[]);
     let (fi, fg) = (
-        img["error_norm_px"]["final"].as_f64().unwrap(),
-        geo["error_norm_px"]["final"].as_f64().unwrap(),
+        img["metrics"]["error"]["final"].as_f64().unwrap(),
+        geo["metrics"]["error"]["final"].as_f64().unwrap(),
     );
     eprintln!("classical_true final error: {fi:.4} px on images, {fg:.4} px geometric");
     assert!((fi - fg).abs() <= 0.2, "{fi} vs {fg}");
@@ -135,7 +140,7 @@ fn four_points_paper_loses_and_reacquires_an_occluded_dot() {
     eprintln!(
         "occluded dot 1: dot_lost {lost}, reacquired {}, mean {:.4} px",
         s["events"]["tracker.dot_reacquired"],
-        mean_err(&s)
+        fp_mean_err(&s)
     );
     assert!(
         (10..=11).contains(&lost),
