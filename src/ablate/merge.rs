@@ -122,6 +122,11 @@ fn read_shard(d: &Path) -> Result<Shard, Failure> {
     })?;
     let v: Value = serde_json::from_str(&text)
         .map_err(|e| Failure(format!("{}: not valid JSON: {e}", path.display())))?;
+    // The document's checksum first: an edited value (a number, a "NaN" string) is reported as
+    // the edit it is, whatever it does to the parse of the runs.
+    if v.get("servoflow_shard").is_some() {
+        verify_document(&path, &v)?;
+    }
     let (plan, runs) = read_results(&text, "servoflow_shard")
         .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
     let (i, n) = (
@@ -281,6 +286,17 @@ pub(super) fn shard_checksum(doc: &Value) -> String {
     fnv(&serde_json::to_string(&d).unwrap_or_default())
 }
 
+/// Checks the checksum of a `shard.json` document (`path`, parsed as `v`).
+fn verify_document(path: &Path, v: &Value) -> Result<(), Failure> {
+    if v["checksum"].as_str() != Some(shard_checksum(v).as_str()) {
+        return Err(Failure(format!(
+            "{}: the checksum does not match the content (file edited, damaged, or written by an older servoflow): rerun that shard",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
 /// Checks a shard's checksums: the document's, each run's name, and each run folder's files.
 fn verify_shard(
     d: &Path,
@@ -289,12 +305,7 @@ fn verify_shard(
     plan: &Plan,
     runs: &[RunResult],
 ) -> Result<(), Failure> {
-    if v["checksum"].as_str() != Some(shard_checksum(v).as_str()) {
-        return Err(Failure(format!(
-            "{}: the checksum does not match the content (file edited, damaged, or written by an older servoflow): rerun that shard",
-            path.display()
-        )));
-    }
+    verify_document(path, v)?;
     let sums = v["checksums"].as_array().cloned().unwrap_or_default();
     if sums.len() != runs.len() {
         return Err(Failure(format!(

@@ -497,6 +497,30 @@ const CATALOG: &[Case] = &[
         message: "[params] values are literal",
     },
     Case {
+        file: "tests/bad/software_camera_memory_bomb.toml",
+        args: &[],
+        line: 15,
+        message: "need 4697620480 bytes of image buffers, more than the 1073741824 a block may hold: lower latency (at most 10 at this size)",
+    },
+    Case {
+        file: "tests/bad/wire_delay_line_bomb.toml",
+        args: &[],
+        line: 17,
+        message: "would hold 1000000 ticks × 524288 bytes = 524288000000 bytes, more than the 1073741824 one delay line may hold: lower the wire's delay",
+    },
+    Case {
+        file: "tests/bad/pipeline_memory_bomb.toml",
+        args: &[],
+        line: 11,
+        message: "more than the 1610612736 a pipeline may hold",
+    },
+    Case {
+        file: "tests/bad/max_tracks_bomb.toml",
+        args: &[],
+        line: 8,
+        message: "must be ≤ 10000, got 1000000000",
+    },
+    Case {
         file: "tests/bad/camera_latency_bomb.toml",
         args: &[],
         line: 8,

@@ -20,6 +20,7 @@ mod kit;
 mod metrics;
 mod paper;
 mod r1;
+mod random_pipelines;
 mod reliability;
 mod std_blocks;
 mod study;

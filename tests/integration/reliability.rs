@@ -256,14 +256,18 @@ fn ablate_with_a_smaller_grid_removes_stale_run_folders() {
     assert_eq!(names, ["delay-seed0", "delay-seed1"]);
 }
 
-/// Two shards of FIXED_POINT × 2 seeds into `dir/s1`, `dir/s2`.
+/// Two shards of FIXED_POINT (with a metric) × 2 seeds into `dir/s1`, `dir/s2`.
 fn shards(dir: &Path) -> [PathBuf; 2] {
+    let file = dir.join("metric.toml");
+    let text = std::fs::read_to_string(root().join(FIXED_POINT)).unwrap()
+        + "\n[metrics.gain_out]\nsignal = \"gain.out\"\nreduce = [\"rms\", \"final\"]\n";
+    std::fs::write(&file, text).unwrap();
     let out = [dir.join("s1"), dir.join("s2")];
     for (i, o) in out.iter().enumerate() {
         let shard = format!("{}/2", i + 1);
         let (code, err) = sf(&[
             "ablate",
-            FIXED_POINT,
+            s(&file),
             "--seeds",
             "2",
             "--shard",
@@ -285,13 +289,28 @@ fn merge_verifies_every_shard_and_run_folder() {
     let (code, err) = sf(&["merge", s(&s1), s(&s2), "--out", s(&merged)]);
     assert_eq!(code, 0, "{err}");
     let good = std::fs::read_to_string(s1.join("shard.json")).unwrap();
+    // A real metric value of the first run, as written (`"name": "value"`).
+    let doc: serde_json::Value = serde_json::from_str(&good).unwrap();
+    let (key, value) = doc["runs"][0]["metrics"]
+        .as_object()
+        .and_then(|m| {
+            m.iter()
+                .find_map(|(k, v)| v.as_str().map(|v| (k.clone(), v.to_string())))
+        })
+        .expect("the first run has a metric value");
+    let metric = format!("\"{key}\": \"{value}\"");
+    assert!(good.contains(&metric), "{metric} in\n{good}");
     let edits: Vec<(&str, String)> = vec![
         (
-            "an edited number",
-            good.replacen("\"samples\": 100", "\"samples\": 101", 1),
+            "an edited metric value",
+            good.replacen(&metric, &format!("\"{key}\": \"{value}1\""), 1),
         ),
         (
-            "a NaN string",
+            "a NaN string for a metric value",
+            good.replacen(&metric, &format!("\"{key}\": \"NaN\""), 1),
+        ),
+        (
+            "a NaN string for the sample count",
             good.replacen("\"samples\": 100", "\"samples\": \"NaN\"", 1),
         ),
         (
@@ -299,18 +318,17 @@ fn merge_verifies_every_shard_and_run_folder() {
             good.replacen("delay-seed0", "delay-seed7", 1),
         ),
     ];
+    let refusal = format!(
+        "{}: the checksum does not match the content",
+        s1.join("shard.json").display()
+    );
     for (what, text) in edits {
         assert_ne!(text, good, "{what}: the edit must change shard.json");
         std::fs::write(s1.join("shard.json"), &text).unwrap();
         let out = dir.join("bad");
         let (code, err) = sf(&["merge", s(&s1), s(&s2), "--out", s(&out)]);
         assert_eq!(code, 1, "{what}: {err}");
-        assert!(
-            err.contains("checksum")
-                || err.contains("rerun that shard")
-                || err.contains("unreadable run"),
-            "{what}: {err}"
-        );
+        assert!(err.contains(&refusal), "{what}: {err}");
         assert!(!out.exists(), "{what}: merge wrote {out:?}");
     }
     std::fs::write(s1.join("shard.json"), &good).unwrap();
@@ -445,4 +463,113 @@ fn sigkill_at_random_moments_leaves_complete_or_recognisably_incomplete_folders(
         );
         assert!(leftovers(&out).is_empty(), "{what}: {:?}", leftovers(&out));
     }
+}
+
+/// Runs the binary in a 4 GB address space (`ulimit -v 4000000`); returns (exit code, stderr).
+fn sf_in_4gb(args: &[&str]) -> (i32, String) {
+    let mut line = String::from("ulimit -v 4000000; exec \"$0\"");
+    for i in 1..=args.len() {
+        line.push_str(&format!(" \"${{{i}}}\""));
+    }
+    let o = Command::new("sh")
+        .current_dir(root())
+        .arg("-c")
+        .arg(line)
+        .arg(env!("CARGO_BIN_EXE_servoflow"))
+        .args(args)
+        .output()
+        .expect("sh runs");
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    (o.status.code().unwrap_or(-1), err)
+}
+
+#[test]
+fn resource_bombs_are_refused_up_front_in_a_4_gb_address_space() {
+    let dir = scratch("ulimit");
+    let o = dir.join("o");
+    let files = [
+        ("tests/bad/camera_latency_bomb.toml", "must be ≤ 1000000"),
+        ("tests/bad/patch_points_bomb.toml", "must be ≤ 100"),
+        ("tests/bad/huge_delay.toml", "delay"),
+        (
+            "tests/bad/recording_too_large.toml",
+            "more than the 50000000 values",
+        ),
+        (
+            "tests/bad/software_camera_memory_bomb.toml",
+            "lower latency",
+        ),
+        (
+            "tests/bad/wire_delay_line_bomb.toml",
+            "lower the wire's delay",
+        ),
+        (
+            "tests/bad/pipeline_memory_bomb.toml",
+            "more than the 1610612736 a pipeline may hold",
+        ),
+        ("tests/bad/max_tracks_bomb.toml", "must be ≤ 10000"),
+    ];
+    let mut cases: Vec<(Vec<&str>, &str)> = files
+        .iter()
+        .flat_map(|(f, says)| {
+            [
+                (vec!["validate", *f], *says),
+                (vec!["run", *f, "--quiet", "--out", s(&o)], *says),
+            ]
+        })
+        .collect();
+    for (flag, value, says) in [
+        ("--seeds", "4000000000", "more than the 100000 seeds"),
+        (
+            "--sweep",
+            "k=1:2:4000000000",
+            "must be an integer from 1 to 10000",
+        ),
+    ] {
+        cases.push((
+            vec![
+                "ablate",
+                FIXED_POINT,
+                flag,
+                value,
+                "--quiet",
+                "--out",
+                s(&o),
+            ],
+            says,
+        ));
+    }
+    for (args, says) in cases {
+        let (code, err) = sf_in_4gb(&args);
+        assert_eq!(
+            code, 1,
+            "{args:?} (exit 134 is an abort, 101 a panic):\n{err}"
+        );
+        assert!(
+            err.contains(says) && !err.contains("panicked"),
+            "{args:?}:\n{err}"
+        );
+        assert!(!o.exists(), "{args:?} wrote {o:?}");
+    }
+}
+
+#[test]
+fn the_largest_camera_the_limits_allow_runs_in_a_4_gb_address_space() {
+    let dir = scratch("ulimit-largest");
+    let p = dir.join("largest.toml");
+    // 8192² px with the most latency frames one block may hold (10): about 1 GiB of images.
+    let text = std::fs::read_to_string(root().join("tests/bad/software_camera_memory_bomb.toml"))
+        .unwrap()
+        .replace("latency = 64", "latency = 10");
+    std::fs::write(&p, text).unwrap();
+    let out = dir.join("o");
+    let (code, err) = sf_in_4gb(&["run", s(&p), "--quiet", "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("summary.json").exists());
+    // Four 8192² cameras (about 1.25 GiB of images, under the pipeline's 1.5 GiB) run as well.
+    let text = std::fs::read_to_string(root().join("tests/bad/pipeline_memory_bomb.toml")).unwrap();
+    let four = &text[..text.find("\n[blocks.cam5]").expect("the fifth camera")];
+    std::fs::write(&p, four).unwrap();
+    let (code, err) = sf_in_4gb(&["run", s(&p), "--quiet", "--out", s(&out)]);
+    assert_eq!(code, 0, "{err}");
 }

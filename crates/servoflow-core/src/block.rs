@@ -520,6 +520,12 @@ pub trait Block: Send {
         let _ = dt;
         Ok(())
     }
+    /// Bytes of the buffers [`allocate`](Block::allocate) will size from the params (frames,
+    /// scratch images; not the output signals), counted into the pipeline's memory limit
+    /// ([`MAX_SIGNAL_BYTES`](crate::limits::MAX_SIGNAL_BYTES)) before anything is allocated.
+    fn buffer_bytes(&self) -> u64 {
+        0
+    }
 }
 
 /// A parameter that does not fit the block's sample period (returned by [`Block::check_period`]).

@@ -30,3 +30,17 @@ pub const MAX_SWEEP_POINTS: usize = 10_000;
 
 /// Most runs one ablation grid may have (variants × sweep points × seeds).
 pub const MAX_GRID_RUNS: u64 = 1_000_000;
+
+/// Most bytes of buffers one block may size from its params (frames kept for a latency, a
+/// scratch image), and most bytes of one delayed wire's delay line (`delay` × the bytes of its
+/// signal): 1 GiB, so that a pipeline holding such a buffer still fits a 4 GB address space.
+/// Checked when the pipeline is built; the message names the key to lower.
+pub const MAX_BLOCK_BUFFER_BYTES: u64 = 1 << 30;
+
+/// Most bytes all the signals and buffers of a pipeline may hold together (every output port's
+/// value, every delay line and every block's
+/// [`buffer_bytes`](crate::block::Block::buffer_bytes)): 1.5 GiB (room for the largest single
+/// buffer, [`MAX_BLOCK_BUFFER_BYTES`], and the rest of the pipeline), so that with the recording
+/// ([`MAX_RECORDED_VALUES`]) and its CSV text a run fits a 4 GB address space. Checked when the
+/// pipeline is built.
+pub const MAX_SIGNAL_BYTES: u64 = 3 << 29;

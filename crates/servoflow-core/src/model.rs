@@ -4,7 +4,10 @@
 use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
+mod memory;
 mod metrics;
+
+pub use memory::shape_bytes;
 
 use crate::block::{Block, PortSpec};
 use crate::diag::{hint, Diagnostic, Diagnostics};
@@ -94,6 +97,8 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .into_iter()
         .map(|i| i.expect("no errors"))
         .collect();
+
+    memory::check(&def, &instances, &wires)?;
 
     // 5. Loops and order.
     let topology: Vec<graph::BlockTopology> = instances

@@ -303,6 +303,15 @@ impl Block for DotTracker {
     fn ports(&self) -> &Ports {
         &self.ports
     }
+    fn buffer_bytes(&self) -> u64 {
+        // Several dots: the blob search's grid of 2-px samples (a flag and a u32 stack slot each).
+        let grid = (self.w as u64).div_ceil(2) * (self.h as u64).div_ceil(2);
+        if self.p.dots >= 2 {
+            5 * grid
+        } else {
+            0
+        }
+    }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         let n = self.p.dots as usize;
         if n >= 2 && self.p.initial.is_empty() && !setup.is_connected(self.guess_in) {

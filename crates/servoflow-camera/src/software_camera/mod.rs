@@ -27,7 +27,7 @@ mod render;
 
 use nalgebra::Matrix3;
 use servoflow_core::block::{AnyInput, ImageKind};
-use servoflow_core::limits::{MAX_HISTORY, MAX_IMAGE_SIDE, MAX_POINTS};
+use servoflow_core::limits::{MAX_BLOCK_BUFFER_BYTES, MAX_HISTORY, MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
     Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
 };
@@ -74,8 +74,38 @@ servoflow_core::params! {
     }
 }
 
-/// Most frames of latency: each frame of latency keeps one W×H image (at most 64 of them).
+/// Most frames of latency: each frame of latency keeps one W×H image (at most 64 of them, and
+/// at most [`MAX_BLOCK_BUFFER_BYTES`] of image buffers in all: see [`image_buffer_bytes`]).
 pub const MAX_LATENCY_FRAMES: u64 = 64;
+
+/// Bytes of the image buffers a camera of `width` × `height` px with `latency` frames holds: the
+/// output image (1 byte/px), the f32 blur scratch (4 bytes/px) and, with a latency, `latency + 1`
+/// ring frames (1 byte/px each).
+pub fn image_buffer_bytes(width: u64, height: u64, latency: u64) -> u64 {
+    let frames = if latency > 0 { latency + 1 } else { 0 };
+    width
+        .saturating_mul(height)
+        .saturating_mul(frames.saturating_add(5))
+}
+
+/// Refuses, at `latency`, a camera whose image buffers exceed [`MAX_BLOCK_BUFFER_BYTES`].
+fn check_buffers(p: &Params) -> Result<(), BuildError> {
+    let bytes = image_buffer_bytes(p.width, p.height, p.latency);
+    if bytes <= MAX_BLOCK_BUFFER_BYTES {
+        return Ok(());
+    }
+    let frame = p.width * p.height;
+    let most = (MAX_BLOCK_BUFFER_BYTES / frame.max(1)).saturating_sub(6);
+    Err(BuildError::param(
+        "latency",
+        format!(
+            "{} latency frames of {}×{} px need {bytes} bytes of image buffers, more than the \
+             {MAX_BLOCK_BUFFER_BYTES} a block may hold: lower latency (at most {most} at this size), \
+             width or height",
+            p.latency, p.width, p.height
+        ),
+    ))
+}
 
 /// One rendered frame buffer with its bookkeeping (the output image itself when latency = 0).
 struct Slot {
@@ -195,6 +225,7 @@ impl SoftwareCamera {
         if !p.occlusion.is_empty() && p.occlusion.len() != 2 {
             return Err(BuildError::param("occlusion", "must be empty or [t0, t1]"));
         }
+        check_buffers(&p)?;
         let dots = card_dots(&p)?;
         let n = dots.len();
         let mut occludable = vec![p.occluded_points.is_empty(); n];
@@ -390,6 +421,11 @@ impl SoftwareCamera {
 impl Block for SoftwareCamera {
     fn ports(&self) -> &Ports {
         &self.ports
+    }
+    fn buffer_bytes(&self) -> u64 {
+        // The output image is a signal, counted by the model.
+        let (w, h) = (self.w as u64, self.h as u64);
+        image_buffer_bytes(w, h, self.p.latency) - w * h
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.make_texture(setup.seed);
