@@ -196,14 +196,17 @@ impl Gen {
             ParamKind::Float => lit(self.number(spec)),
             ParamKind::Int | ParamKind::UInt => self.int_lit(spec),
             ParamKind::Bool => self.rng.pick(&["true", "false"]).to_string(),
-            ParamKind::Str => q(*self
-                .rng
-                .pick(&["x", "", "sinusoid", "constant", "a/b", "💥"])),
+            ParamKind::Str => {
+                let texts = ["x", "", "sinusoid", "constant", "a/b", "💥"];
+                let text = *self.rng.pick(&texts);
+                q(text)
+            }
             ParamKind::Choice(c) => {
                 if self.level.0 >= 1 && self.rng.chance(0.1) {
                     q("bogus")
                 } else {
-                    q(*self.rng.pick(c))
+                    let choice = *self.rng.pick(c);
+                    q(choice)
                 }
             }
             ParamKind::FloatArray(n) => {
