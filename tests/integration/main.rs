@@ -22,6 +22,7 @@ mod metrics;
 mod options;
 mod paper;
 mod r1;
+mod random_pipelines;
 mod reliability;
 mod std_blocks;
 mod study;

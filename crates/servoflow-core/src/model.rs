@@ -4,8 +4,11 @@
 use std::collections::{BTreeSet, HashMap};
 use std::ops::Range;
 
+mod memory;
 mod metrics;
 mod plan;
+
+pub use memory::shape_bytes;
 
 use crate::block::{Block, PortSpec};
 use crate::diag::{hint, Diagnostic, Diagnostics};
@@ -95,6 +98,8 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .into_iter()
         .map(|i| i.expect("no errors"))
         .collect();
+
+    memory::check(&def, &instances, &wires)?;
 
     // 5. Loops and order.
     let plan = plan::plan(&def, &instances, &mut wires)?;
