@@ -187,8 +187,11 @@ fn an_undeclared_loop_and_a_wrong_loop_entry_are_reported() {
         1.0,
         "policy = \"delay\"\nwire = \"one.out -> s.a\"\n",
     ));
+    // A delay wire that is not on the loop says so and lists the loop's wires (issue 10, class 8).
+    let m = &d.0[0].message;
     assert!(
-        d.0[0].message.contains("do not form an algebraic loop"),
+        m.contains("the wire `one.out -> s.a` (line 12) is not on the loop of [g, s]")
+            && m.contains("set wire to one of the loop's wires: \"s.out -> g.in\""),
         "{d}"
     );
 }
