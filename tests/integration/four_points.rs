@@ -50,7 +50,8 @@ fn run(variant: &str, sets: &[(String, String)]) -> Simulation {
     out.sim
 }
 
-fn column(sim: &Simulation, name: &str) -> Vec<f64> {
+/// The recorded column `name`, one value a tick.
+pub(super) fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     let cols = sim.columns();
     let i = cols
         .iter()
@@ -61,9 +62,12 @@ fn column(sim: &Simulation, name: &str) -> Vec<f64> {
 
 /// A ViSP trace: header and rows.
 fn trace(file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/visp")
-        .join(file);
+    trace_in("tests/data/visp", file)
+}
+
+/// A stored CSV trace under `dir` (relative to the repository): header and rows.
+pub(super) fn trace_in(dir: &str, file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir).join(file);
     let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     let mut lines = text.lines();
     let head: Vec<String> = lines
@@ -79,7 +83,7 @@ fn trace(file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
 }
 
 /// θu of the quaternion (w, x, y, z).
-fn theta_u(q: [f64; 4]) -> [f64; 3] {
+pub(super) fn theta_u(q: [f64; 4]) -> [f64; 3] {
     let (w, v) = (q[0], [q[1], q[2], q[3]]);
     let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     if s == 0.0 {

@@ -25,6 +25,8 @@ use servoflow::core::{load_model_from_source, LoadOptions, Simulation};
 
 use servoflow::run::run_model;
 
+use super::four_points::{column, theta_u, trace_in};
+
 const D: f64 = std::f64::consts::PI / 180.0;
 const SQUARE: &str = "[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]";
 const FIVE: &str =
@@ -167,44 +169,9 @@ fn run(variant: &str, sets: &[(String, String)]) -> Simulation {
     out.sim
 }
 
-fn column(sim: &Simulation, name: &str) -> Vec<f64> {
-    let cols = sim.columns();
-    let i = cols
-        .iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name} in {cols:?}"));
-    sim.data().chunks(cols.len()).map(|r| r[i]).collect()
-}
-
-/// A stored reference trace: header and rows.
+/// A stored reference trace of `scripts/multipoint_reference.py`: header and rows.
 fn trace(file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/multipoint")
-        .join(file);
-    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    let mut lines = text.lines();
-    let head = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    (head, rows)
-}
-
-/// θu of the quaternion (w, x, y, z).
-fn theta_u(q: [f64; 4]) -> [f64; 3] {
-    let (w, v) = (q[0], [q[1], q[2], q[3]]);
-    let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if s == 0.0 {
-        return [0.0; 3];
-    }
-    let sign = if w < 0.0 { -1.0 } else { 1.0 };
-    let angle = 2.0 * s.atan2(w * sign);
-    [0, 1, 2].map(|i| sign * v[i] / s * angle)
+    trace_in("tests/data/multipoint", file)
 }
 
 /// The servoflow columns matching the trace's, for one variant: (trace column, values).
