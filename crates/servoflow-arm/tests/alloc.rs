@@ -3,7 +3,7 @@
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use nalgebra::{DVector, Vector6};
 use servoflow_arm::{
@@ -11,17 +11,44 @@ use servoflow_arm::{
 };
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // Per thread: the test harness's own threads (its output capture, its timers) allocate too,
+    // and a process-wide count made this test fail now and then on a loaded machine.
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn bump() {
+    // `try_with`: during thread teardown the thread-local may be gone; then nothing is counted.
+    let _ = ALLOCS.try_with(|c| c.set(c.get() + 1));
+}
+
+/// Allocations made so far by the current thread.
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
+
+// SAFETY: every method forwards its arguments unchanged to `System`; the counter is a
+// const-initialised thread-local `Cell` whose update neither allocates nor touches the memory.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        bump();
         // SAFETY: forwards the caller's layout contract to the system allocator.
         unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        bump();
+        // SAFETY: forwarded unchanged.
+        unsafe { System.alloc_zeroed(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         // SAFETY: `ptr` came from `System.alloc` with this layout.
         unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        bump();
+        // SAFETY: forwarded unchanged.
+        unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
 
@@ -38,7 +65,7 @@ fn fk_jacobian_rates_and_step_are_allocation_free() {
     let policy = DampingPolicy::default();
     let mut q = common::deg([20.0, -70.0, 140.0, 10.0, 80.0, 5.0]);
     let nu = Vector6::new(0.01, 0.0, 0.0, 0.0, 0.0, 0.01);
-    let before = ALLOCS.load(Ordering::Relaxed);
+    let before = allocs();
     let mut acc = Joints::zeros();
     for _ in 0..100 {
         let (f_m_c, cje) = arm.fmc_cje(&q);
@@ -56,11 +83,11 @@ fn fk_jacobian_rates_and_step_are_allocation_free() {
         stepper.step(&mut q, &qd, 0.01);
         acc[0] += arm.manipulability(&q);
     }
-    let after = ALLOCS.load(Ordering::Relaxed);
+    let after = allocs();
     let c = |f: &mut dyn FnMut()| {
-        let b = ALLOCS.load(Ordering::Relaxed);
+        let b = allocs();
         f();
-        ALLOCS.load(Ordering::Relaxed) - b
+        allocs() - b
     };
     let (_, cje) = arm.fmc_cje(&q);
     let per_call = [
