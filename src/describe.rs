@@ -121,9 +121,69 @@ pub fn block_type_text(reg: &Registry, name: &str) -> Option<String> {
 
 /// The wired diagram as Graphviz DOT or Mermaid, loops and their policies marked.
 pub fn graph_text(model: &Model, mermaid: bool) -> String {
-    let mut s = String::new();
-    let in_loop = |b: usize| model.plan.loops.iter().position(|l| l.blocks.contains(&b));
     let delayed: Vec<usize> = model.plan.delay_loops.iter().map(|(_, w)| *w).collect();
+    if mermaid {
+        mermaid_text(model, &delayed)
+    } else {
+        dot_text(model, &delayed)
+    }
+}
+
+/// The index of the fixed-point loop that holds block `b`, if any.
+fn loop_of(model: &Model, b: usize) -> Option<usize> {
+    model.plan.loops.iter().position(|l| l.blocks.contains(&b))
+}
+
+/// The diagram as a Mermaid flowchart; `delayed` are the wires a `delay` loop policy delays.
+fn mermaid_text(model: &Model, delayed: &[usize]) -> String {
+    let mut s = String::new();
+    s.push_str("flowchart LR\n");
+    for (li, l) in model.plan.loops.iter().enumerate() {
+        s.push_str(&format!(
+            "  subgraph loop{li}[\"loop {}: fixed_point, tol {:e}, max {}\"]\n",
+            l.name, l.tolerance, l.max_iterations
+        ));
+        for b in &l.blocks {
+            let i = &model.instances[*b];
+            s.push_str(&format!(
+                "    {}[\"{}<br/>{}\"]\n",
+                i.name, i.name, i.type_name
+            ));
+        }
+        s.push_str("  end\n");
+    }
+    for (b, i) in model.instances.iter().enumerate() {
+        if loop_of(model, b).is_none() {
+            s.push_str(&format!(
+                "  {}[\"{}<br/>{}\"]\n",
+                i.name, i.name, i.type_name
+            ));
+        }
+    }
+    for (wi, w) in model.wires.iter().enumerate() {
+        let (a, b) = (&model.instances[w.from_block], &model.instances[w.to_block]);
+        let label = format!(
+            "{}→{}",
+            a.block.outputs()[w.from_port].name,
+            b.block.inputs()[w.to_port].name
+        );
+        let label = if delayed.contains(&wi) {
+            format!("{label} (delay policy)")
+        } else if w.delay > 0 {
+            format!("{label} (z^-{})", w.delay)
+        } else {
+            label
+        };
+        let arrow = if w.delay > 0 { "-.->" } else { "-->" };
+        s.push_str(&format!("  {} {arrow}|\"{label}\"| {}\n", a.name, b.name));
+    }
+    s
+}
+
+/// The diagram as Graphviz DOT, blocks in execution order; `delayed` are the wires a `delay` loop
+/// policy delays.
+fn dot_text(model: &Model, delayed: &[usize]) -> String {
+    let mut s = String::new();
     let order: Vec<usize> = model
         .plan
         .steps
@@ -134,98 +194,55 @@ pub fn graph_text(model: &Model, mermaid: bool) -> String {
             Step::Passes { blocks, .. } => blocks.clone(),
         })
         .collect();
-    if mermaid {
-        s.push_str("flowchart LR\n");
-        for (li, l) in model.plan.loops.iter().enumerate() {
-            s.push_str(&format!(
-                "  subgraph loop{li}[\"loop {}: fixed_point, tol {:e}, max {}\"]\n",
-                l.name, l.tolerance, l.max_iterations
-            ));
-            for b in &l.blocks {
-                let i = &model.instances[*b];
-                s.push_str(&format!(
-                    "    {}[\"{}<br/>{}\"]\n",
-                    i.name, i.name, i.type_name
-                ));
-            }
-            s.push_str("  end\n");
-        }
-        for (b, i) in model.instances.iter().enumerate() {
-            if in_loop(b).is_none() {
-                s.push_str(&format!(
-                    "  {}[\"{}<br/>{}\"]\n",
-                    i.name, i.name, i.type_name
-                ));
-            }
-        }
-        for (wi, w) in model.wires.iter().enumerate() {
-            let (a, b) = (&model.instances[w.from_block], &model.instances[w.to_block]);
-            let label = format!(
-                "{}→{}",
-                a.block.outputs()[w.from_port].name,
-                b.block.inputs()[w.to_port].name
-            );
-            let label = if delayed.contains(&wi) {
-                format!("{label} (delay policy)")
-            } else if w.delay > 0 {
-                format!("{label} (z^-{})", w.delay)
-            } else {
-                label
-            };
-            let arrow = if w.delay > 0 { "-.->" } else { "-->" };
-            s.push_str(&format!("  {} {arrow}|\"{label}\"| {}\n", a.name, b.name));
-        }
-    } else {
+    s.push_str(&format!(
+        "digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"Helvetica\"];\n",
+        model.def.source.name
+    ));
+    for (li, l) in model.plan.loops.iter().enumerate() {
         s.push_str(&format!(
-            "digraph \"{}\" {{\n  rankdir=LR;\n  node [shape=box, fontname=\"Helvetica\"];\n",
-            model.def.source.name
+            "  subgraph cluster_loop{li} {{\n    label=\"algebraic loop {}: fixed_point (tol {:e}, max {})\";\n    style=dashed; color=red;\n",
+            l.name, l.tolerance, l.max_iterations
         ));
-        for (li, l) in model.plan.loops.iter().enumerate() {
+        for b in &l.blocks {
+            let i = &model.instances[*b];
             s.push_str(&format!(
-                "  subgraph cluster_loop{li} {{\n    label=\"algebraic loop {}: fixed_point (tol {:e}, max {})\";\n    style=dashed; color=red;\n",
-                l.name, l.tolerance, l.max_iterations
+                "    \"{}\" [label=\"{}\\n{}\"];\n",
+                i.name, i.name, i.type_name
             ));
-            for b in &l.blocks {
-                let i = &model.instances[*b];
-                s.push_str(&format!(
-                    "    \"{}\" [label=\"{}\\n{}\"];\n",
-                    i.name, i.name, i.type_name
-                ));
-            }
-            s.push_str("  }\n");
         }
-        for &b in &order {
-            if in_loop(b).is_none() {
-                let i = &model.instances[b];
-                let rate = if i.period > 1 {
-                    format!("\\nevery {} ticks", i.period)
-                } else {
-                    String::new()
-                };
-                s.push_str(&format!(
-                    "  \"{}\" [label=\"{}\\n{}{rate}\"];\n",
-                    i.name, i.name, i.type_name
-                ));
-            }
-        }
-        for (wi, w) in model.wires.iter().enumerate() {
-            let (a, b) = (&model.instances[w.from_block], &model.instances[w.to_block]);
-            let mut attrs = format!(
-                "label=\"{} → {}",
-                a.block.outputs()[w.from_port].name,
-                b.block.inputs()[w.to_port].name
-            );
-            if delayed.contains(&wi) {
-                attrs.push_str(" (delay policy)\", style=dashed, color=blue");
-            } else if w.delay > 0 {
-                attrs.push_str(&format!(" (z^-{})\", style=dashed", w.delay));
-            } else {
-                attrs.push('"');
-            }
-            s.push_str(&format!("  \"{}\" -> \"{}\" [{attrs}];\n", a.name, b.name));
-        }
-        s.push_str("}\n");
+        s.push_str("  }\n");
     }
+    for &b in &order {
+        if loop_of(model, b).is_none() {
+            let i = &model.instances[b];
+            let rate = if i.period > 1 {
+                format!("\\nevery {} ticks", i.period)
+            } else {
+                String::new()
+            };
+            s.push_str(&format!(
+                "  \"{}\" [label=\"{}\\n{}{rate}\"];\n",
+                i.name, i.name, i.type_name
+            ));
+        }
+    }
+    for (wi, w) in model.wires.iter().enumerate() {
+        let (a, b) = (&model.instances[w.from_block], &model.instances[w.to_block]);
+        let mut attrs = format!(
+            "label=\"{} → {}",
+            a.block.outputs()[w.from_port].name,
+            b.block.inputs()[w.to_port].name
+        );
+        if delayed.contains(&wi) {
+            attrs.push_str(" (delay policy)\", style=dashed, color=blue");
+        } else if w.delay > 0 {
+            attrs.push_str(&format!(" (z^-{})\", style=dashed", w.delay));
+        } else {
+            attrs.push('"');
+        }
+        s.push_str(&format!("  \"{}\" -> \"{}\" [{attrs}];\n", a.name, b.name));
+    }
+    s.push_str("}\n");
     s
 }
 

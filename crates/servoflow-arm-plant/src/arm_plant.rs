@@ -110,6 +110,11 @@ pub struct ArmPlant {
     standoff: f64,
     links: LinkWorld,
     step_physics: bool,
+    io: ArmPorts,
+}
+
+/// The ports of an arm plant and the handles it reads and writes them with.
+struct ArmPorts {
     ports: Ports,
     rates: In,
     q_out: Out,
@@ -135,6 +140,22 @@ struct ArmEvents {
     target_contact: Event,
     scene_contact: Event,
     nonfinite: Event,
+}
+
+impl ArmEvents {
+    /// Declares the events, in the order `servoflow blocks` lists them.
+    fn declare(ports: &mut Ports) -> Self {
+        ArmEvents {
+            limit: ports.event("joint_limit_reached"),
+            frozen: ports.event("joint_limit_frozen"),
+            saturated: ports.event("joint_speed_saturated"),
+            singular: ports.event("singularity_near"),
+            reach: ports.event("target_out_of_reach"),
+            target_contact: ports.event("link_target_contact"),
+            scene_contact: ports.event("link_scene_contact"),
+            nonfinite: ports.event("input_nonfinite"),
+        }
+    }
 }
 
 /// The target's displacement from `fMo(0)`, base frame (interface.md: both motions add).
@@ -191,27 +212,10 @@ fn reach_of(arm: &Arm) -> f64 {
     r
 }
 
-impl ArmPlant {
-    /// An arm plant with the given params (robot loaded, initial joints solved).
-    pub fn new(p: Params) -> Result<Self, BuildError> {
-        let arm = build_arm(&p)?;
-        let q0 = initial_joints(&arm, &p)?;
-        let policy = match p.joint_limits {
-            Limits::Stop => LimitPolicy::Stop,
-            Limits::StopAtLimit => LimitPolicy::StopAtLimit,
-            Limits::Clamp => LimitPolicy::Clamp,
-        };
-        let stepper = JointStepper::new(arm.limits, arm.qdot_max, policy);
-        let shapes = LinkShapes {
-            link_radius: p.link_radius,
-            camera_radius: p.camera_radius,
-            target_half_size: p.target_half_size,
-            floor_z: p.floor_z,
-        };
-        let links = LinkWorld::new(&arm, &shapes);
-        let shoulder = (arm.chain.base * arm.chain.joints[0].origin)
-            .translation
-            .vector;
+impl ArmPorts {
+    /// Declares the joint-rate input, the outputs (each with the inputs it depends on) and the
+    /// events.
+    fn declare() -> Self {
         let mut ports = Ports::new();
         let rates = ports.input(Port::vector(
             "joint_rates",
@@ -287,16 +291,47 @@ impl ArmPlant {
             ),
             &[&rates],
         );
-        let ev = ArmEvents {
-            limit: ports.event("joint_limit_reached"),
-            frozen: ports.event("joint_limit_frozen"),
-            saturated: ports.event("joint_speed_saturated"),
-            singular: ports.event("singularity_near"),
-            reach: ports.event("target_out_of_reach"),
-            target_contact: ports.event("link_target_contact"),
-            scene_contact: ports.event("link_scene_contact"),
-            nonfinite: ports.event("input_nonfinite"),
+        let ev = ArmEvents::declare(&mut ports);
+        ArmPorts {
+            ports,
+            rates,
+            q_out,
+            qdot_out,
+            camera_pose,
+            target_pose,
+            depth,
+            target_velocity,
+            target_camera,
+            jacobian,
+            camera_twist,
+            manip_out,
+            speed_scale,
+            ev,
+        }
+    }
+}
+
+impl ArmPlant {
+    /// An arm plant with the given params (robot loaded, initial joints solved).
+    pub fn new(p: Params) -> Result<Self, BuildError> {
+        let arm = build_arm(&p)?;
+        let q0 = initial_joints(&arm, &p)?;
+        let policy = match p.joint_limits {
+            Limits::Stop => LimitPolicy::Stop,
+            Limits::StopAtLimit => LimitPolicy::StopAtLimit,
+            Limits::Clamp => LimitPolicy::Clamp,
         };
+        let stepper = JointStepper::new(arm.limits, arm.qdot_max, policy);
+        let shapes = LinkShapes {
+            link_radius: p.link_radius,
+            camera_radius: p.camera_radius,
+            target_half_size: p.target_half_size,
+            floor_z: p.floor_z,
+        };
+        let links = LinkWorld::new(&arm, &shapes);
+        let shoulder = (arm.chain.base * arm.chain.joints[0].origin)
+            .translation
+            .vector;
         let (f_m_c, c_j_e) = arm.fmc_cje(&q0);
         Ok(ArmPlant {
             reach: reach_of(&arm),
@@ -319,20 +354,7 @@ impl ArmPlant {
             standoff: p.standoff,
             links,
             step_physics: p.physics == Physics::Step,
-            ports,
-            rates,
-            q_out,
-            qdot_out,
-            camera_pose,
-            target_pose,
-            depth,
-            target_velocity,
-            target_camera,
-            jacobian,
-            camera_twist,
-            manip_out,
-            speed_scale,
-            ev,
+            io: ArmPorts::declare(),
         })
     }
 
@@ -386,7 +408,7 @@ fn command(qdot: &[f64]) -> Joints {
 
 impl Block for ArmPlant {
     fn ports(&self) -> &Ports {
-        &self.ports
+        &self.io.ports
     }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         self.q = self.q0;
@@ -401,55 +423,55 @@ impl Block for ArmPlant {
         let c_m_f = self.f_m_c.inverse();
         let pc = c_m_f * nalgebra::Point3::from(f_m_o.translation.vector);
         let vc = c_m_f.rotation * vel;
-        out.set(self.q_out, self.q.as_slice());
-        out.set(self.camera_pose, &pose7(&self.f_m_c));
-        out.set(self.target_pose, &pose7(&f_m_o));
-        out.set_scalar(self.depth, pc.z);
-        out.set(self.target_velocity, vc.as_slice());
-        out.set(self.target_camera, pc.coords.as_slice());
-        let jac = out.vector(self.jacobian);
+        out.set(self.io.q_out, self.q.as_slice());
+        out.set(self.io.camera_pose, &pose7(&self.f_m_c));
+        out.set(self.io.target_pose, &pose7(&f_m_o));
+        out.set_scalar(self.io.depth, pc.z);
+        out.set(self.io.target_velocity, vc.as_slice());
+        out.set(self.io.target_camera, pc.coords.as_slice());
+        let jac = out.vector(self.io.jacobian);
         for r in 0..6 {
             for c in 0..6 {
                 jac[6 * r + c] = self.c_j_e[(r, c)];
             }
         }
-        out.set_scalar(self.manip_out, self.manipulability);
-        let rep = self.preview(inp.vector(self.rates), tick.dt);
-        out.set(self.qdot_out, rep.applied_qdot.as_slice());
+        out.set_scalar(self.io.manip_out, self.manipulability);
+        let rep = self.preview(inp.vector(self.io.rates), tick.dt);
+        out.set(self.io.qdot_out, rep.applied_qdot.as_slice());
         out.set(
-            self.camera_twist,
+            self.io.camera_twist,
             (self.c_j_e * rep.applied_qdot).as_slice(),
         );
-        out.set_scalar(self.speed_scale, rep.speed_scale);
+        out.set_scalar(self.io.speed_scale, rep.speed_scale);
         if self.manipulability < self.manipulability_min {
-            ev.raise(self.ev.singular);
+            ev.raise(self.io.ev.singular);
         }
         if (f_m_o.translation.vector - self.shoulder).norm() > self.reach + self.standoff {
-            ev.raise(self.ev.reach);
+            ev.raise(self.io.ev.reach);
         }
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
-        let cmd = inp.vector(self.rates);
+        let cmd = inp.vector(self.io.rates);
         if !cmd.iter().all(|x| x.is_finite()) {
-            ev.raise(self.ev.nonfinite);
+            ev.raise(self.io.ev.nonfinite);
         }
         let rep = self.stepper.step(&mut self.q, &command(cmd), tick.dt);
         if rep.speed_scale < 1.0 {
-            ev.raise(self.ev.saturated);
+            ev.raise(self.io.ev.saturated);
         }
         match rep.event {
-            Some(StepEvent::LimitReached { .. }) => ev.raise(self.ev.limit),
-            Some(StepEvent::Frozen { .. }) => ev.raise(self.ev.frozen),
+            Some(StepEvent::LimitReached { .. }) => ev.raise(self.io.ev.limit),
+            Some(StepEvent::Frozen { .. }) => ev.raise(self.io.ev.frozen),
             None => {}
         }
         self.refresh();
         let step = self.step_physics.then_some(tick.dt);
         let contacts = self.place_links(tick.t + tick.dt, step);
         if contacts.target {
-            ev.raise(self.ev.target_contact);
+            ev.raise(self.io.ev.target_contact);
         }
         if contacts.scene {
-            ev.raise(self.ev.scene_contact);
+            ev.raise(self.io.ev.scene_contact);
         }
     }
 }

@@ -10,7 +10,7 @@ use serde_json::{json, Map, Value};
 use crate::engine::Simulation;
 use crate::metrics::{json_num, MetricDef, MetricResult};
 use crate::model::Model;
-use crate::pipeline::{LoopPolicy, PipelineDef, RecordDef};
+use crate::pipeline::{LoopDef, LoopPolicy, PipelineDef, RecordDef, WireDef};
 
 /// Writes `bytes` to `path` atomically (temporary file + rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -185,6 +185,43 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
     run.insert("duration".into(), toml::Value::Float(def.run.duration));
     run.insert("seed".into(), toml::Value::Integer(def.run.seed as i64));
     root.insert("run".into(), toml::Value::Table(run));
+    root.insert("blocks".into(), toml::Value::Table(blocks_table(model)));
+    let wires = def.wires.iter().map(wire_table).collect();
+    root.insert("wire".into(), toml::Value::Array(wires));
+    if !def.loops.is_empty() {
+        let loops = def.loops.iter().map(loop_table).collect();
+        root.insert("loop".into(), toml::Value::Array(loops));
+    }
+    if !def.metrics.is_empty() || !def.metric_defs.is_empty() {
+        let mut t = toml::Table::new();
+        for (k, p, _) in &def.metrics {
+            t.insert(k.clone(), toml::Value::String(p.to_string()));
+        }
+        for m in &def.metric_defs {
+            t.insert(m.spec.name.clone(), toml::Value::Table(metric_table(m)));
+        }
+        root.insert("metrics".into(), toml::Value::Table(t));
+    }
+    // No [ablate]: the resolved pipeline has no variants for its baseline to name.
+    root.insert(
+        "record".into(),
+        toml::Value::Table(record_table(&def.record)),
+    );
+    let header = format!(
+        "# Resolved pipeline: {}{} (params substituted, defaults filled)\n",
+        def.source.name,
+        def.variant
+            .as_ref()
+            .map(|v| format!(", variant `{v}`"))
+            .unwrap_or_default()
+    );
+    header + &toml::to_string(&toml::Value::Table(root)).unwrap_or_default()
+}
+
+/// `[blocks]` of the resolved pipeline: each instance's type, sample period (s, when not every
+/// tick) and resolved params.
+fn blocks_table(model: &Model) -> toml::Table {
+    let def = &model.def;
     let mut blocks = toml::Table::new();
     for (inst, bd) in model.instances.iter().zip(&def.blocks) {
         let mut t = toml::Table::new();
@@ -200,80 +237,65 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
         }
         blocks.insert(inst.name.clone(), toml::Value::Table(t));
     }
-    root.insert("blocks".into(), toml::Value::Table(blocks));
-    let wires: Vec<toml::Value> = def
-        .wires
-        .iter()
-        .map(|w| {
-            let mut t = toml::Table::new();
-            t.insert("from".into(), toml::Value::String(w.from.to_string()));
-            t.insert("to".into(), toml::Value::String(w.to.to_string()));
-            if w.delay > 0 {
-                t.insert("delay".into(), toml::Value::Integer(w.delay as i64));
-            }
-            toml::Value::Table(t)
-        })
-        .collect();
-    root.insert("wire".into(), toml::Value::Array(wires));
-    if !def.loops.is_empty() {
-        let loops: Vec<toml::Value> = def
-            .loops
-            .iter()
-            .map(|l| {
-                let mut t = toml::Table::new();
-                t.insert("name".into(), toml::Value::String(l.name.clone()));
-                t.insert(
-                    "blocks".into(),
-                    toml::Value::Array(
-                        l.blocks
-                            .iter()
-                            .map(|b| toml::Value::String(b.clone()))
-                            .collect(),
-                    ),
-                );
-                match &l.policy {
-                    LoopPolicy::FixedPoint {
-                        tolerance,
-                        max_iterations,
-                        record,
-                    } => {
-                        t.insert("policy".into(), "fixed_point".into());
-                        t.insert("tolerance".into(), toml::Value::Float(*tolerance));
-                        t.insert(
-                            "max_iterations".into(),
-                            toml::Value::Integer(*max_iterations as i64),
-                        );
-                        t.insert(
-                            "on_nonconvergence".into(),
-                            (if *record { "record" } else { "error" }).into(),
-                        );
-                    }
-                    LoopPolicy::Delay { wire } => {
-                        t.insert("policy".into(), "delay".into());
-                        t.insert(
-                            "wire".into(),
-                            toml::Value::String(format!("{} -> {}", wire.0, wire.1)),
-                        );
-                    }
-                }
-                toml::Value::Table(t)
-            })
-            .collect();
-        root.insert("loop".into(), toml::Value::Array(loops));
+    blocks
+}
+
+/// One `[[wire]]` table.
+fn wire_table(w: &WireDef) -> toml::Value {
+    let mut t = toml::Table::new();
+    t.insert("from".into(), toml::Value::String(w.from.to_string()));
+    t.insert("to".into(), toml::Value::String(w.to.to_string()));
+    if w.delay > 0 {
+        t.insert("delay".into(), toml::Value::Integer(w.delay as i64));
     }
-    if !def.metrics.is_empty() || !def.metric_defs.is_empty() {
-        let mut t = toml::Table::new();
-        for (k, p, _) in &def.metrics {
-            t.insert(k.clone(), toml::Value::String(p.to_string()));
+    toml::Value::Table(t)
+}
+
+/// One `[[loop]]` table: its name, blocks and policy.
+fn loop_table(l: &LoopDef) -> toml::Value {
+    let mut t = toml::Table::new();
+    t.insert("name".into(), toml::Value::String(l.name.clone()));
+    t.insert(
+        "blocks".into(),
+        toml::Value::Array(
+            l.blocks
+                .iter()
+                .map(|b| toml::Value::String(b.clone()))
+                .collect(),
+        ),
+    );
+    match &l.policy {
+        LoopPolicy::FixedPoint {
+            tolerance,
+            max_iterations,
+            record,
+        } => {
+            t.insert("policy".into(), "fixed_point".into());
+            t.insert("tolerance".into(), toml::Value::Float(*tolerance));
+            t.insert(
+                "max_iterations".into(),
+                toml::Value::Integer(*max_iterations as i64),
+            );
+            t.insert(
+                "on_nonconvergence".into(),
+                (if *record { "record" } else { "error" }).into(),
+            );
         }
-        for m in &def.metric_defs {
-            t.insert(m.spec.name.clone(), toml::Value::Table(metric_table(m)));
+        LoopPolicy::Delay { wire } => {
+            t.insert("policy".into(), "delay".into());
+            t.insert(
+                "wire".into(),
+                toml::Value::String(format!("{} -> {}", wire.0, wire.1)),
+            );
         }
-        root.insert("metrics".into(), toml::Value::Table(t));
     }
-    // No [ablate]: the resolved pipeline has no variants for its baseline to name.
+    toml::Value::Table(t)
+}
+
+/// `[record]`: `signals = "all"` or the list of recorded ports.
+fn record_table(record: &RecordDef) -> toml::Table {
     let mut rec = toml::Table::new();
-    match &def.record {
+    match record {
         RecordDef::All => {
             rec.insert("signals".into(), "all".into());
         }
@@ -288,16 +310,7 @@ pub fn resolved_pipeline_toml(model: &Model) -> String {
             );
         }
     }
-    root.insert("record".into(), toml::Value::Table(rec));
-    let header = format!(
-        "# Resolved pipeline: {}{} (params substituted, defaults filled)\n",
-        def.source.name,
-        def.variant
-            .as_ref()
-            .map(|v| format!(", variant `{v}`"))
-            .unwrap_or_default()
-    );
-    header + &toml::to_string(&toml::Value::Table(root)).unwrap_or_default()
+    rec
 }
 
 /// An output folder written as a whole: every file goes into a hidden sibling staging folder

@@ -88,45 +88,52 @@ pub fn block_type() -> BlockType {
     )
 }
 
+/// The desired features f_d (px, 2N) and depths Z_d (m, N or empty when the law needs none):
+/// given as `desired`, `desired_depth`, or projected from `desired_pose` and `points`.
+fn desired_of(p: &Params) -> Result<(Vec<f64>, Vec<f64>), BuildError> {
+    let (f_d, z_d) = if p.desired_pose.is_empty() {
+        if p.desired.is_empty() || !p.desired.len().is_multiple_of(2) {
+            return Err(BuildError::param(
+                "desired",
+                format!(
+                    "needs 2N numbers (f_u, f_v per point), got {}",
+                    p.desired.len()
+                ),
+            ));
+        }
+        let n = p.desired.len() / 2;
+        if p.interaction != Interaction::Current && p.desired_depth.len() != n {
+            return Err(BuildError::param(
+                "desired_depth",
+                format!(
+                    "interaction = \"{}\" needs the {n} desired depths (or a desired_pose), got {}",
+                    p.interaction.name(),
+                    p.desired_depth.len()
+                ),
+            ));
+        }
+        (p.desired.clone(), p.desired_depth.clone())
+    } else {
+        let pts = read_points("points", &p.points)?;
+        desired_from_pose(
+            &read_pose("desired_pose", &p.desired_pose)?,
+            &pts,
+            p.focal_px,
+        )?
+    };
+    if let Some(z) = z_d.iter().find(|z| !(**z > 0.0)) {
+        return Err(BuildError::param(
+            "desired_depth",
+            format!("desired depths must be > 0 m, got {z}"),
+        ));
+    }
+    Ok((f_d, z_d))
+}
+
 impl IbvsLaw {
     /// A law with the given params.
     pub fn new(p: Params) -> Result<Self, BuildError> {
-        let (f_d, z_d) = if p.desired_pose.is_empty() {
-            if p.desired.is_empty() || !p.desired.len().is_multiple_of(2) {
-                return Err(BuildError::param(
-                    "desired",
-                    format!(
-                        "needs 2N numbers (f_u, f_v per point), got {}",
-                        p.desired.len()
-                    ),
-                ));
-            }
-            let n = p.desired.len() / 2;
-            if p.interaction != Interaction::Current && p.desired_depth.len() != n {
-                return Err(BuildError::param(
-                    "desired_depth",
-                    format!(
-                        "interaction = \"{}\" needs the {n} desired depths (or a desired_pose), got {}",
-                        p.interaction.name(),
-                        p.desired_depth.len()
-                    ),
-                ));
-            }
-            (p.desired.clone(), p.desired_depth.clone())
-        } else {
-            let pts = read_points("points", &p.points)?;
-            desired_from_pose(
-                &read_pose("desired_pose", &p.desired_pose)?,
-                &pts,
-                p.focal_px,
-            )?
-        };
-        if let Some(z) = z_d.iter().find(|z| !(**z > 0.0)) {
-            return Err(BuildError::param(
-                "desired_depth",
-                format!("desired depths must be > 0 m, got {z}"),
-            ));
-        }
+        let (f_d, z_d) = desired_of(&p)?;
         let n = f_d.len() / 2;
         let mut solver = Pinv::new(2 * n, 6);
         let (mut j_d, mut pinv_d) = (Vec::new(), Vec::new());

@@ -97,6 +97,49 @@ pub fn block_type() -> BlockType {
     )
 }
 
+/// The target points of the params, in the target frame (m): at least one, each [x, y, z].
+fn target_points(p: &Params) -> Result<Vec<Vector3<f64>>, BuildError> {
+    if p.points.is_empty() {
+        return Err(BuildError::param(
+            "points",
+            "needs at least one point [x, y, z]",
+        ));
+    }
+    let mut points = Vec::with_capacity(p.points.len());
+    for (i, r) in p.points.iter().enumerate() {
+        match r.as_slice() {
+            [x, y, z] => points.push(Vector3::new(*x, *y, *z)),
+            _ => {
+                return Err(BuildError::param(
+                    "points",
+                    format!("point {i} must be [x, y, z] (m), got {} numbers", r.len()),
+                ))
+            }
+        }
+    }
+    Ok(points)
+}
+
+/// The offsets (m, target frame) of a `patch_points` × `patch_points` grid of side `patch_size`
+/// centred on a point, row by row (one offset 0 for a 1 × 1 grid).
+fn patch_offsets(p: &Params) -> Vec<Vector3<f64>> {
+    let n = p.patch_points as usize;
+    let mut offsets = Vec::with_capacity(n * n);
+    for j in 0..n {
+        for i in 0..n {
+            let s = |k: usize| {
+                if n > 1 {
+                    p.patch_size * (k as f64 / (n - 1) as f64 - 0.5)
+                } else {
+                    0.0
+                }
+            };
+            offsets.push(Vector3::new(s(i), s(j), 0.0));
+        }
+    }
+    offsets
+}
+
 impl IdealCamera {
     /// A camera with the given params.
     pub fn new(p: Params) -> Result<Self, BuildError> {
@@ -104,39 +147,9 @@ impl IdealCamera {
             .map_err(|e| BuildError::param("noise_px", e.to_string()))?;
         let patch_noise = Normal::new(0.0, p.patch_noise_px)
             .map_err(|e| BuildError::param("patch_noise_px", e.to_string()))?;
-        if p.points.is_empty() {
-            return Err(BuildError::param(
-                "points",
-                "needs at least one point [x, y, z]",
-            ));
-        }
-        let mut points = Vec::with_capacity(p.points.len());
-        for (i, r) in p.points.iter().enumerate() {
-            match r.as_slice() {
-                [x, y, z] => points.push(Vector3::new(*x, *y, *z)),
-                _ => {
-                    return Err(BuildError::param(
-                        "points",
-                        format!("point {i} must be [x, y, z] (m), got {} numbers", r.len()),
-                    ))
-                }
-            }
-        }
+        let points = target_points(&p)?;
         let np = points.len();
-        let n = p.patch_points as usize;
-        let mut offsets = Vec::with_capacity(n * n);
-        for j in 0..n {
-            for i in 0..n {
-                let s = |k: usize| {
-                    if n > 1 {
-                        p.patch_size * (k as f64 / (n - 1) as f64 - 0.5)
-                    } else {
-                        0.0
-                    }
-                };
-                offsets.push(Vector3::new(s(i), s(j), 0.0));
-            }
-        }
+        let offsets = patch_offsets(&p);
         let cap = offsets.len();
         let mut ports = Ports::new();
         let camera_pose = ports.input(Port::vector(

@@ -135,59 +135,69 @@ pub fn to_rapier(p: &Pose) -> RPose {
     )
 }
 
-impl KinematicPlant {
-    /// A plant with the given params.
-    pub fn new(p: Params) -> Result<Self, String> {
-        let trajectory = match p.trajectory {
-            TrajectoryKind::Sinusoid => Trajectory::Sinusoid {
-                offset: v3(&p.offset),
-                amplitude: v3(&p.amplitude),
-                omega: v3(&p.omega),
-                phase: v3(&p.phase),
+/// The target trajectory the params choose (waypoints and CSV checked).
+fn trajectory_of(p: &Params) -> Result<Trajectory, String> {
+    Ok(match p.trajectory {
+        TrajectoryKind::Sinusoid => Trajectory::Sinusoid {
+            offset: v3(&p.offset),
+            amplitude: v3(&p.amplitude),
+            omega: v3(&p.omega),
+            phase: v3(&p.phase),
+        },
+        TrajectoryKind::ConstantVelocity => Trajectory::ConstantVelocity {
+            offset: v3(&p.offset),
+            velocity: v3(&p.velocity),
+        },
+        TrajectoryKind::Waypoints => {
+            let rows: Result<Vec<[f64; 4]>, String> = p
+                .waypoints
+                .iter()
+                .map(|r| {
+                    if r.len() == 4 {
+                        Ok([r[0], r[1], r[2], r[3]])
+                    } else {
+                        Err(format!(
+                            "each waypoint must be [t, x, y, z], got {} numbers",
+                            r.len()
+                        ))
+                    }
+                })
+                .collect();
+            Trajectory::waypoints(&rows?)?
+        }
+        TrajectoryKind::Displacement => Trajectory::Displacement {
+            start: match p.target_initial_pose.as_slice() {
+                [x, y, z, ..] => Vector3::new(*x, *y, *z),
+                _ => v3(&p.offset),
             },
-            TrajectoryKind::ConstantVelocity => Trajectory::ConstantVelocity {
-                offset: v3(&p.offset),
-                velocity: v3(&p.velocity),
-            },
-            TrajectoryKind::Waypoints => {
-                let rows: Result<Vec<[f64; 4]>, String> = p
-                    .waypoints
-                    .iter()
-                    .map(|r| {
-                        if r.len() == 4 {
-                            Ok([r[0], r[1], r[2], r[3]])
-                        } else {
-                            Err(format!(
-                                "each waypoint must be [t, x, y, z], got {} numbers",
-                                r.len()
-                            ))
-                        }
-                    })
-                    .collect();
-                Trajectory::waypoints(&rows?)?
-            }
-            TrajectoryKind::Displacement => Trajectory::Displacement {
-                start: match p.target_initial_pose.as_slice() {
-                    [x, y, z, ..] => Vector3::new(*x, *y, *z),
-                    _ => v3(&p.offset),
-                },
-                velocity: v3(&p.velocity),
-                amplitude: v3(&p.amplitude),
-                omega: v3(&p.omega),
-                phase: v3(&p.phase),
-            },
-            TrajectoryKind::Csv => Trajectory::from_csv(&p.csv)?,
-        };
-        let target_rotation0 = match p.target_initial_pose.as_slice() {
-            [] => None,
-            [_, _, _, a, b, c] => Some(UnitQuaternion::from_scaled_axis(Vector3::new(*a, *b, *c))),
-            other => {
-                return Err(format!(
+            velocity: v3(&p.velocity),
+            amplitude: v3(&p.amplitude),
+            omega: v3(&p.omega),
+            phase: v3(&p.phase),
+        },
+        TrajectoryKind::Csv => Trajectory::from_csv(&p.csv)?,
+    })
+}
+
+/// The target's orientation at t = 0 from `target_initial_pose` (`None`: identity).
+fn initial_rotation(p: &Params) -> Result<Option<UnitQuaternion<f64>>, String> {
+    Ok(match p.target_initial_pose.as_slice() {
+        [] => None,
+        [_, _, _, a, b, c] => Some(UnitQuaternion::from_scaled_axis(Vector3::new(*a, *b, *c))),
+        other => {
+            return Err(format!(
                 "target_initial_pose must be [tx, ty, tz, θux, θuy, θuz] (m, rad), got {} numbers",
                 other.len()
             ))
-            }
-        };
+        }
+    })
+}
+
+impl KinematicPlant {
+    /// A plant with the given params.
+    pub fn new(p: Params) -> Result<Self, String> {
+        let trajectory = trajectory_of(&p)?;
+        let target_rotation0 = initial_rotation(&p)?;
         let mut world = PhysicsWorld::new();
         world.gravity = Vec3::ZERO;
         let types = ActiveCollisionTypes::default() | ActiveCollisionTypes::KINEMATIC_KINEMATIC;

@@ -65,13 +65,14 @@ pub fn parse_metric_table(
     err: &mut dyn FnMut(&Range<usize>, String),
 ) -> Option<MetricDef> {
     let name = &key.name;
-    let before_errors = std::cell::Cell::new(0usize);
-    let mut fail = |span: &Range<usize>, msg: String| {
-        before_errors.set(before_errors.get() + 1);
-        err(span, msg);
+    let mut r = Reader {
+        name,
+        node,
+        err,
+        errors: 0,
     };
     if !is_word(name) {
-        fail(
+        r.fail(
             &key.span,
             format!(
                 "metric name `{name}`: use letters, digits and `_` only (it prefixes column names)"
@@ -79,153 +80,217 @@ pub fn parse_metric_table(
         );
     }
     let Some(table) = node.as_table() else {
-        fail(&node.span, format!("[metrics.{name}] must be a table"));
+        r.fail(&node.span, format!("[metrics.{name}] must be a table"));
         return None;
     };
-    for (k, _) in table {
-        if !METRIC_TABLE_KEYS.contains(&k.name.as_str()) {
-            fail(
-                &k.span,
-                format!(
-                    "[metrics.{name}]: unknown key `{}`{}",
-                    k.name,
-                    hint(&k.name, METRIC_TABLE_KEYS)
-                ),
-            );
-        }
-    }
-    let port =
-        |k: &str, fail: &mut dyn FnMut(&Range<usize>, String)| -> Option<(String, Range<usize>)> {
-            let v = node.get(k)?;
-            match v.as_str() {
-                Some(s) if is_port(s.trim()) => Some((s.trim().to_string(), v.span.clone())),
-                _ => {
-                    fail(
-                        &v.span,
-                        format!("[metrics.{name}] {k} must name an output port as \"block.port\""),
-                    );
-                    None
-                }
-            }
-        };
-    let signal = port("signal", &mut fail);
+    r.unknown_keys(table);
+    let signal = r.port("signal");
     if node.get("signal").is_none() {
-        fail(
+        r.fail(
             &node.span,
             format!("[metrics.{name}] needs `signal = \"block.port\"` (the signal it measures)"),
         );
     }
-    let reference = port("reference", &mut fail);
-    let reductions =
-        |k: &str, fail: &mut dyn FnMut(&Range<usize>, String)| -> Option<Vec<Reduction>> {
-            let v = node.get(k)?;
-            let Some(items) = v.as_array() else {
-                fail(
-                    &v.span,
-                    format!("[metrics.{name}] {k} must be a list such as [\"max\", \"mean\"]"),
-                );
-                return Some(vec![]);
-            };
-            let mut out = vec![];
-            for it in items {
-                match it.as_str().and_then(Reduction::parse) {
-                    Some(r) if out.contains(&r) => fail(
-                        &it.span,
-                        format!("[metrics.{name}] {k}: `{}` is listed twice", r.name()),
-                    ),
-                    Some(r) => out.push(r),
-                    None => fail(
-                        &it.span,
-                        format!(
-                            "[metrics.{name}] {k}: unknown reduction {}{} (one of {})",
-                            it.to_toml(),
-                            it.as_str()
-                                .map(|s| hint(s, Reduction::ALL.iter().map(|r| r.name())))
-                                .unwrap_or_default(),
-                            Reduction::ALL.map(|r| r.name()).join(", ")
-                        ),
-                    ),
-                }
-            }
-            if out.is_empty() && !items.is_empty() {
-                return Some(out);
-            }
-            if items.is_empty() {
-                fail(
-                    &v.span,
-                    format!("[metrics.{name}] {k} is empty: name at least one reduction"),
-                );
-            }
-            Some(out)
-        };
+    let reference = r.port("reference");
     let mut spec = MetricSpec::new(name, &DEFAULT_REDUCE);
-    if let Some(r) = reductions("reduce", &mut fail) {
-        spec.reduce = r.clone();
-        spec.columns = r;
+    r.reduce_and_columns(&mut spec);
+    r.unit_and_title(&mut spec);
+    r.window(&mut spec);
+    r.components(&mut spec);
+    r.per_component(&mut spec);
+    r.rate(&mut spec);
+    r.table_role(&mut spec);
+    r.digits(&mut spec);
+    if r.errors > 0 {
+        return None;
     }
-    if let Some(c) = reductions("columns", &mut fail) {
-        if let (Some(bad), Some(v)) = (
-            c.iter().find(|r| !spec.reduce.contains(r)),
-            node.get("columns"),
-        ) {
-            fail(
+    Some(MetricDef {
+        spec,
+        signal: signal?,
+        reference,
+        span: node.span.clone(),
+        components_span: node.get("components").map(|n| n.span.clone()),
+        from_span: node.get("from").map(|n| n.span.clone()),
+    })
+}
+
+/// Reads the keys of one `[metrics.NAME]` table, reporting each error through `err` and counting
+/// them.
+struct Reader<'a> {
+    /// NAME.
+    name: &'a str,
+    /// The table.
+    node: &'a Node,
+    /// Where errors go.
+    err: &'a mut dyn FnMut(&Range<usize>, String),
+    /// How many errors were reported.
+    errors: usize,
+}
+
+impl Reader<'_> {
+    /// Reports `msg` at `span`.
+    fn fail(&mut self, span: &Range<usize>, msg: String) {
+        self.errors += 1;
+        (self.err)(span, msg);
+    }
+
+    /// Every key of the table that is not one of [`METRIC_TABLE_KEYS`].
+    fn unknown_keys(&mut self, table: &[(Key, Node)]) {
+        for (k, _) in table {
+            if !METRIC_TABLE_KEYS.contains(&k.name.as_str()) {
+                let msg = format!(
+                    "[metrics.{}]: unknown key `{}`{}",
+                    self.name,
+                    k.name,
+                    hint(&k.name, METRIC_TABLE_KEYS)
+                );
+                self.fail(&k.span, msg);
+            }
+        }
+    }
+
+    /// `k = "block.port"`, if given.
+    fn port(&mut self, k: &str) -> Option<(String, Range<usize>)> {
+        let (name, v) = (self.name, self.node.get(k)?);
+        match v.as_str() {
+            Some(s) if is_port(s.trim()) => Some((s.trim().to_string(), v.span.clone())),
+            _ => {
+                self.fail(
+                    &v.span,
+                    format!("[metrics.{name}] {k} must name an output port as \"block.port\""),
+                );
+                None
+            }
+        }
+    }
+
+    /// `k = ["max", …]`, if given (empty when the value is not a list or lists only errors).
+    fn reductions(&mut self, k: &str) -> Option<Vec<Reduction>> {
+        let (name, v) = (self.name, self.node.get(k)?);
+        let Some(items) = v.as_array() else {
+            self.fail(
                 &v.span,
-                format!(
-                    "[metrics.{name}] columns: `{}` is not in reduce",
-                    bad.name()
+                format!("[metrics.{name}] {k} must be a list such as [\"max\", \"mean\"]"),
+            );
+            return Some(vec![]);
+        };
+        let mut out = vec![];
+        for it in items {
+            match it.as_str().and_then(Reduction::parse) {
+                Some(r) if out.contains(&r) => self.fail(
+                    &it.span,
+                    format!("[metrics.{name}] {k}: `{}` is listed twice", r.name()),
                 ),
+                Some(r) => out.push(r),
+                None => self.fail(
+                    &it.span,
+                    format!(
+                        "[metrics.{name}] {k}: unknown reduction {}{} (one of {})",
+                        it.to_toml(),
+                        it.as_str()
+                            .map(|s| hint(s, Reduction::ALL.iter().map(|r| r.name())))
+                            .unwrap_or_default(),
+                        Reduction::ALL.map(|r| r.name()).join(", ")
+                    ),
+                ),
+            }
+        }
+        if out.is_empty() && !items.is_empty() {
+            return Some(out);
+        }
+        if items.is_empty() {
+            self.fail(
+                &v.span,
+                format!("[metrics.{name}] {k} is empty: name at least one reduction"),
             );
         }
-        spec.columns = c;
+        Some(out)
     }
-    let text =
-        |k: &str, fail: &mut dyn FnMut(&Range<usize>, String)| -> Option<(String, Range<usize>)> {
-            let v = node.get(k)?;
-            match v.as_str() {
-                Some(s) => Some((s.to_string(), v.span.clone())),
-                None => {
-                    fail(
-                        &v.span,
-                        format!(
-                            "[metrics.{name}] {k} must be a string, not {}",
-                            v.a_type_name()
-                        ),
-                    );
-                    None
-                }
-            }
-        };
-    if let Some((u, span)) = text("unit", &mut fail) {
-        if !is_word(&u) {
-            fail(&span, format!("[metrics.{name}] unit `{u}`: use letters, digits and `_` only (it ends column names; write m/s as `mps`)"));
+
+    /// `reduce` (also the default `columns`) and `columns` (a subset of `reduce`).
+    fn reduce_and_columns(&mut self, spec: &mut MetricSpec) {
+        if let Some(r) = self.reductions("reduce") {
+            spec.reduce = r.clone();
+            spec.columns = r;
         }
-        spec.unit = Some(u);
+        if let Some(c) = self.reductions("columns") {
+            if let (Some(bad), Some(v)) = (
+                c.iter().find(|r| !spec.reduce.contains(r)),
+                self.node.get("columns"),
+            ) {
+                let msg = format!(
+                    "[metrics.{}] columns: `{}` is not in reduce",
+                    self.name,
+                    bad.name()
+                );
+                self.fail(&v.span, msg);
+            }
+            spec.columns = c;
+        }
     }
-    spec.title = text("title", &mut fail).map(|(t, _)| t);
-    let time = |k: &str, fail: &mut dyn FnMut(&Range<usize>, String)| -> Option<f64> {
-        let v = node.get(k)?;
+
+    /// `k = "…"`, if given.
+    fn text(&mut self, k: &str) -> Option<(String, Range<usize>)> {
+        let (name, v) = (self.name, self.node.get(k)?);
+        match v.as_str() {
+            Some(s) => Some((s.to_string(), v.span.clone())),
+            None => {
+                self.fail(
+                    &v.span,
+                    format!(
+                        "[metrics.{name}] {k} must be a string, not {}",
+                        v.a_type_name()
+                    ),
+                );
+                None
+            }
+        }
+    }
+
+    /// `unit` (a word: it ends column names) and `title`.
+    fn unit_and_title(&mut self, spec: &mut MetricSpec) {
+        let name = self.name;
+        if let Some((u, span)) = self.text("unit") {
+            if !is_word(&u) {
+                self.fail(&span, format!("[metrics.{name}] unit `{u}`: use letters, digits and `_` only (it ends column names; write m/s as `mps`)"));
+            }
+            spec.unit = Some(u);
+        }
+        spec.title = self.text("title").map(|(t, _)| t);
+    }
+
+    /// `k`, a time ≥ 0 (s), if given.
+    fn time(&mut self, k: &str) -> Option<f64> {
+        let (name, v) = (self.name, self.node.get(k)?);
         match v.as_f64() {
             Some(x) if x >= 0.0 => Some(x),
             _ => {
-                fail(
+                self.fail(
                     &v.span,
                     format!("[metrics.{name}] {k} must be a time ≥ 0 in seconds"),
                 );
                 None
             }
         }
-    };
-    spec.from = time("from", &mut fail);
-    spec.to = time("to", &mut fail);
-    if let (Some(a), Some(b), Some(v)) = (spec.from, spec.to, node.get("to")) {
-        if b < a {
-            fail(
-                &v.span,
-                format!("[metrics.{name}] to = {b} s is before from = {a} s"),
-            );
+    }
+
+    /// The window `from`, `to` (s), `to` not before `from`.
+    fn window(&mut self, spec: &mut MetricSpec) {
+        spec.from = self.time("from");
+        spec.to = self.time("to");
+        if let (Some(a), Some(b), Some(v)) = (spec.from, spec.to, self.node.get("to")) {
+            if b < a {
+                let msg = format!("[metrics.{}] to = {b} s is before from = {a} s", self.name);
+                self.fail(&v.span, msg);
+            }
         }
     }
-    if let Some(v) = node.get("components") {
+
+    /// `components`: distinct indices ≥ 0, at least one.
+    fn components(&mut self, spec: &mut MetricSpec) {
+        let (name, Some(v)) = (self.name, self.node.get("components")) else {
+            return;
+        };
         let items = v.as_array().map(|a| {
             a.iter()
                 .map(|n| match n.value {
@@ -240,66 +305,75 @@ pub fn parse_metric_table(
                 seen.sort_unstable();
                 seen.dedup();
                 if seen.len() != c.len() {
-                    fail(&v.span, format!("[metrics.{name}] components: an index is listed twice"));
+                    self.fail(&v.span, format!("[metrics.{name}] components: an index is listed twice"));
                 }
                 spec.components = Some(c);
             }
-            _ => fail(
+            _ => self.fail(
                 &v.span,
                 format!("[metrics.{name}] components must be a non-empty list of indices ≥ 0, e.g. [0, 1, 2]"),
             ),
         }
     }
-    if let Some(v) = node.get("per_component") {
+
+    /// `per_component`, a bool.
+    fn per_component(&mut self, spec: &mut MetricSpec) {
+        let (name, Some(v)) = (self.name, self.node.get("per_component")) else {
+            return;
+        };
         match v.value {
             Value::Bool(b) => spec.per_component = b,
-            _ => fail(
+            _ => self.fail(
                 &v.span,
                 format!("[metrics.{name}] per_component must be true or false"),
             ),
         }
     }
-    if let Some((r, span)) = text("rate", &mut fail) {
-        spec.rate = match r.as_str() {
-            "per_tick" => Some(Rate::PerTick),
-            "per_second" => Some(Rate::PerSecond),
-            _ => {
-                fail(&span, format!("[metrics.{name}] rate = \"{r}\": use \"per_tick\" (y_k − y_k−1) or \"per_second\" ((y_k − y_k−1)/dt){}", hint(&r, ["per_tick", "per_second"])));
-                None
-            }
-        };
+
+    /// `rate`: `"per_tick"` or `"per_second"`.
+    fn rate(&mut self, spec: &mut MetricSpec) {
+        let name = self.name;
+        if let Some((r, span)) = self.text("rate") {
+            spec.rate = match r.as_str() {
+                "per_tick" => Some(Rate::PerTick),
+                "per_second" => Some(Rate::PerSecond),
+                _ => {
+                    self.fail(&span, format!("[metrics.{name}] rate = \"{r}\": use \"per_tick\" (y_k − y_k−1) or \"per_second\" ((y_k − y_k−1)/dt){}", hint(&r, ["per_tick", "per_second"])));
+                    None
+                }
+            };
+        }
     }
-    if let Some((t, span)) = text("table", &mut fail) {
-        spec.table = match t.as_str() {
-            "compare" => TableRole::Compare,
-            "brief" => TableRole::Brief,
-            "none" => TableRole::None,
-            _ => {
-                fail(&span, format!("[metrics.{name}] table = \"{t}\": use \"compare\", \"brief\" or \"none\"{}", hint(&t, ["compare", "brief", "none"])));
-                TableRole::Compare
-            }
-        };
+
+    /// `table`: `"compare"`, `"brief"` or `"none"`.
+    fn table_role(&mut self, spec: &mut MetricSpec) {
+        let name = self.name;
+        if let Some((t, span)) = self.text("table") {
+            spec.table = match t.as_str() {
+                "compare" => TableRole::Compare,
+                "brief" => TableRole::Brief,
+                "none" => TableRole::None,
+                _ => {
+                    self.fail(&span, format!("[metrics.{name}] table = \"{t}\": use \"compare\", \"brief\" or \"none\"{}", hint(&t, ["compare", "brief", "none"])));
+                    TableRole::Compare
+                }
+            };
+        }
     }
-    if let Some(v) = node.get("digits") {
+
+    /// `digits`: an integer from 0 to 12.
+    fn digits(&mut self, spec: &mut MetricSpec) {
+        let (name, Some(v)) = (self.name, self.node.get("digits")) else {
+            return;
+        };
         match v.value {
             Value::Int(d) if (0..=12).contains(&d) => spec.digits = d as usize,
-            _ => fail(
+            _ => self.fail(
                 &v.span,
                 format!("[metrics.{name}] digits must be an integer from 0 to 12"),
             ),
         }
     }
-    if before_errors.get() > 0 {
-        return None;
-    }
-    Some(MetricDef {
-        spec,
-        signal: signal?,
-        reference,
-        span: node.span.clone(),
-        components_span: node.get("components").map(|n| n.span.clone()),
-        from_span: node.get("from").map(|n| n.span.clone()),
-    })
 }
 
 #[cfg(test)]

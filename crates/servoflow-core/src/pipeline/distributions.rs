@@ -218,16 +218,16 @@ fn numeric_args(
     Some((a?, b?))
 }
 
-/// Checks a numeric distribution's arguments against the param `base` and draws its sample
-/// (`None` after reporting an error).
-fn sample_numeric(
+/// The two arguments of a numeric distribution and the numbers of the param `base` it draws
+/// for (and whether `base` is an array); `None` after reporting a wrong arity or a `base` that
+/// is not a float or an array of numbers.
+fn numeric_base<'a>(
     cx: &mut Ctx,
     base: &Node,
     k: &Key,
     kind: &Key,
-    args: &Node,
-    rng: &mut rand_chacha::ChaCha8Rng,
-) -> Option<Node> {
+    args: &'a Node,
+) -> Option<(&'a [Node], Vec<f64>, bool)> {
     let list = args.as_array()?;
     if list.len() != 2 {
         cx.err(
@@ -260,6 +260,20 @@ fn sample_numeric(
         cx.err(&k.span, format!("`{}` is an integer in [params]: a numeric distribution gives floats; use {{ choice = [...] }}", k.name));
         return None;
     }
+    Some((list, base_vals, base_is_array))
+}
+
+/// Checks a numeric distribution's arguments against the param `base` and draws its sample
+/// (`None` after reporting an error).
+fn sample_numeric(
+    cx: &mut Ctx,
+    base: &Node,
+    k: &Key,
+    kind: &Key,
+    args: &Node,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Option<Node> {
+    let (list, base_vals, base_is_array) = numeric_base(cx, base, k, kind, args)?;
     let n = base_vals.len();
     let (a, b) = numeric_args(cx, list, k, n, base_is_array)?;
     let uniform = kind.name.ends_with("uniform");
