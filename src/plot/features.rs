@@ -69,15 +69,39 @@ pub fn feature_figure(
     let Some(s) = setup(resolved_toml) else {
         return Ok(None);
     };
+    let Some(tr) = trajectories(&s, table) else {
+        return Ok(None);
+    };
+    let p = dir.join("features.png");
+    let label = if label.is_empty() { "run" } else { label };
+    let title = format!(
+        "Feature trajectories in the image, {} points ({label})",
+        s.n
+    );
+    draw_features(&p, &title, &s, &tr)?;
+    Ok(Some(p))
+}
+
+/// The points' recorded paths and desired positions, in px.
+struct Trajectories {
+    /// Each point's path as (f_u, −f_v): image v points down, so −v plots the figure the way the
+    /// image looks.
+    paths: Vec<Vec<(f64, f64)>>,
+    /// Each point's desired position f_d = f_0 + e_0, as (f_u, f_v).
+    desired: Vec<(f64, f64)>,
+}
+
+/// The trajectories from the recording; `None` when the features or the error are not recorded
+/// with 2N components.
+fn trajectories(s: &Setup, table: &SignalTable) -> Option<Trajectories> {
     let f = table.port(&s.feature);
     let e = table.port(&format!("{}.error", s.law));
     if f.len() != 2 * s.n || e.len() != 2 * s.n || f[0].is_empty() {
-        return Ok(None);
+        return None;
     }
     let desired: Vec<(f64, f64)> = (0..s.n)
         .map(|i| (f[2 * i][0] + e[2 * i][0], f[2 * i + 1][0] + e[2 * i + 1][0]))
         .collect();
-    // Image v points down: plot −v so the figure looks like the image.
     let paths: Vec<Vec<(f64, f64)>> = (0..s.n)
         .map(|i| {
             f[2 * i]
@@ -87,6 +111,13 @@ pub fn feature_figure(
                 .collect()
         })
         .collect();
+    Some(Trajectories { paths, desired })
+}
+
+/// Draws the paths, their starts, the desired positions and the image border into `p`, with
+/// equal scales on both axes.
+fn draw_features(p: &Path, title: &str, s: &Setup, tr: &Trajectories) -> Result<(), String> {
+    let (paths, desired) = (&tr.paths, &tr.desired);
     let (hw, hh) = (s.size.0 / 2.0, s.size.1 / 2.0);
     let us = paths.iter().flatten().map(|p| p.0).chain([-hw, hw]);
     let vs = paths.iter().flatten().map(|p| p.1).chain([-hh, hh]);
@@ -96,18 +127,8 @@ pub fn feature_figure(
     let scale = ((ru.1 - ru.0) / w_px).max((rv.1 - rv.0) / h_px);
     let (cu, cv) = ((ru.0 + ru.1) / 2.0, (rv.0 + rv.1) / 2.0);
     let (du, dv) = (scale * w_px / 2.0, scale * h_px / 2.0);
-    let p = dir.join("features.png");
-    let label = if label.is_empty() { "run" } else { label };
-    draw_png(&p, (1200, 960), |root| {
-        let body = root
-            .titled(
-                &format!(
-                    "Feature trajectories in the image, {} points ({label})",
-                    s.n
-                ),
-                (FONT, 28),
-            )
-            .map_err(e2s)?;
+    draw_png(p, (1200, 960), |root| {
+        let body = root.titled(title, (FONT, 28)).map_err(e2s)?;
         let mut chart = ChartBuilder::on(&body)
             .margin(20)
             .x_label_area_size(55)
@@ -165,6 +186,5 @@ pub fn feature_figure(
             .draw()
             .map_err(e2s)?;
         Ok(())
-    })?;
-    Ok(Some(p))
+    })
 }
