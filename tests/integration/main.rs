@@ -24,5 +24,6 @@ mod paper;
 mod r1;
 mod random_pipelines;
 mod reliability;
+mod shape;
 mod std_blocks;
 mod study;
