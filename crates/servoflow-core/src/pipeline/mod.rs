@@ -351,6 +351,7 @@ fn resolve(
         }
     }
     let metrics = sections::parse_metrics(cx, &parts.metrics, lookup);
-    let record = sections::parse_record(cx, root.get("record"), &parts.removed);
+    let unrecorded = overlay::unrecorded_blocks(root, parts);
+    let record = sections::parse_record(cx, root.get("record"), &unrecorded);
     (run, blocks, wires, loops, metrics, record)
 }

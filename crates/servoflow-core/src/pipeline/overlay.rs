@@ -147,6 +147,24 @@ pub(super) fn apply(cx: &mut Ctx, parts: &mut Parts, v: &Node) {
     }
 }
 
+/// The blocks `[record]` may name that the pipeline being loaded does not record: those its
+/// variant removed, and those only other variants of the file add (`[variants.V.blocks.NAME]`
+/// with NAME not in `parts`) — a record entry for a block a variant adds is checked when that
+/// variant is loaded and skipped for the others.
+pub(super) fn unrecorded_blocks(root: &Node, parts: &Parts) -> Vec<String> {
+    let mut out = parts.removed.clone();
+    let variants = root.get("variants").and_then(Node::as_table);
+    for (_, v) in variants.into_iter().flatten() {
+        let added = v.get("blocks").and_then(Node::as_table);
+        for (k, _) in added.into_iter().flatten() {
+            if !parts.blocks.iter().any(|(b, _)| b.name == k.name) && !out.contains(&k.name) {
+                out.push(k.name.clone());
+            }
+        }
+    }
+    out
+}
+
 /// `remove_blocks = [...]`: drops the named blocks (each must exist).
 fn remove_blocks(cx: &mut Ctx, parts: &mut Parts, rb: &Node) {
     for (name, span) in string_list(cx, rb, "remove_blocks") {

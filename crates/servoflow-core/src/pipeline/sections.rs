@@ -282,9 +282,9 @@ pub(super) fn parse_ablate(
     }
 }
 
-/// Parses `[record]` (`signals = "all"` or a list of ports); ports of `removed` blocks are
-/// dropped.
-pub(super) fn parse_record(cx: &mut Ctx, record: Option<&Node>, removed: &[String]) -> RecordDef {
+/// Parses `[record]` (`signals = "all"` or a list of ports); ports of `skipped` blocks (removed
+/// by the variant, or added only by other variants) are dropped.
+pub(super) fn parse_record(cx: &mut Ctx, record: Option<&Node>, skipped: &[String]) -> RecordDef {
     let Some(r) = record else {
         return RecordDef::All;
     };
@@ -302,7 +302,7 @@ pub(super) fn parse_record(cx: &mut Ctx, record: Option<&Node>, removed: &[Strin
             let mut out = vec![];
             for (text, span) in string_list(cx, s, "signals") {
                 match split_port(&text) {
-                    Some(p) if removed.contains(&p.block) => {}
+                    Some(p) if skipped.contains(&p.block) => {}
                     Some(p) => out.push((p, span)),
                     None => cx.err(
                         &span,

@@ -148,3 +148,58 @@ fn record_entries_are_checked_and_the_model_names_its_ports() {
     assert_eq!(m.port_name(m.record[0]), "k.out");
     assert_eq!(m.port_name(m.record[1]), "c.out");
 }
+
+/// Loads `text` with `--variant variant`.
+fn load_variant(
+    text: &str,
+    variant: &str,
+) -> Result<servoflow_core::Model, servoflow_core::Diagnostics> {
+    servoflow_core::load_model_from_source(
+        &servoflow_core::diag::Source::new("t.toml", text),
+        &servoflow_core::LoadOptions {
+            variant: Some(variant.into()),
+            ..Default::default()
+        },
+        &common::registry(),
+    )
+}
+
+#[test]
+fn record_may_name_a_block_only_a_variant_adds() {
+    // `g` exists only in variant `v`: the base records `c.out` alone, `v` records both.
+    let body = |record: &str| {
+        pipeline(
+            0.5,
+            1.0,
+            &format!(
+                "[blocks.c]\ntype = \"constant\"\n[record]\nsignals = {record}\n\
+                 [variants.v.blocks.g]\ntype = \"gain\"\n\
+                 [[variants.v.wire]]\nfrom = \"c.out\"\nto = \"g.in\"\n"
+            ),
+        )
+    };
+    let text = body("[\"c.out\", \"g.out\"]");
+    let base = model(&text);
+    assert_eq!(base.record.len(), 1);
+    assert_eq!(base.port_name(base.record[0]), "c.out");
+    let v = load_variant(&text, "v").unwrap_or_else(|d| panic!("{d}"));
+    let names: Vec<String> = v.record.iter().map(|p| v.port_name(*p)).collect();
+    assert_eq!(names, ["c.out", "g.out"]);
+    // A wrong port of the variant's block is an error of that variant, not of the base.
+    let text = body("[\"c.out\", \"g.outt\"]");
+    assert_eq!(model(&text).record.len(), 1);
+    let e = load_variant(&text, "v")
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("t.toml:7:")
+            && e.contains("block `g` has no output `outt` (did you mean `out`?)"),
+        "{e}"
+    );
+    // A block in no variant stays an error everywhere.
+    has(
+        &errors("[blocks.c]\ntype = \"constant\"\n[record]\nsignals = [\"x.out\"]\n[variants.v]\n"),
+        "no block `x`",
+    );
+}
