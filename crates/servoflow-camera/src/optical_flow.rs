@@ -26,7 +26,7 @@ use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::{imgproc, video};
 use servoflow_core::block::{FlowKind, ImageKind};
-use servoflow_core::limits::{MAX_IMAGE_SIDE, MAX_POINTS};
+use servoflow_core::limits::{MAX_BLOCK_BUFFER_BYTES, MAX_IMAGE_SIDE, MAX_POINTS};
 use servoflow_core::{
     Block, BlockType, BuildError, Event, Events, FlowSet, Image, In, Inputs, Out, Outputs, Port,
     Ports, Setup, Tick,
@@ -72,6 +72,55 @@ struct FlowEvents {
     few_tracks: Event,
     no_target: Event,
     opencv_error: Event,
+}
+
+/// The side (px) of the square crop the pyramids are built on, per axis of a `width` × `height`
+/// image: 2·⌈roi_half_px + win_px/2 + 2^max_level + 2⌉ + 1, at most the image.
+fn crop_sides(p: &Params) -> (u64, u64) {
+    let half = p.roi_half_px + 0.5 * p.win_px as f64 + (1u64 << p.max_level) as f64 + 2.0;
+    let side = 2 * half.ceil() as u64 + 1;
+    (side.min(p.width), side.min(p.height))
+}
+
+/// Bytes of the buffers an `optical_flow` block keeps or builds per frame (an upper bound):
+/// - the two LK pyramids (the kept previous one and the current one): each level l of the crop
+///   (sides ⌈side/2^l⌉, l = 0..=max_level), padded by `win_px` on every side, holds the image
+///   (1 byte/px) and its derivatives (two i16, 4 bytes/px);
+/// - `good_features_to_track` over the ROI (side ≤ 2·⌈roi_half_px⌉ + 2, at most the crop): the
+///   eigenvalue map, its dilation and the x, y derivatives (f32 each) and the 3-f32 covariance
+///   image, 28 bytes/px;
+/// - the track vectors: 38 bytes per track of `max_tracks`.
+pub fn flow_buffer_bytes(p: &Params) -> u64 {
+    let (cx, cy) = crop_sides(p);
+    let pad = 2 * p.win_px;
+    let mut pyramid = 0u64;
+    let (mut lx, mut ly) = (cx, cy);
+    for _ in 0..=p.max_level {
+        pyramid = pyramid.saturating_add((lx + pad).saturating_mul(ly + pad).saturating_mul(5));
+        (lx, ly) = (lx.div_ceil(2), ly.div_ceil(2));
+    }
+    let roi = 2 * p.roi_half_px.ceil() as u64 + 2;
+    let search = roi.min(cx).saturating_mul(roi.min(cy)).saturating_mul(28);
+    (2 * pyramid)
+        .saturating_add(search)
+        .saturating_add(38 * p.max_tracks)
+}
+
+/// Refuses, at `roi_half_px`, a flow block whose buffers exceed [`MAX_BLOCK_BUFFER_BYTES`].
+fn check_buffers(p: &Params) -> Result<(), BuildError> {
+    let bytes = flow_buffer_bytes(p);
+    if bytes <= MAX_BLOCK_BUFFER_BYTES {
+        return Ok(());
+    }
+    let (cx, cy) = crop_sides(p);
+    Err(BuildError::param(
+        "roi_half_px",
+        format!(
+            "the LK pyramids and the feature search of a {cx}×{cy} px crop need {bytes} bytes, more \
+             than the {MAX_BLOCK_BUFFER_BYTES} a block may hold: lower roi_half_px (the crop's side \
+             is 2·(roi_half_px + win_px/2 + 2^max_level + 2) + 1 px, at most the image)"
+        ),
+    ))
 }
 
 static SINGLE_THREAD: Once = Once::new();
@@ -126,6 +175,7 @@ impl OpticalFlow {
         if p.win_px.is_multiple_of(2) {
             return Err(BuildError::param("win_px", "must be odd"));
         }
+        check_buffers(&p)?;
         let criteria = TermCriteria::new(
             core::TermCriteria_COUNT + core::TermCriteria_EPS,
             p.max_iterations as i32,
@@ -255,62 +305,7 @@ impl OpticalFlow {
         flow.len = 0;
         flow.interval = 0.0;
         if self.have_prev && n > 0 {
-            let shift = [
-                (self.prev_origin[0] - x0) as f32,
-                (self.prev_origin[1] - y0) as f32,
-            ];
-            self.pts_next.clear();
-            for i in 0..n {
-                let q = self.pts_prev.get(i)?;
-                self.pts_next
-                    .push(Point2f::new(q.x + shift[0], q.y + shift[1]));
-            }
-            video::calc_optical_flow_pyr_lk(
-                &self.prev_pyr,
-                &self.cur_pyr,
-                &self.pts_prev,
-                &mut self.pts_next,
-                &mut self.status,
-                &mut self.err,
-                self.win,
-                max_level,
-                self.criteria,
-                video::OPTFLOW_USE_INITIAL_FLOW,
-                self.p.min_eig,
-            )?;
-            let lim = 1.25 * self.p.roi_half_px;
-            let (ox0, oy0) = (
-                self.prev_origin[0] as f64 - cx,
-                self.prev_origin[1] as f64 - cy,
-            );
-            let (ox1, oy1) = (x0 as f64 - cx, y0 as f64 - cy);
-            for i in 0..n {
-                let a = self.pts_prev.get(i)?;
-                let b = self.pts_next.get(i)?;
-                let cur = [b.x as f64 + ox1, b.y as f64 + oy1];
-                let ok = self.alive[i]
-                    && self.status.get(i)? == 1
-                    && cur[0].is_finite()
-                    && cur[1].is_finite()
-                    && (cur[0] - f[0]).abs() <= lim
-                    && (cur[1] - f[1]).abs() <= lim;
-                flow.prev[i] = [a.x as f64 + ox0, a.y as f64 + oy0];
-                flow.cur[i] = if ok && self.p.noise_px > 0.0 {
-                    [
-                        cur[0] + self.p.noise_px * self.rng.gauss(),
-                        cur[1] + self.p.noise_px * self.rng.gauss(),
-                    ]
-                } else {
-                    cur
-                };
-                flow.valid[i] = ok;
-                flow.ids[i] = self.ids[i];
-                self.alive[i] = ok;
-                alive_n += ok as usize;
-            }
-            flow.len = n;
-            flow.interval = t - self.prev_t;
-            std::mem::swap(&mut self.pts_prev, &mut self.pts_next);
+            alive_n = self.track(n, [x0, y0], f, t, flow)?;
         }
         if alive_n < self.p.min_tracks as usize {
             if self.have_prev {
@@ -324,6 +319,81 @@ impl OpticalFlow {
         self.prev_t = t;
         self.have_prev = true;
         Ok(())
+    }
+
+    /// Tracks the previous frame's first `n` points into the current pyramid (Lucas–Kanade, the
+    /// crop's origin `origin` in image px, the target's feature `f` in centred px), fills `flow`
+    /// (centred px) and returns how many tracks stay alive: found, finite and within 1.25 ×
+    /// `roi_half_px` of `f`.
+    fn track(
+        &mut self,
+        n: usize,
+        origin: [i32; 2],
+        f: [f64; 2],
+        t: f64,
+        flow: &mut FlowSet,
+    ) -> opencv::Result<usize> {
+        let (cx, cy) = (0.5 * self.w as f64, 0.5 * self.h as f64);
+        let [x0, y0] = origin;
+        let max_level = self.p.max_level as i32;
+        let mut alive_n = 0usize;
+        let shift = [
+            (self.prev_origin[0] - x0) as f32,
+            (self.prev_origin[1] - y0) as f32,
+        ];
+        self.pts_next.clear();
+        for i in 0..n {
+            let q = self.pts_prev.get(i)?;
+            self.pts_next
+                .push(Point2f::new(q.x + shift[0], q.y + shift[1]));
+        }
+        video::calc_optical_flow_pyr_lk(
+            &self.prev_pyr,
+            &self.cur_pyr,
+            &self.pts_prev,
+            &mut self.pts_next,
+            &mut self.status,
+            &mut self.err,
+            self.win,
+            max_level,
+            self.criteria,
+            video::OPTFLOW_USE_INITIAL_FLOW,
+            self.p.min_eig,
+        )?;
+        let lim = 1.25 * self.p.roi_half_px;
+        let (ox0, oy0) = (
+            self.prev_origin[0] as f64 - cx,
+            self.prev_origin[1] as f64 - cy,
+        );
+        let (ox1, oy1) = (x0 as f64 - cx, y0 as f64 - cy);
+        for i in 0..n {
+            let a = self.pts_prev.get(i)?;
+            let b = self.pts_next.get(i)?;
+            let cur = [b.x as f64 + ox1, b.y as f64 + oy1];
+            let ok = self.alive[i]
+                && self.status.get(i)? == 1
+                && cur[0].is_finite()
+                && cur[1].is_finite()
+                && (cur[0] - f[0]).abs() <= lim
+                && (cur[1] - f[1]).abs() <= lim;
+            flow.prev[i] = [a.x as f64 + ox0, a.y as f64 + oy0];
+            flow.cur[i] = if ok && self.p.noise_px > 0.0 {
+                [
+                    cur[0] + self.p.noise_px * self.rng.gauss(),
+                    cur[1] + self.p.noise_px * self.rng.gauss(),
+                ]
+            } else {
+                cur
+            };
+            flow.valid[i] = ok;
+            flow.ids[i] = self.ids[i];
+            self.alive[i] = ok;
+            alive_n += ok as usize;
+        }
+        flow.len = n;
+        flow.interval = t - self.prev_t;
+        std::mem::swap(&mut self.pts_prev, &mut self.pts_next);
+        Ok(alive_n)
     }
 
     /// New features in the ROI (crop coordinates of its centre `(rx, ry)`), each with a new id.
@@ -368,6 +438,9 @@ impl Block for OpticalFlow {
     fn ports(&self) -> &Ports {
         &self.ports
     }
+    fn buffer_bytes(&self) -> u64 {
+        flow_buffer_bytes(&self.p)
+    }
     fn allocate(&mut self, setup: &Setup) -> Result<(), String> {
         // OpenCV's own thread pool would compete with the scheduler's threads (ablate --jobs).
         SINGLE_THREAD.call_once(|| {
@@ -407,5 +480,56 @@ impl Block for OpticalFlow {
             ev.raise(self.evs.opencv_error);
             self.drop_tracks(flow);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn buffer_bytes_count_both_padded_pyramids_the_search_and_the_tracks() {
+        // Defaults (640×480, roi_half_px 30, win_px 13, max_level 1, 32 tracks), by hand: crop
+        // side 2·⌈30 + 6.5 + 2 + 2⌉ + 1 = 83; level 0 (83 + 26)² · 5 = 59 405, level 1
+        // (42 + 26)² · 5 = 23 120, two pyramids 165 050; ROI (2·30 + 2)² · 28 = 107 632;
+        // tracks 38 · 32 = 1 216.
+        let p = Params::default();
+        assert_eq!(crop_sides(&p), (83, 83));
+        assert_eq!(flow_buffer_bytes(&p), 165_050 + 107_632 + 1_216);
+        // The crop and the ROI stop at the image: 64 × 48 px, roi_half_px 100, one level.
+        let small = Params {
+            width: 64,
+            height: 48,
+            roi_half_px: 100.0,
+            max_level: 0,
+            max_tracks: 1,
+            ..Params::default()
+        };
+        assert_eq!(crop_sides(&small), (64, 48));
+        assert_eq!(
+            flow_buffer_bytes(&small),
+            2 * (64 + 26) * (48 + 26) * 5 + 64 * 48 * 28 + 38
+        );
+        assert!(OpticalFlow::new(small).is_ok());
+    }
+
+    #[test]
+    fn a_flow_over_the_block_limit_is_refused_at_roi_half_px() {
+        let p = Params {
+            width: 8192,
+            height: 8192,
+            roi_half_px: 4000.0,
+            ..Params::default()
+        };
+        let Err(e) = OpticalFlow::new(p) else {
+            panic!("an 8023² px crop was accepted");
+        };
+        assert_eq!(e.param.as_deref(), Some("roi_half_px"));
+        assert!(
+            e.message
+                .contains("8023×8023 px crop need 2603815778 bytes"),
+            "{}",
+            e.message
+        );
     }
 }

@@ -249,6 +249,12 @@ const CATALOG: &[Case] = &[
         message: "need 4697620480 bytes of image buffers, more than the 1073741824 a block may hold: lower latency (at most 10 at this size)",
     },
     Case {
+        file: "tests/bad/optical_flow_memory_bomb.toml",
+        args: &[],
+        line: 21,
+        message: "the LK pyramids and the feature search of a 8023×8023 px crop need 2603815778 bytes, more than the 1073741824 a block may hold: lower roi_half_px",
+    },
+    Case {
         file: "tests/bad/wire_delay_line_bomb.toml",
         args: &[],
         line: 17,
