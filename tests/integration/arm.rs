@@ -16,6 +16,8 @@ use servoflow::core::{
     Ports, Registry, Simulation, Tick,
 };
 
+use super::four_points::{column, trace_in};
+
 servoflow::core::params! {
     /// Parameters of the test law.
     pub struct LawParams {
@@ -201,22 +203,9 @@ fn limited(file: &'static str, policy: &'static str, limit: (usize, bool, f64)) 
     }
 }
 
+/// A ViSP arm trace: header and rows.
 fn csv(file: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data/visp")
-        .join(file);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path:?}: {e}"));
-    let mut lines = text.lines();
-    let head = lines
-        .next()
-        .unwrap()
-        .split(',')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    (head, rows)
+    trace_in("tests/data/visp", file)
 }
 
 const MIN_DEG: [f64; 6] = [-180.0, -135.0, -40.0, -190.0, -180.0, -184.0];
@@ -305,15 +294,6 @@ fn simulate(text: &str) -> Simulation {
     let mut sim = Simulation::new(model).expect("allocates");
     sim.run(&mut |_, _| {}).expect("runs");
     sim
-}
-
-fn column(sim: &Simulation, name: &str) -> Vec<f64> {
-    let cols = sim.columns();
-    let i = cols
-        .iter()
-        .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name} in {cols:?}"));
-    sim.data().chunks(cols.len()).map(|r| r[i]).collect()
 }
 
 /// `pipelines/arm_four_points.toml` with the case's params set (`--set`).

@@ -56,7 +56,7 @@ pub(super) fn column(sim: &Simulation, name: &str) -> Vec<f64> {
     let i = cols
         .iter()
         .position(|c| c == name)
-        .unwrap_or_else(|| panic!("no column {name}"));
+        .unwrap_or_else(|| panic!("no column {name} in {cols:?}"));
     sim.data().chunks(cols.len()).map(|r| r[i]).collect()
 }
 

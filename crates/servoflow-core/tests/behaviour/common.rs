@@ -147,3 +147,20 @@ pub fn close(a: &[f64], b: &[f64], tol: f64, what: &str) {
         assert!((x - y).abs() <= tol, "{what}[{i}]: {x} vs {y} (tol {tol})");
     }
 }
+
+/// The diagnostics of a pipeline that must be rejected, each as `LINE: message`.
+pub fn messages(text: &str) -> Vec<String> {
+    load_err(text)
+        .0
+        .into_iter()
+        .map(|d| format!("{}: {}", d.line, d.message))
+        .collect()
+}
+
+/// Asserts that one of `errs` contains `want`.
+pub fn has(errs: &[String], want: &str) {
+    assert!(
+        errs.iter().any(|e| e.contains(want)),
+        "no `{want}` in {errs:#?}"
+    );
+}

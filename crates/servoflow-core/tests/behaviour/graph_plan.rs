@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use common::{column, load_err, pipeline, ran};
+use common::{column, has, messages, pipeline, ran};
 
 #[test]
 fn blocks_declared_before_their_sources_still_read_this_ticks_values() {
@@ -72,21 +72,6 @@ fn looped(extra: &str) -> String {
              [[wire]]\nfrom = \"one.out\"\nto = \"s.a\"\n[[wire]]\nfrom = \"s.out\"\nto = \"g.in\"\n[[wire]]\nfrom = \"g.out\"\nto = \"s.b\"\n{extra}"
         ),
     )
-}
-
-fn messages(text: &str) -> Vec<String> {
-    load_err(text)
-        .0
-        .into_iter()
-        .map(|d| format!("{}: {}", d.line, d.message))
-        .collect()
-}
-
-fn has(errs: &[String], want: &str) {
-    assert!(
-        errs.iter().any(|e| e.contains(want)),
-        "no `{want}` in {errs:#?}"
-    );
 }
 
 #[test]

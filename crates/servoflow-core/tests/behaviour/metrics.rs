@@ -4,7 +4,7 @@
 
 use crate::common;
 
-use common::{load_err, pipeline, ran};
+use common::{has, load_err, pipeline, ran};
 use servoflow_core::metrics::{MetricResult, Reduction, TableRole};
 
 const RAMP: &str = "[blocks.r]\ntype = \"ramp\"\nslope = [3, 4]\n\
@@ -26,13 +26,6 @@ fn errors(metrics: &str) -> Vec<String> {
         .into_iter()
         .map(|d| format!("{}:{}: {}", d.line, d.col, d.message))
         .collect()
-}
-
-fn has(errs: &[String], want: &str) {
-    assert!(
-        errs.iter().any(|e| e.contains(want)),
-        "no `{want}` in {errs:?}"
-    );
 }
 
 #[test]

@@ -4,23 +4,12 @@
 
 use crate::common;
 
-use common::{column, load_err, model, pipeline, ran};
+use common::{column, has, load_err, messages, model, pipeline, ran};
 use servoflow_core::model::PortId;
 
 /// The messages of a rejected pipeline body, each as `LINE: message`.
 fn errors(body: &str) -> Vec<String> {
-    load_err(&pipeline(0.5, 1.0, body))
-        .0
-        .into_iter()
-        .map(|d| format!("{}: {}", d.line, d.message))
-        .collect()
-}
-
-fn has(errs: &[String], want: &str) {
-    assert!(
-        errs.iter().any(|e| e.contains(want)),
-        "no `{want}` in {errs:#?}"
-    );
+    messages(&pipeline(0.5, 1.0, body))
 }
 
 #[test]

@@ -3,62 +3,47 @@
 
 use crate::common;
 
-use common::{load_err, model, pipeline};
+use common::{has, messages, model, pipeline};
 use servoflow_core::pipeline::LoopPolicy;
-
-fn errors(text: &str) -> Vec<String> {
-    load_err(text)
-        .0
-        .into_iter()
-        .map(|d| format!("{}: {}", d.line, d.message))
-        .collect()
-}
-
-fn has(errs: &[String], want: &str) {
-    assert!(
-        errs.iter().any(|e| e.contains(want)),
-        "no `{want}` in {errs:#?}"
-    );
-}
 
 const C: &str = "[blocks.c]\ntype = \"constant\"\n";
 
 #[test]
 fn run_needs_a_positive_dt_and_duration_of_at_least_one_tick() {
     has(
-        &errors(&format!("[run]\ndt = 0.1\n{C}")),
+        &messages(&format!("[run]\ndt = 0.1\n{C}")),
         "[run] needs `duration` (seconds, > 0)",
     );
     has(
-        &errors(&format!("[run]\nduration = 1.0\n{C}")),
+        &messages(&format!("[run]\nduration = 1.0\n{C}")),
         "[run] needs `dt` (seconds, > 0)",
     );
     has(
-        &errors(&format!("[run]\ndt = 0\nduration = 1.0\n{C}")),
+        &messages(&format!("[run]\ndt = 0\nduration = 1.0\n{C}")),
         "2: [run] dt must be > 0 s, got 0",
     );
     has(
-        &errors(&format!("[run]\ndt = -0.1\nduration = 1.0\n{C}")),
+        &messages(&format!("[run]\ndt = -0.1\nduration = 1.0\n{C}")),
         "[run] dt must be > 0 s, got -0.1",
     );
     has(
-        &errors(&format!("[run]\ndt = inf\nduration = 1.0\n{C}")),
+        &messages(&format!("[run]\ndt = inf\nduration = 1.0\n{C}")),
         "[run] dt must be > 0 s, got inf",
     );
     has(
-        &errors(&format!("[run]\ndt = \"x\"\nduration = 1.0\n{C}")),
+        &messages(&format!("[run]\ndt = \"x\"\nduration = 1.0\n{C}")),
         "[run] dt must be a number of seconds, found a string",
     );
     has(
-        &errors(&format!("[run]\ndt = 0.1\nduration = 0.04\n{C}")),
+        &messages(&format!("[run]\ndt = 0.1\nduration = 0.04\n{C}")),
         "[run] duration 0.04 s is shorter than one tick of dt 0.1 s",
     );
     has(
-        &errors(&format!("[run]\ndt = 1e-9\nduration = 2.0\n{C}")),
+        &messages(&format!("[run]\ndt = 1e-9\nduration = 2.0\n{C}")),
         "more than the 1e9 a run may have",
     );
     has(
-        &errors(&format!("[run]\ndt = 0.1\nduration = 1.0\nseed = -1\n{C}")),
+        &messages(&format!("[run]\ndt = 0.1\nduration = 1.0\nseed = -1\n{C}")),
         "[run] seed must be a non-negative integer",
     );
     // Edges: half a tick rounds up to one; exactly 1e9 ticks is allowed; seeds are kept.
@@ -77,7 +62,7 @@ fn run_needs_a_positive_dt_and_duration_of_at_least_one_tick() {
 #[test]
 fn blocks_need_a_table_a_name_a_type_and_a_period_that_fits_dt() {
     has(
-        &errors(&pipeline(
+        &messages(&pipeline(
             0.1,
             1.0,
             "[blocks.\"a.b\"]\ntype = \"constant\"\n",
@@ -85,30 +70,30 @@ fn blocks_need_a_table_a_name_a_type_and_a_period_that_fits_dt() {
         "block name `a.b` must be non-empty and contain no `.`",
     );
     has(
-        &errors(&pipeline(0.1, 1.0, "[blocks]\nc = 3\n")),
+        &messages(&pipeline(0.1, 1.0, "[blocks]\nc = 3\n")),
         "block `c` must be a table with type = \"...\"",
     );
     has(
-        &errors(&pipeline(0.1, 1.0, "[blocks.c]\nvalue = 1\n")),
+        &messages(&pipeline(0.1, 1.0, "[blocks.c]\nvalue = 1\n")),
         "block `c` has no `type`: add type = \"<block type>\"",
     );
     has(
-        &errors(&pipeline(0.1, 1.0, "[blocks.c]\ntype = 3\n")),
+        &messages(&pipeline(0.1, 1.0, "[blocks.c]\ntype = 3\n")),
         "`type` must be a string, found an integer",
     );
     for bad in ["0", "-0.1", "\"x\""] {
-        let e = errors(&pipeline(0.1, 1.0, &format!("{C}sample_period = {bad}\n")));
+        let e = messages(&pipeline(0.1, 1.0, &format!("{C}sample_period = {bad}\n")));
         has(
             &e,
             "sample_period must be a positive number of seconds (a multiple of [run] dt)",
         );
     }
-    let e = errors(&pipeline(0.1, 1.0, &format!("{C}sample_period = 0.25\n")));
+    let e = messages(&pipeline(0.1, 1.0, &format!("{C}sample_period = 0.25\n")));
     has(
         &e,
         "sample_period = 0.25 s is not an integer multiple of dt = 0.1 s",
     );
-    let e = errors(&pipeline(0.1, 1.0, &format!("{C}sample_period = 0.04\n")));
+    let e = messages(&pipeline(0.1, 1.0, &format!("{C}sample_period = 0.04\n")));
     has(
         &e,
         "sample_period = 0.04 s is not an integer multiple of dt = 0.1 s",
@@ -138,15 +123,15 @@ fn wire_delays_are_whole_ticks_up_to_the_limit() {
     assert_eq!(model(&w("1000000")).def.wires[0].delay, 1_000_000);
     assert_eq!(model(&w("0")).def.wires[0].delay, 0);
     has(
-        &errors(&w("1000001")),
+        &messages(&w("1000001")),
         "delay = 1000001 ticks is more than the 1000000 a wire may have",
     );
     has(
-        &errors(&w("-1")),
+        &messages(&w("-1")),
         "delay must be a non-negative integer number of ticks",
     );
     has(
-        &errors(&w("1.5")),
+        &messages(&w("1.5")),
         "delay must be a non-negative integer number of ticks",
     );
 }
@@ -268,8 +253,8 @@ fn loop_entry_errors_say_what_to_write() {
             "a loop's `name` must be a string",
         ),
     ] {
-        has(&errors(&looped(entry)), want);
+        has(&messages(&looped(entry)), want);
     }
     let two = looped("blocks = [\"s\", \"g\"]\npolicy = \"fixed_point\"\n[[loop]]\nblocks = [\"g\", \"s\"]\npolicy = \"fixed_point\"\n");
-    has(&errors(&two), "a second [[loop]] for the blocks [g, s] (the first is at line 21): keep one policy per loop");
+    has(&messages(&two), "a second [[loop]] for the blocks [g, s] (the first is at line 21): keep one policy per loop");
 }

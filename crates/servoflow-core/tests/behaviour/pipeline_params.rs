@@ -3,7 +3,7 @@
 
 use crate::common;
 
-use common::{column, registry};
+use common::{column, has, registry};
 use servoflow_core::diag::Source;
 use servoflow_core::{load_model_from_source, LoadOptions, Model, Simulation};
 
@@ -21,13 +21,6 @@ fn ok(text: &str, opts: &LoadOptions) -> Model {
 
 fn errs(text: &str, opts: &LoadOptions) -> Vec<String> {
     load(text, opts).err().expect("rejected")
-}
-
-fn has(errs: &[String], want: &str) {
-    assert!(
-        errs.iter().any(|e| e.contains(want)),
-        "no `{want}` in {errs:#?}"
-    );
 }
 
 fn run(m: Model) -> Simulation {
