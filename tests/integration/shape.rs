@@ -40,11 +40,13 @@ const LONG_FNS: &[(&str, &str, &str)] = &[
 const LONG_FILES: &[(&str, &str)] = &[
     (
         "crates/servoflow-ibvs/tests/mutants/velocity_fusion.rs",
-        "test code: one mutant-killing test per branch of velocity_fusion, read in order with it",
+        "test code: the mutant-killing tests of velocity_fusion, one per branch, read in its order; \
+         the mutation work (issue 17) extends it",
     ),
     (
         "tests/integration/r1.rs",
-        "test code: scenario R1 against the reference, one table of cases and its checks",
+        "test code: scenario R1 against the reference traces; docs/testing.md's options table cites \
+         its tests as tests/integration/r1.rs::NAME (checked by options.rs), so they stay in it",
     ),
 ];
 
