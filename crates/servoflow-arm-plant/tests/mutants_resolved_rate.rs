@@ -137,3 +137,57 @@ fn block_types_are_registered() {
         .unwrap();
     assert!(r.problems.is_empty(), "{:?}", r.problems);
 }
+
+fn with(w_switch: f64, lambda_max: f64) -> Harness {
+    let b = ResolvedRate::new(Params {
+        w_switch,
+        lambda_max,
+    });
+    Harness::new(Box::new(b), 0.01, 1).unwrap()
+}
+
+/// q̇ against the damped least squares of a diagonal Jacobian, q̇_i = j_i ν_i / (j_i² + λ²)
+/// (λ = 0: the exact inverse), relative tolerance 1e-12.
+fn assert_dls(hs: &Harness, d: [f64; 6], nu: [f64; 6], lam: f64, what: &str) {
+    for i in 0..6 {
+        let want = d[i] * nu[i] / (d[i] * d[i] + lam * lam);
+        let got = hs.outputs[0].as_vector()[i];
+        assert!(
+            (got - want).abs() <= 1e-12 * want.abs().max(1.0),
+            "{what}: q̇[{i}] {got} vs {want}"
+        );
+    }
+    assert!(
+        (hs.outputs[2].as_vector()[0] - lam).abs() < 1e-15,
+        "{what}: damping {} vs {lam}",
+        hs.outputs[2].as_vector()[0]
+    );
+}
+
+/// w_switch: the same Jacobian (w = 1e-3) is inverted exactly below a switch of 5e-4 and damped
+/// with λ = λ_max (1 − w/w_switch) above it: 0.05 · 0.75 for 4e-3.
+#[test]
+fn w_switch_is_where_damping_starts() {
+    let d = [1.0, 1.0, 1.0, 1.0, 0.1, 0.01];
+    let nu = [0.1, -0.2, 0.05, 0.3, -0.1, 0.2];
+    let mut hs = with(5e-4, 0.05);
+    assert!(!run(&mut hs, nu, &diag(d)), "no `damped` below the switch");
+    assert_dls(&hs, d, nu, 0.0, "w_switch 5e-4");
+    let mut hs = with(4e-3, 0.05);
+    assert!(run(&mut hs, nu, &diag(d)));
+    assert_dls(&hs, d, nu, 0.05 * 0.75, "w_switch 4e-3");
+}
+
+/// lambda_max: λ = λ_max (1 − w/w_switch) at w = w_switch / 2 is λ_max / 2; λ_max = 0 is the
+/// exact inverse even below the switch, without the event.
+#[test]
+fn lambda_max_is_the_damping_at_zero_manipulability() {
+    let d = [1.0, 1.0, 1.0, 1.0, 0.1, 0.01];
+    let nu = [0.1, -0.2, 0.05, 0.3, -0.1, 0.2];
+    let mut hs = with(2e-3, 0.2);
+    assert!(run(&mut hs, nu, &diag(d)));
+    assert_dls(&hs, d, nu, 0.1, "lambda_max 0.2");
+    let mut hs = with(2e-3, 0.0);
+    assert!(!run(&mut hs, nu, &diag(d)));
+    assert_dls(&hs, d, nu, 0.0, "lambda_max 0");
+}
