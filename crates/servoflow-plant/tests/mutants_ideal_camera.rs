@@ -305,3 +305,78 @@ fn seeded_gaussian_noise() {
     assert_eq!(run(3), e);
     assert_ne!(run(4), e);
 }
+
+/// width, height: a point is visible while |f_u| < W/2 and |f_v| < H/2. With W × H = 200 × 100 a
+/// point at f_u = 99 px is seen, one at 101 px is not (the default 640 × 480 sees both); the same
+/// for f_v at 49 and 51 px.
+#[test]
+fn width_and_height_are_the_visibility_bounds() {
+    for (w, h, seen) in [(200.0, 100.0, [true, false, true, false]), (640.0, 480.0, [true; 4])] {
+        let mut hs = camera(Params {
+            width: w,
+            height: h,
+            points: vec![
+                vec![0.099, 0.0, 0.0],
+                vec![0.101, 0.0, 0.0],
+                vec![0.0, 0.049, 0.0],
+                vec![0.0, -0.051, 0.0],
+            ],
+            patch_points: 0,
+            ..Default::default()
+        });
+        // The target 0.8 m in front of the camera: f = 800 · x / 0.8 = 1000 x px.
+        cam(&mut hs, [0.0; 3], 0.0);
+        tgt(&mut hs, [0.0, 0.0, 0.8], 0.0);
+        let ev = tick(&mut hs, 0, true);
+        let want: Vec<f64> = seen.iter().map(|s| if *s { 1.0 } else { 0.0 }).collect();
+        close(hs.outputs[2].as_vector(), &want, 0.0, &format!("{w} × {h}"));
+        assert_eq!(ev[1], seen.contains(&false), "point_not_visible, {w} × {h}");
+        close(
+            hs.outputs[1].as_vector(),
+            &[99.0, 0.0, 101.0, 0.0, 0.0, 49.0, 0.0, -51.0],
+            1e-9,
+            "feature_true",
+        );
+    }
+}
+
+/// patch_noise_px = σ: the patch points' measured positions minus their exact projections have
+/// mean 0 and standard deviation σ over 9 points × 2 axes × 250 ticks (standard errors 0.015σ
+/// and 0.011σ; bounds 5 of them); the feature stays exact (noise_px = 0) and a zero σ gives the
+/// exact patch.
+#[test]
+fn patch_noise_is_gaussian_on_the_patch_only() {
+    for sigma in [0.0, 0.8] {
+        let mut hs = camera(Params {
+            patch_noise_px: sigma,
+            patch_points: 3,
+            patch_size: 0.04,
+            ..Default::default()
+        });
+        cam(&mut hs, [0.0; 3], 0.0);
+        tgt(&mut hs, [0.05, 0.0, 1.0], 0.0);
+        let mut e = vec![];
+        for k in 0..250 {
+            tick(&mut hs, k, true);
+            close(hs.outputs[0].as_vector(), &[40.0, 0.0], 1e-12, "feature");
+            let fl = hs.outputs[4].as_flow().unwrap();
+            for j in 0..3 {
+                for i in 0..3 {
+                    let (a, b) = (0.02 * (i as f64 - 1.0), 0.02 * (j as f64 - 1.0));
+                    let c = fl.cur[3 * j + i];
+                    e.push(c[0] - L * (0.05 + a));
+                    e.push(c[1] - L * b);
+                }
+            }
+        }
+        let n = e.len() as f64;
+        let mean = e.iter().sum::<f64>() / n;
+        let sd = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        if sigma == 0.0 {
+            assert!(e.iter().all(|x| x.abs() < 1e-9), "exact patch");
+        } else {
+            assert!(mean.abs() < 5.0 * 0.015 * sigma, "mean {mean}");
+            assert!((sd - sigma).abs() < 5.0 * 0.011 * sigma, "sd {sd}");
+        }
+    }
+}

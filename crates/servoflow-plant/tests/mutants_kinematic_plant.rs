@@ -303,3 +303,70 @@ fn bad_parameters_are_refused() {
     let plant = KinematicPlant::new(Params::default()).unwrap();
     assert_eq!(plant.camera().translation, nalgebra::Vector3::zeros());
 }
+
+/// The target position and velocity outputs at tick k (target_pose's translation, the ground-truth
+/// velocity; the camera stays at the origin with identity orientation, so both are world values).
+fn target_at(hs: &mut Harness, k: u64) -> (Vec<f64>, Vec<f64>) {
+    output(hs, k);
+    (
+        hs.outputs[1].as_vector()[..3].to_vec(),
+        hs.outputs[3].as_vector().to_vec(),
+    )
+}
+
+/// waypoints and csv: piecewise linear through the timed points, velocity the slope of the
+/// segment, held (velocity 0) before the first and after the last time. Rows t = 0.1, 0.3, 0.7 s
+/// to (0, 0, 1), (0.2, −0.1, 1.2), (0.2, 0.3, 1.0): at t = 0.2 s the first segment's middle, at
+/// 0.5 s the second's.
+#[test]
+fn waypoints_and_csv_are_piecewise_linear_and_held_outside() {
+    let rows = [
+        [0.1, 0.0, 0.0, 1.0],
+        [0.3, 0.2, -0.1, 1.2],
+        [0.7, 0.2, 0.3, 1.0],
+    ];
+    let path = std::env::temp_dir().join(format!(
+        "servoflow-options-trajectory-{}.csv",
+        std::process::id()
+    ));
+    let mut text = String::from("t,x,y,z\n# a comment\n");
+    for r in rows {
+        text += &format!("{},{},{},{}\n", r[0], r[1], r[2], r[3]);
+    }
+    std::fs::write(&path, text).unwrap();
+    let csv = Params {
+        trajectory: TrajectoryKind::Csv,
+        csv: path.display().to_string(),
+        ..Default::default()
+    };
+    let wp = Params {
+        trajectory: TrajectoryKind::Waypoints,
+        waypoints: rows.iter().map(|r| r.to_vec()).collect(),
+        ..Default::default()
+    };
+    for (what, p) in [("csv", csv), ("waypoints", wp)] {
+        let mut hs = Harness::new(Box::new(KinematicPlant::new(p).unwrap()), DT, 1).unwrap();
+        hs.inputs[0].as_vector_mut().copy_from_slice(&[0.0; 6]);
+        for (k, pos, vel) in [
+            (0, [0.0, 0.0, 1.0], [0.0; 3]),
+            (20, [0.1, -0.05, 1.1], [1.0, -0.5, 1.0]),
+            (50, [0.2, 0.1, 1.1], [0.0, 1.0, -0.5]),
+            (90, [0.2, 0.3, 1.0], [0.0; 3]),
+        ] {
+            let (p, v) = target_at(&mut hs, k);
+            close(&p, &pos, 1e-12, &format!("{what}: position at tick {k}"));
+            close(&v, &vel, 1e-12, &format!("{what}: velocity at tick {k}"));
+        }
+    }
+    // A row that is not 4 numbers is refused with the file and the line.
+    std::fs::write(&path, "t,x,y,z\n0,0,0,1\n1,0,0\n").unwrap();
+    let e = KinematicPlant::new(Params {
+        trajectory: TrajectoryKind::Csv,
+        csv: path.display().to_string(),
+        ..Default::default()
+    })
+    .err()
+    .expect("refused");
+    assert!(e.contains(&format!("{}:3", path.display())), "{e}");
+    std::fs::remove_file(&path).ok();
+}
