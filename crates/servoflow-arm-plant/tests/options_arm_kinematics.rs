@@ -43,12 +43,7 @@ const VIPER_EMC: [f64; 6] = [
 
 /// ViSP's initial joints of the arm tutorial (arm.md §2), degrees.
 const TUTORIAL_DEG: [f64; 6] = [
-    41.068877,
-    -83.908197,
-    135.719845,
-    -9.508247,
-    138.560274,
-    -15.022597,
+    41.068877, -83.908197, 135.719845, -9.508247, 138.560274, -15.022597,
 ];
 
 fn tutorial_q() -> Vec<f64> {
@@ -183,7 +178,12 @@ fn camera_mount_is_the_camera_pose_on_the_flange() {
     cam.rates(qd);
     cam.output();
     let nu = want * nalgebra::Vector6::from_column_slice(&qd);
-    close(&cam.out("camera_twist"), nu.as_slice(), 1e-12, "camera twist");
+    close(
+        &cam.out("camera_twist"),
+        nu.as_slice(),
+        1e-12,
+        "camera twist",
+    );
     // The Viper's own mount when none is given (arm.md §2).
     let q = tutorial_q();
     let d = at(Params {
@@ -256,7 +256,14 @@ fn initial_pose_and_base_to_target_set_the_initial_joints_by_ik() {
     for (b, c) in [
         (
             [0.40, 0.0, -0.15, 2.221441469079183, -2.221441469079183, 0.0],
-            [0.15, -0.1, 1.0, 0.17453292519943295, -0.17453292519943295, 0.8726646259971648],
+            [
+                0.15,
+                -0.1,
+                1.0,
+                0.17453292519943295,
+                -0.17453292519943295,
+                0.8726646259971648,
+            ],
         ),
         (
             [0.45, 0.05, -0.10, 2.2, -2.1, 0.1],

@@ -38,7 +38,11 @@ fn joint_velocity_max_scales_the_whole_vector() {
         );
         d.rates(qd);
         let ev = d.step();
-        assert_eq!(ev.contains(&"joint_speed_saturated"), scale < 1.0, "{vmax:?}");
+        assert_eq!(
+            ev.contains(&"joint_speed_saturated"),
+            scale < 1.0,
+            "{vmax:?}"
+        );
         close(&d.out("speed_scale"), &[scale], 0.0, "scale");
         let want: Vec<f64> = qd.iter().map(|x| x * scale).collect();
         close(&d.out("qdot"), &want, EPS, "applied rates");
@@ -241,9 +245,24 @@ fn physics_step_reports_link_and_camera_contacts_by_their_shapes() {
         ..planar_params()
     };
     let tc = "link_target_contact";
-    assert_contact(step(card(0.15, 0.04)), tc, false, "half-size 15 cm, links 4 cm");
-    assert_contact(step(card(0.17, 0.04)), tc, true, "half-size 17 cm, links 4 cm");
-    assert_contact(step(card(0.15, 0.06)), tc, true, "half-size 15 cm, links 6 cm");
+    assert_contact(
+        step(card(0.15, 0.04)),
+        tc,
+        false,
+        "half-size 15 cm, links 4 cm",
+    );
+    assert_contact(
+        step(card(0.17, 0.04)),
+        tc,
+        true,
+        "half-size 17 cm, links 4 cm",
+    );
+    assert_contact(
+        step(card(0.15, 0.06)),
+        tc,
+        true,
+        "half-size 15 cm, links 6 cm",
+    );
     assert_contact(card(0.17, 0.04), tc, false, "pose_update");
     // A card 5 cm above the camera (its face at 4.8 cm): a 6 cm camera ball touches it, a 3 cm one
     // does not, and the 4 cm links stay clear.

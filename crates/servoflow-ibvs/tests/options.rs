@@ -426,3 +426,29 @@ fn max_tracks_is_the_capacity_of_the_flow_input() {
         assert_eq!(hs.inputs[4].as_flow().unwrap().prev.len(), cap as usize);
     }
 }
+
+#[test]
+fn matched_filter_2d_coarse_step_places_the_fine_grid() {
+    // The fine grid (step s2) starts at c − 2·s1, c the coarse minimum (§6a). With s2 = 2 it
+    // keeps the parity of c − 2·s1. An FOE at (96, −48) px is a node of the s1 = 16 coarse grid
+    // (−320 + 16·26, −240 + 16·12): found exactly. With s1 = 15 the coarse minimum
+    // is (100, −45): the fine grid from (70, −75) in steps of 2 holds x = 96 but not y = −48 (it
+    // ends on (96, −49)), so μ is off the truth.
+    let vp = vp_with_foe([96.0, -48.0]);
+    for (coarse, exact) in [(16.0, true), (15.0, false)] {
+        let (mu, mu_true) = first_mu(
+            Params {
+                mf_coarse_px: coarse,
+                mf_fine_px: 2.0,
+                ..params(FoeMethod::MatchedFilter2d)
+            },
+            vp,
+        );
+        if exact {
+            assert_exact(mu, mu_true, &format!("s1 {coarse}"));
+        } else {
+            let rel = (mu - mu_true).abs() / mu_true.abs();
+            assert!(rel > 1e-6 && rel < 0.05, "s1 {coarse}: μ {mu} vs {mu_true}");
+        }
+    }
+}

@@ -311,7 +311,10 @@ fn seeded_gaussian_noise() {
 /// for f_v at 49 and 51 px.
 #[test]
 fn width_and_height_are_the_visibility_bounds() {
-    for (w, h, seen) in [(200.0, 100.0, [true, false, true, false]), (640.0, 480.0, [true; 4])] {
+    for (w, h, seen) in [
+        (200.0, 100.0, [true, false, true, false]),
+        (640.0, 480.0, [true; 4]),
+    ] {
         let mut hs = camera(Params {
             width: w,
             height: h,

@@ -20,7 +20,10 @@ fn assert_scaled(p: Params, nu: [f64; 6], s: f64, what: &str) {
     let (out, scale) = apply(p, nu);
     assert!((scale - s).abs() <= 1e-15, "{what}: scale {scale} vs {s}");
     for (o, x) in out.iter().zip(nu) {
-        assert!((o - s * x).abs() <= 1e-15, "{what}: {out:?} vs {s} × {nu:?}");
+        assert!(
+            (o - s * x).abs() <= 1e-15,
+            "{what}: {out:?} vs {s} × {nu:?}"
+        );
     }
 }
 

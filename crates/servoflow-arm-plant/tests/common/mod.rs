@@ -152,9 +152,8 @@ pub fn pose7(m: &Isometry3<f64>) -> Vec<f64> {
 /// `tol` m, rotation within `tol` rad.
 pub fn assert_pose(out: &[f64], want: &Isometry3<f64>, tol: f64, what: &str) {
     let t = Vector3::new(out[0], out[1], out[2]);
-    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        out[3], out[4], out[5], out[6],
-    ));
+    let q =
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(out[3], out[4], out[5], out[6]));
     let dt = (t - want.translation.vector).norm();
     let dr = q.angle_to(&want.rotation);
     assert!(
