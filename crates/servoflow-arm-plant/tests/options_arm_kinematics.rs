@@ -407,7 +407,13 @@ fn manipulability_min_is_the_threshold_of_singularity_near() {
     let m = d.out("manipulability")[0];
     assert!((m - jacobian(&d).determinant().abs()).abs() < 1e-12 * m.max(1.0));
     assert!(m > 0.0);
-    for (min, raised) in [(1.01 * m, true), (0.99 * m, false), (0.0, false)] {
+    // Strictly below: a threshold equal to w does not raise it.
+    for (min, raised) in [
+        (1.01 * m, true),
+        (m, false),
+        (0.99 * m, false),
+        (0.0, false),
+    ] {
         let mut d = Drive::new(
             Params {
                 initial_joints: q.clone(),
@@ -426,16 +432,21 @@ fn manipulability_min_is_the_threshold_of_singularity_near() {
 
 #[test]
 fn standoff_is_added_to_the_reach() {
-    // The planar arm's reach from its shoulder (the base origin) is 0.6 m; the target 0.65 m away.
-    for (dist, standoff, out) in [
-        (0.65, 0.0, true),
-        (0.65, 0.04, true),
-        (0.65, 0.06, false),
-        (0.55, 0.0, false),
+    // The planar arm's reach from its shoulder (the base origin) is 0.6 m; a camera 5 cm out on
+    // the flange adds 5 cm. A target exactly at the reach is within it.
+    for (dist, standoff, mount, out) in [
+        (0.65, 0.0, 0.0, true),
+        (0.65, 0.04, 0.0, true),
+        (0.65, 0.06, 0.0, false),
+        (0.55, 0.0, 0.0, false),
+        (0.6, 0.0, 0.0, false),
+        (0.68, 0.02, 0.05, true),
+        (0.68, 0.04, 0.05, false),
     ] {
         let mut d = Drive::new(
             Params {
                 base_to_target: [0.0, dist, 0.0, 0.0, 0.0, 0.0],
+                camera_mount: Some([0.0, 0.0, mount, 0.0, 0.0, 0.0]),
                 standoff,
                 ..planar_params()
             },
@@ -444,7 +455,84 @@ fn standoff_is_added_to_the_reach() {
         assert_eq!(
             d.output().contains(&"target_out_of_reach"),
             out,
-            "target {dist} m, standoff {standoff} m"
+            "target {dist} m, standoff {standoff} m, camera {mount} m out"
         );
     }
+    // The reach is measured from the shoulder: joint 1's origin, 0.3 m up in this URDF.
+    let urdf = shoulder_urdf();
+    for (y, out) in [(0.55, false), (0.65, true)] {
+        let mut d = Drive::new(
+            Params {
+                robot: urdf.display().to_string(),
+                initial_joints: vec![0.0; 6],
+                base_to_target: [0.0, y, 0.3, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+            DT,
+        );
+        assert_eq!(
+            d.output().contains(&"target_out_of_reach"),
+            out,
+            "{y} m from the shoulder"
+        );
+    }
+    std::fs::remove_file(&urdf).ok();
+}
+
+#[test]
+fn joint_rates_move_the_camera_by_the_fk_of_the_new_joints() {
+    // Euler in joint space (arm.md §1): q_{k+1} = q_k + dt q̇; the camera pose, the Jacobian and
+    // the manipulability shown are those of the new joints.
+    let q0 = tutorial_q();
+    let qd = [0.1, -0.05, 0.08, 0.2, -0.1, 0.15];
+    let mut d = Drive::new(
+        Params {
+            initial_joints: q0.clone(),
+            ..Default::default()
+        },
+        DT,
+    );
+    d.rates(qd);
+    for _ in 0..5 {
+        d.step();
+    }
+    let q: Vec<f64> = q0.iter().zip(qd).map(|(a, b)| a + 5.0 * DT * b).collect();
+    d.output();
+    close(&d.out("q"), &q, 1e-15, "q");
+    assert_pose(
+        &d.out("camera_pose"),
+        &fk(&viper_rows(), &q, &tu(VIPER_EMC)),
+        1e-12,
+        "fMc(q5)",
+    );
+    let fd = fd_jacobian(&|x| fk(&viper_rows(), x, &tu(VIPER_EMC)), &q);
+    assert!((jacobian(&d) - fd).amax() < 1e-8, "cVe·eJe(q5)");
+    let m = d.out("manipulability")[0];
+    assert!(
+        (m - jacobian(&d).determinant().abs()).abs() < 1e-12 * m,
+        "w(q5)"
+    );
+}
+
+/// A planar arm as a URDF: joint 1 at (0, 0, 0.3) m (the shoulder), five 0.1 m links along x,
+/// a 0.1 m flange, no camera link (eMc = identity): its reach from the shoulder is 0.6 m.
+fn shoulder_urdf() -> std::path::PathBuf {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<robot name=\"shoulder\">\n<link name=\"base_link\"/>\n",
+    );
+    let mut parent = "base_link".to_string();
+    for i in 1..=6 {
+        let xyz = if i == 1 { "0 0 0.3" } else { "0.1 0 0" };
+        s += &format!(
+            "<link name=\"link{i}\"/>\n<joint name=\"joint{i}\" type=\"revolute\"><parent link=\"{parent}\"/>\
+             <child link=\"link{i}\"/><origin xyz=\"{xyz}\" rpy=\"0 0 0\"/><axis xyz=\"0 0 1\"/>\
+             <limit lower=\"-3\" upper=\"3\" effort=\"0\" velocity=\"1\"/></joint>\n"
+        );
+        parent = format!("link{i}");
+    }
+    s += "<link name=\"flange\"/>\n<joint name=\"flange_joint\" type=\"fixed\"><parent link=\"link6\"/>\
+          <child link=\"flange\"/><origin xyz=\"0.1 0 0\" rpy=\"0 0 0\"/></joint>\n</robot>\n";
+    let path = std::env::temp_dir().join(format!("servoflow-shoulder-{}.urdf", std::process::id()));
+    std::fs::write(&path, s).unwrap();
+    path
 }

@@ -274,3 +274,55 @@ fn physics_step_reports_link_and_camera_contacts_by_their_shapes() {
     assert_contact(step(above(0.03)), tc, false, "camera 3 cm");
     assert_contact(step(above(0.06)), tc, true, "camera 6 cm");
 }
+
+#[test]
+fn a_non_finite_rate_is_applied_as_zero_and_reported() {
+    let mut d = Drive::new(planar_params(), DT);
+    d.rates([0.5, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert!(!d.step().contains(&"input_nonfinite"));
+    d.rates([0.5, f64::NAN, 0.0, 0.0, 0.0, 0.0]);
+    assert!(d.step().contains(&"input_nonfinite"));
+    close(
+        &d.out_now("q"),
+        &[0.01, 0.0, 0.0, 0.0, 0.0, 0.0],
+        EPS,
+        "held",
+    );
+}
+
+#[test]
+fn physics_step_places_the_target_of_the_next_sample() {
+    // A card (half-size 0.1 m, 2 mm thick) over the links at x = 0.3 m, z = 0.2 − t (m): update
+    // k hands rapier the poses of t_{k+1} = (k + 1)·0.01 s, and rapier reports the intersection of
+    // the poses it holds, those of t_k. The card's lower face (z − 0.002) is below the 4 cm
+    // capsules' top from z < 0.042: t_k = 0.16 s (2 mm inside; 0.15 s leaves 8 mm), so the
+    // first contact is reported by update k = 16.
+    let p = Params {
+        base_to_target: [0.3, 0.0, 0.2, 0.0, 0.0, 0.0],
+        target_velocity: [0.0, 0.0, -1.0],
+        physics: Physics::Step,
+        ..planar_params()
+    };
+    let mut d = Drive::new(p, 0.01);
+    let first = (0..30).find(|_| d.step().contains(&"link_target_contact"));
+    assert_eq!(first, Some(16));
+}
+
+#[test]
+fn link_capsules_follow_the_joints() {
+    // Joint 1 at π/2: the arm lies on the base +y axis, link 4 from y = 0.3 to 0.4 m. A small card
+    // (half-size 1 cm) flat at z = 6 cm over y = 0.35 m: its lower face (5.8 cm) is inside a
+    // 6.5 cm capsule, but 7.05 cm from the nearest joint origins (√(4² + 5.8²) cm), so only the
+    // capsule between them touches it; the same card over y = −0.35 m touches nothing.
+    let card = |y: f64| Params {
+        initial_joints: vec![std::f64::consts::FRAC_PI_2, 0.0, 0.0, 0.0, 0.0, 0.0],
+        base_to_target: [0.0, y, 0.06, 0.0, 0.0, 0.0],
+        target_half_size: 0.01,
+        link_radius: 0.065,
+        physics: Physics::Step,
+        ..planar_params()
+    };
+    let tc = "link_target_contact";
+    assert_contact(card(0.35), tc, true, "over link 4");
+    assert_contact(card(-0.35), tc, false, "on the other side");
+}
