@@ -326,3 +326,17 @@ fn link_capsules_follow_the_joints() {
     assert_contact(card(0.35), tc, true, "over link 4");
     assert_contact(card(-0.35), tc, false, "on the other side");
 }
+
+#[test]
+fn stop_frees_the_robot_when_the_step_goes_back_inside() {
+    // arm.md §1: frozen "for as long as q_j + dt q̇_j would stay past that limit". Frozen on joint
+    // 1's 0.05 rad as in `joint_max_under_the_three_policies`, a reversed joint 1
+    // (q + dt q̇ = 0.03 rad, inside) moves the robot its full step again.
+    let mut d = limited(Limits::Stop);
+    run(&mut d, [1.0, 0.5, 0.3, 0.0, 0.0, 0.0], 5);
+    check(
+        &run(&mut d, [-1.0, 0.5, 0.0, 0.0, 0.0, 0.0], 2),
+        &[([0.03, 0.035, 0.015], NONE), ([0.01, 0.045, 0.015], NONE)],
+        "stop, reversed",
+    );
+}

@@ -183,7 +183,8 @@ impl JointStepper {
             }
         }
         let mut next = *q + v * dt;
-        // The joint furthest past a limit, on the joints before the step (ViSP's isInJointLimit).
+        // The joint furthest past a limit, on the joints before the step (ViSP's isInJointLimit:
+        // strictly past, `difft > diff` from 0, so a joint sitting on its limit is free to leave).
         let mut worst: Option<(usize, bool)> = None;
         let mut diff = 0.0;
         for (upper, i) in (0..DOF)
@@ -191,7 +192,7 @@ impl JointStepper {
             .chain((0..DOF).map(|i| (true, i)))
         {
             let past = if upper { q[i] - hi[i] } else { lo[i] - q[i] };
-            if past >= 0.0 && (past > diff || worst.is_none() && past == 0.0) {
+            if past > diff {
                 diff = past;
                 worst = Some((i, upper));
             }

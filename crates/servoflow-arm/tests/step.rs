@@ -166,3 +166,29 @@ fn tutorial_hitting_a_limit_under_stop_at_limit_and_clamp() {
         "under clamp the other joints keep moving"
     );
 }
+
+#[test]
+fn stop_visp_leaves_the_limit_when_the_step_goes_back_inside() {
+    // ViSP's isInJointLimit reports a joint only when it is strictly past its limit (`difft >
+    // diff` from 0), and arm.md §1 freezes "for as long as q_j + dt q̇_j would stay past": a joint
+    // sitting exactly on its limit, commanded back inside, moves the full step.
+    let mut st = JointStepper::new(limits(), Joints::repeat(10.0), LimitPolicy::Stop);
+    let mut q = Joints::new(0.1, -0.03, 0.2, 0.0, 0.0, 0.0);
+    let cmd = Joints::new(0.2, 0.5, -0.1, 0.0, 0.0, 0.0);
+    st.step(&mut q, &cmd, 0.04); // q2 = −0.01
+    st.step(&mut q, &cmd, 0.04); // q2 = 0.01: one sample past
+    let rep = st.step(&mut q, &cmd, 0.04); // back onto 0
+    assert!(matches!(
+        rep.event,
+        Some(StepEvent::LimitReached {
+            joint: 1,
+            upper: true
+        })
+    ));
+    assert_eq!(q[1], 0.0);
+    let on = q;
+    let back = Joints::new(0.3, -0.1, 0.0, 0.0, 0.0, 0.0);
+    let rep = st.step(&mut q, &back, 0.04);
+    assert!(rep.event.is_none(), "{:?}", rep.event);
+    assert!((q - (on + back * 0.04)).amax() < 1e-15, "{q:?}");
+}
