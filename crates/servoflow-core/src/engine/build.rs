@@ -120,27 +120,27 @@ fn allocate_blocks(
     Ok(blocks)
 }
 
-/// The recording's column names and, per column after `t`, (signal index, element).
+/// The recording's column names and the signal index of each recorded port (every element of a
+/// port is a column, in order).
 fn recording_columns(
     record: &[PortId],
     plan: &Plan,
     names: &[String],
     blocks: &[Box<dyn crate::Block>],
     w: &Wiring,
-) -> (Vec<String>, Vec<(usize, usize)>) {
+) -> (Vec<String>, Vec<usize>) {
     let mut columns = vec!["t".to_string()];
     let mut rec = Vec::new();
     for PortId { block, port } in record {
         let g = w.offsets[*block] + port;
         let pname = format!("{}.{}", names[*block], blocks[*block].outputs()[*port].name);
         let n = w.signals[g].as_vector().len();
+        rec.push(g);
         if n == 1 {
             columns.push(pname);
-            rec.push((g, 0));
         } else {
             for i in 0..n {
                 columns.push(format!("{pname}[{i}]"));
-                rec.push((g, i));
             }
         }
     }
@@ -217,6 +217,7 @@ fn state(
         updating,
         slots,
         t: 0.0,
+        tick: crate::block::Tick { k: 0, t: 0.0, dt },
         periods,
         dt,
         signals: w.signals,
@@ -263,8 +264,17 @@ impl Simulation {
         let data = allocate_recording(ticks, columns.len())?;
         let metrics = MetricsAcc::new(&metrics, |b, p| wiring.offsets[b] + p, dt);
         let state = state(wiring, blocks, periods, &event_offsets, dt, &plan);
+        let order = plan
+            .steps
+            .iter()
+            .map(|s| match s {
+                crate::graph::Step::Block(b) => Some(*b),
+                _ => None,
+            })
+            .collect();
         Ok(Simulation {
             plan,
+            order,
             state,
             ticks,
             names,

@@ -95,13 +95,16 @@ pub struct RunError {
 /// A model allocated and ready to run.
 pub struct Simulation {
     plan: Plan,
+    /// The plan as a plain block order, when every step is one block (no loops, no passes).
+    order: Option<Vec<usize>>,
     state: State,
     ticks: u64,
     names: Vec<String>,
     event_names: Vec<String>,
     loop_stats: Vec<LoopStats>,
     columns: Vec<String>,
-    record: Vec<(usize, usize)>,
+    /// Signal index of each recorded port (all its elements are columns).
+    record: Vec<usize>,
     data: Vec<f64>,
     metrics: MetricsAcc,
     metric_summaries: Vec<SummaryFn>,
@@ -122,7 +125,21 @@ impl Simulation {
     pub fn step(&mut self) -> Result<(), RunError> {
         let st = &mut self.state;
         st.begin_tick();
-        // 1. Output phase.
+        // 1. Output phase: a plain block order without profiling takes the short path.
+        match &self.order {
+            Some(order) if st.profile.is_none() => {
+                for &b in order {
+                    st.output_unprofiled(b);
+                }
+            }
+            _ => self.output_phase()?,
+        }
+        self.finish_tick()
+    }
+
+    /// The output phase of any plan (loops, passes, profiling).
+    fn output_phase(&mut self) -> Result<(), RunError> {
+        let st = &mut self.state;
         for step in &self.plan.steps {
             match step {
                 Step::Block(b) => st.output_if_active(*b),
@@ -139,6 +156,13 @@ impl Simulation {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Phases 2 and 3 of a tick: updates, the stop check, delays, events, recording, metrics.
+    #[inline(always)]
+    fn finish_tick(&mut self) -> Result<(), RunError> {
+        let st = &mut self.state;
         // 2. Update phase (blocks whose `update` does something).
         st.update_phase();
         // A block that could not compute this tick (e.g. a Python block that raised) stops the
@@ -155,8 +179,9 @@ impl Simulation {
         if (self.data.len() + self.columns.len()) <= self.data.capacity() {
             self.data.push(st.t);
             let signals = &st.signals;
-            self.data
-                .extend(self.record.iter().map(|&(g, i)| signals[g].as_vector()[i]));
+            for &g in &self.record {
+                self.data.extend_from_slice(signals[g].as_vector());
+            }
             self.data
                 .extend(self.loop_stats.iter().map(|s| s.last_iterations as f64));
         }

@@ -86,6 +86,8 @@ pub(super) struct State {
     pub periods: Vec<u64>,
     /// Time of the current tick, t_k = k·dt (s).
     pub t: f64,
+    /// The tick as a block of the base period sees it (shared by every period-1 block).
+    pub tick: Tick,
     /// Blocks with a non-trivial `update`, in file order.
     pub updating: Vec<usize>,
     pub dt: f64,
@@ -101,25 +103,31 @@ pub(super) struct State {
     pub profile: Option<Profile>,
 }
 
-/// Whether every element of every vector signal in `sigs` is finite (accumulated without a
-/// branch per element).
+/// Whether every element of every vector signal in `sigs` is finite: x − x is +0 for a finite x
+/// and NaN for ±inf or NaN, and a NaN survives the sum, so one subtraction and one addition per
+/// element, no branch.
 #[inline]
 fn all_finite(sigs: &[Signal]) -> bool {
-    let mut finite = true;
+    let mut acc = 0.0f64;
     for sig in sigs {
         if let Signal::Vector(v) = sig {
-            for x in v {
-                finite &= x.is_finite();
+            for &x in v {
+                acc += x - x;
             }
         }
     }
-    finite
+    acc == 0.0
 }
 
 impl State {
     /// Points each delayed wire's reader at this tick's ring slot; sets t_k.
     pub fn begin_tick(&mut self) {
         self.t = self.k as f64 * self.dt;
+        self.tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: self.dt,
+        };
         for d in &self.delays {
             let (b, i) = d.reader;
             self.slots[b].srcs[i] = d.base + (self.k % d.len) as usize;
@@ -135,13 +143,30 @@ impl State {
     /// Calls block `b`'s `output` if it runs this tick.
     #[inline]
     pub fn output_if_active(&mut self, b: usize) {
-        if !self.active(b) {
+        if self.profile.is_some() {
+            if self.active(b) {
+                self.output_profiled(b);
+            }
             return;
         }
-        if self.profile.is_some() {
-            return self.output_profiled(b);
+        self.output_unprofiled(b)
+    }
+
+    /// Calls block `b`'s `output` if it runs this tick (profiling off: the caller checked).
+    #[inline(always)]
+    pub fn output_unprofiled(&mut self, b: usize) {
+        let slot = &mut self.slots[b];
+        if slot.period == 1 {
+            return Self::call_output(slot, &mut self.signals, &mut self.event_flags, &self.tick);
         }
-        self.output_inner(b)
+        if self.k.is_multiple_of(slot.period) {
+            let tick = Tick {
+                k: self.k,
+                t: self.t,
+                dt: slot.dt,
+            };
+            Self::call_output(slot, &mut self.signals, &mut self.event_flags, &tick);
+        }
     }
 
     #[inline(never)]
@@ -161,8 +186,15 @@ impl State {
             t: self.t,
             dt: slot.dt,
         };
+        Self::call_output(slot, &mut self.signals, &mut self.event_flags, &tick);
+    }
+
+    /// One `output` call: the storage split around the block's outputs, the call, the
+    /// non-finite scan and the block's same-block wires.
+    #[inline(always)]
+    fn call_output(slot: &mut Slot, signals: &mut [Signal], event_flags: &mut [bool], tick: &Tick) {
         let (start, end) = (slot.start, slot.end);
-        let (lo, rest) = self.signals.split_at_mut(start);
+        let (lo, rest) = signals.split_at_mut(start);
         let (mine, hi) = rest.split_at_mut(end - start);
         let view = View {
             lo,
@@ -171,9 +203,9 @@ impl State {
             srcs: &slot.srcs,
             connected: &slot.connected,
         };
-        let flags = &mut self.event_flags[slot.e0..slot.e1];
+        let flags = &mut event_flags[slot.e0..slot.e1];
         slot.block.output(
-            &tick,
+            tick,
             &view,
             &mut Outputs::new(mine),
             &mut Events::new(flags),
