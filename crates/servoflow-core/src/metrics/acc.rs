@@ -85,6 +85,8 @@ struct Acc {
     signal: usize,
     reference: Option<usize>,
     components: Vec<usize>,
+    /// The first component when `components` is a run `c0, c0 + 1, …` (read as one slice).
+    run_start: Option<usize>,
     rate: Option<Rate>,
     per_component: bool,
     k_from: u64,
@@ -96,6 +98,48 @@ struct Acc {
     has_prev: bool,
     norm: Stat,
     per: Vec<Stat>,
+}
+
+impl Acc {
+    /// This tick's vector: the selected components of the signal, minus the reference's.
+    #[inline]
+    fn gather(&mut self, signals: &[Signal]) {
+        let s = signals[self.signal].as_vector();
+        let r = self.reference.map(|i| signals[i].as_vector());
+        let w = self.cur.len();
+        match (self.run_start, r) {
+            (Some(c0), None) => self.cur.copy_from_slice(&s[c0..c0 + w]),
+            (Some(c0), Some(r)) => {
+                let (s, r) = (&s[c0..c0 + w], &r[c0..c0 + w]);
+                for ((o, x), y) in self.cur.iter_mut().zip(s).zip(r) {
+                    *o = x - y;
+                }
+            }
+            (None, _) => {
+                for (o, &c) in self.cur.iter_mut().zip(&self.components) {
+                    *o = match r {
+                        Some(r) => s[c] - r[c],
+                        None => s[c],
+                    };
+                }
+            }
+        }
+    }
+
+    /// Replaces this tick's vector by its difference to last tick's (per tick, or over `dt`).
+    #[inline]
+    fn difference(&mut self, rate: Rate, dt: f64) {
+        for (c, p) in self.cur.iter_mut().zip(self.prev.iter_mut()) {
+            let y = *c;
+            let d = y - *p;
+            *p = y;
+            *c = match rate {
+                Rate::PerTick => d,
+                Rate::PerSecond => d / dt,
+            };
+        }
+        self.has_prev = true;
+    }
 }
 
 /// Streaming metrics over a run.
@@ -160,6 +204,11 @@ impl MetricsAcc {
                     signal: global(b, p),
                     reference: m.reference.map(|(b, p)| global(b, p)),
                     components: m.components.clone(),
+                    run_start: m
+                        .components
+                        .first()
+                        .copied()
+                        .filter(|&c0| m.components.iter().enumerate().all(|(j, &c)| c == c0 + j)),
                     rate: m.spec.rate,
                     per_component: m.spec.per_component,
                     k_from: m.k_from,
@@ -183,26 +232,10 @@ impl MetricsAcc {
     pub fn accumulate(&mut self, k: u64, signals: &[Signal]) {
         let dt = self.dt;
         for a in &mut self.accs {
-            let s = signals[a.signal].as_vector();
-            let r = a.reference.map(|i| signals[i].as_vector());
-            for (j, &c) in a.components.iter().enumerate() {
-                a.cur[j] = match r {
-                    Some(r) => s[c] - r[c],
-                    None => s[c],
-                };
-            }
+            a.gather(signals);
             if let Some(rate) = a.rate {
                 let first = !a.has_prev;
-                for j in 0..a.cur.len() {
-                    let y = a.cur[j];
-                    let d = y - a.prev[j];
-                    a.prev[j] = y;
-                    a.cur[j] = match rate {
-                        Rate::PerTick => d,
-                        Rate::PerSecond => d / dt,
-                    };
-                }
-                a.has_prev = true;
+                a.difference(rate, dt);
                 if first {
                     continue;
                 }
@@ -215,14 +248,15 @@ impl MetricsAcc {
                     st.push(x);
                 }
             } else {
-                let n = if a.cur.len() == 1 {
-                    a.cur[0].abs()
-                } else {
-                    let mut n2 = 0.0;
-                    for &x in &a.cur {
-                        n2 += x * x;
+                let n = match a.cur[..] {
+                    [x] => x.abs(),
+                    ref v => {
+                        let mut n2 = 0.0;
+                        for &x in v {
+                            n2 += x * x;
+                        }
+                        n2.sqrt()
                     }
-                    n2.sqrt()
                 };
                 a.norm.push(n);
             }
