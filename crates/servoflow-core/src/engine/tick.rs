@@ -221,33 +221,49 @@ impl State {
 
     /// Runs `update` of every block that has one and is active this tick.
     pub fn update_phase(&mut self) {
-        for i in 0..self.updating.len() {
-            let b = self.updating[i];
-            if self.active(b) {
-                self.update(b);
+        if self.profile.is_some() {
+            for i in 0..self.updating.len() {
+                let b = self.updating[i];
+                if self.active(b) {
+                    self.update_profiled(b);
+                }
+            }
+            return;
+        }
+        for &b in self.updating.iter() {
+            let slot = &mut self.slots[b];
+            if slot.period == 1 {
+                Self::call_update(slot, &self.signals, &mut self.event_flags, &self.tick);
+            } else if self.k.is_multiple_of(slot.period) {
+                let tick = Tick {
+                    k: self.k,
+                    t: self.t,
+                    dt: slot.dt,
+                };
+                Self::call_update(slot, &self.signals, &mut self.event_flags, &tick);
             }
         }
     }
 
-    fn update(&mut self, b: usize) {
-        if self.profile.is_none() {
-            return self.update_inner(b);
-        }
+    #[inline(never)]
+    fn update_profiled(&mut self, b: usize) {
         let t0 = std::time::Instant::now();
-        self.update_inner(b);
-        if let Some(p) = self.profile.as_mut() {
-            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
-        }
-    }
-
-    fn update_inner(&mut self, b: usize) {
         let slot = &mut self.slots[b];
         let tick = Tick {
             k: self.k,
             t: self.t,
             dt: slot.dt,
         };
-        let (lo, rest) = self.signals.split_at(slot.start);
+        Self::call_update(slot, &self.signals, &mut self.event_flags, &tick);
+        if let Some(p) = self.profile.as_mut() {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    /// One `update` call: the view of the storage around the block's outputs, the call.
+    #[inline(always)]
+    fn call_update(slot: &mut Slot, signals: &[Signal], event_flags: &mut [bool], tick: &Tick) {
+        let (lo, rest) = signals.split_at(slot.start);
         let view = View {
             lo,
             hi: &rest[slot.end - slot.start..],
@@ -256,9 +272,9 @@ impl State {
             connected: &slot.connected,
         };
         slot.block.update(
-            &tick,
+            tick,
             &view,
-            &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
+            &mut Events::new(&mut event_flags[slot.e0..slot.e1]),
         );
     }
 

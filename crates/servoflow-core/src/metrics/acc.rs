@@ -193,34 +193,33 @@ impl MetricsAcc {
         global: impl Fn(usize, usize) -> usize,
         dt: f64,
     ) -> Self {
-        let accs = metrics
-            .iter()
-            .enumerate()
-            .filter_map(|(i, m)| {
-                let (b, p) = m.signal?;
-                let w = m.components.len();
-                Some(Acc {
-                    metric: i,
-                    signal: global(b, p),
-                    reference: m.reference.map(|(b, p)| global(b, p)),
-                    components: m.components.clone(),
-                    run_start: m
-                        .components
-                        .first()
-                        .copied()
-                        .filter(|&c0| m.components.iter().enumerate().all(|(j, &c)| c == c0 + j)),
-                    rate: m.spec.rate,
-                    per_component: m.spec.per_component,
-                    k_from: m.k_from,
-                    k_to: m.k_to,
-                    cur: vec![0.0; w],
-                    prev: vec![0.0; w],
-                    has_prev: false,
-                    norm: Stat::default(),
-                    per: vec![Stat::default(); if m.spec.per_component { w } else { 0 }],
+        let accs =
+            metrics
+                .iter()
+                .enumerate()
+                .filter_map(|(i, m)| {
+                    let (b, p) = m.signal?;
+                    let w = m.components.len();
+                    Some(Acc {
+                        metric: i,
+                        signal: global(b, p),
+                        reference: m.reference.map(|(b, p)| global(b, p)),
+                        components: m.components.clone(),
+                        run_start: m.components.first().copied().filter(|&c0| {
+                            m.components.iter().enumerate().all(|(j, &c)| c == c0 + j)
+                        }),
+                        rate: m.spec.rate,
+                        per_component: m.spec.per_component,
+                        k_from: m.k_from,
+                        k_to: m.k_to,
+                        cur: vec![0.0; w],
+                        prev: vec![0.0; w],
+                        has_prev: false,
+                        norm: Stat::default(),
+                        per: vec![Stat::default(); if m.spec.per_component { w } else { 0 }],
+                    })
                 })
-            })
-            .collect();
+                .collect();
         MetricsAcc {
             metrics: metrics.to_vec(),
             accs,
