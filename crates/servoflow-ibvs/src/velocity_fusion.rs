@@ -17,7 +17,8 @@ use nalgebra::{Vector2, Vector3};
 use servoflow_core::block::FlowKind;
 use servoflow_core::limits::MAX_POINTS;
 use servoflow_core::{
-    Block, BlockType, BuildError, Event, Events, In, Inputs, Out, Outputs, Port, Ports, Setup, Tick,
+    Block, BlockType, BuildError, Event, Events, FlowSet, In, Inputs, Out, Outputs, Port, Ports,
+    Setup, Tick,
 };
 
 use crate::foe::{self, FoeMethod};
@@ -254,6 +255,29 @@ impl VelocityFusion {
         if dtf <= 0.0 || len == 0 {
             return None;
         }
+        let m = self.filter_tracks(flow, len, dtf);
+        if !self.tracks_usable(f, m, ev) {
+            return None;
+        }
+        if self.literal {
+            return self.literal_mu(vperp, m, ev);
+        }
+        let a = vperp - self.vbar;
+        match self.foe(vperp, &a, f, z, n, dtf, m, ev) {
+            Foe::Mu(mu) => mu,
+            Foe::Direction(q) => match foe::mu_from_direction(&a, n, &q, self.min_sin) {
+                Some(mu) => Some(mu),
+                None => {
+                    ev.raise(self.io.at_target);
+                    None
+                }
+            },
+        }
+    }
+
+    /// De-rotates and low-passes every valid, finite track of `flow` (its first `len`), filling the
+    /// pending d̄ and the first m entries of the scratch points, flows and squared norms; returns m.
+    fn filter_tracks(&mut self, flow: &FlowSet, len: usize, dtf: f64) -> usize {
         let h = self.p.bandwidth;
         let (lambda, w_prev, literal) = (self.p.focal_px, self.w_prev, self.literal);
         // Local slices: the loop then keeps every base pointer in a register instead of reloading
@@ -304,63 +328,90 @@ impl VelocityFusion {
             norms[m] = used[0] * used[0] + used[1] * used[1];
             m += 1;
         }
+        m
+    }
+
+    /// The guards of §10 before any FOE fit: the feature near the border, too few tracks, too
+    /// small a median flow (each raises its event); whether the m tracks may be used.
+    fn tracks_usable(&mut self, f: &Vector2<f64>, m: usize, ev: &mut Events) -> bool {
         let half_w = 0.5 * self.p.width - self.p.border_margin_px;
         let half_h = 0.5 * self.p.height - self.p.border_margin_px;
         if f.x.abs() > half_w || f.y.abs() > half_h {
             ev.raise(self.io.near_border);
-            return None;
+            return false;
         }
         if m < self.p.min_tracks as usize || m < 2 {
             ev.raise(self.io.few_tracks);
-            return None;
+            return false;
         }
         let mid = m / 2;
         self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
         if !(self.norms[mid] >= self.p.min_flow_px * self.p.min_flow_px) {
             ev.raise(self.io.small_flow);
+            return false;
+        }
+        true
+    }
+
+    /// The homogeneous-LS FOE direction q of the m tracks, or `None` (event `ambiguous`) when the
+    /// fit fails or is ill-conditioned.
+    fn homogeneous_direction(&self, m: usize, ev: &mut Events) -> Option<Vector3<f64>> {
+        let (pts, fls) = (&self.pts[..m], &self.fls[..m]);
+        let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, self.p.focal_px) else {
+            ev.raise(self.io.ambiguous);
+            return None;
+        };
+        if ratio > self.p.max_singular_ratio {
+            ev.raise(self.io.ambiguous);
             return None;
         }
+        Some(q)
+    }
+
+    /// μ by the paper's literal recipe (§7): v̂_R,xy = v̂_P,xy − v_c,xy(k−1); v̂_Rz from q ∝ v_R;
+    /// v̂_Pz = v̂_Rz + v_cz(k−1).
+    fn literal_mu(&self, vperp: &Vector3<f64>, m: usize, ev: &mut Events) -> Option<f64> {
+        let q = self.homogeneous_direction(m, ev)?;
+        let (rx, ry) = (vperp.x - self.v_prev.x, vperp.y - self.v_prev.y);
+        let qq = q.x * q.x + q.y * q.y;
+        if qq <= 0.0 {
+            return None;
+        }
+        let vrz = q.z * (q.x * rx + q.y * ry) / qq;
+        Some(vrz + self.v_prev.z)
+    }
+
+    /// The configured FOE estimator on the m tracks: a direction q of v_R, or (for the methods that
+    /// give it directly) μ itself.
+    #[allow(clippy::too_many_arguments)]
+    fn foe(
+        &mut self,
+        vperp: &Vector3<f64>,
+        a: &Vector3<f64>,
+        f: &Vector2<f64>,
+        z: f64,
+        n: &Vector3<f64>,
+        dtf: f64,
+        m: usize,
+        ev: &mut Events,
+    ) -> Foe {
         let (pts, fls) = (&self.pts[..m], &self.fls[..m]);
         let lambda = self.p.focal_px;
-        if self.literal {
-            let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
-                ev.raise(self.io.ambiguous);
-                return None;
-            };
-            if ratio > self.p.max_singular_ratio {
-                ev.raise(self.io.ambiguous);
-                return None;
-            }
-            // v̂_R,xy = v̂_P,xy − v_c,xy(k−1); v̂_Rz from q ∝ v_R; v̂_Pz = v̂_Rz + v_cz(k−1).
-            let (rx, ry) = (vperp.x - self.v_prev.x, vperp.y - self.v_prev.y);
-            let qq = q.x * q.x + q.y * q.y;
-            if qq <= 0.0 {
-                return None;
-            }
-            let vrz = q.z * (q.x * rx + q.y * ry) / qq;
-            return Some(vrz + self.v_prev.z);
-        }
-        let a = vperp - self.vbar;
         let q = match self.method {
-            FoeMethod::HomogeneousLs => {
-                let Some((q, ratio)) = foe::homogeneous_ls(pts, fls, lambda) else {
-                    ev.raise(self.io.ambiguous);
-                    return None;
-                };
-                if ratio > self.p.max_singular_ratio {
-                    ev.raise(self.io.ambiguous);
-                    return None;
-                }
-                q
-            }
-            FoeMethod::LineLs => return foe::line_ls(pts, fls, lambda, &a, n),
+            FoeMethod::HomogeneousLs => match self.homogeneous_direction(m, ev) {
+                Some(q) => q,
+                None => return Foe::Mu(None),
+            },
+            FoeMethod::LineLs => return Foe::Mu(foe::line_ls(pts, fls, lambda, a, n)),
             FoeMethod::Divergence => {
-                let b = foe::divergence_fit(pts, fls, &[f.x, f.y])?;
+                let Some(b) = foe::divergence_fit(pts, fls, &[f.x, f.y]) else {
+                    return Foe::Mu(None);
+                };
                 let vrz = -z * b / dtf;
                 if n.z.abs() < 1e-12 {
-                    return None;
+                    return Foe::Mu(None);
                 }
-                return Some((vrz + self.vbar.z - vperp.z) / n.z);
+                return Foe::Mu(Some((vrz + self.vbar.z - vperp.z) / n.z));
             }
             FoeMethod::MatchedFilter2d => {
                 foe::unit_directions(fls, &mut self.dirs[..m]);
@@ -393,19 +444,19 @@ impl VelocityFusion {
                 );
                 if r.on_border {
                     ev.raise(self.io.outside_window);
-                    return None;
+                    return Foe::Mu(None);
                 }
                 foe::direction_of_pixel(&r.foe, lambda)
             }
         };
-        match foe::mu_from_direction(&a, n, &q, self.min_sin) {
-            Some(mu) => Some(mu),
-            None => {
-                ev.raise(self.io.at_target);
-                None
-            }
-        }
+        Foe::Direction(q)
     }
+}
+
+/// What an FOE estimator gives: a direction of v_R, or μ itself (`None`: hold the last μ).
+enum Foe {
+    Direction(Vector3<f64>),
+    Mu(Option<f64>),
 }
 
 impl Block for VelocityFusion {
