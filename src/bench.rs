@@ -334,6 +334,125 @@ fn median_u32(v: &[u32]) -> f64 {
     v.get(v.len() / 2).copied().unwrap_or(0) as f64
 }
 
+/// µs per tick of the `proposed` control blocks alone: the plant replaced by a replay of its
+/// recorded outputs (recorded into a temporary folder by one ordinary run first).
+fn control_us_per_tick(r1: &str, reg: &Registry, reps: usize) -> Result<f64, String> {
+    let dir = std::env::temp_dir().join(format!("servoflow-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let out = crate::run::run_model(
+        load_model_from_source(
+            &Source::new("r1.toml", r1),
+            &LoadOptions {
+                variant: Some("proposed".into()),
+                ..Default::default()
+            },
+            reg,
+        )
+        .map_err(|d| d.to_string())?,
+        Some(&dir),
+        &mut |_, _| {},
+    )?;
+    drop(out);
+    let csv = dir.join("signals.csv").display().to_string();
+    let replay_text = format!("{r1}\n[variants.control]\n[variants.control.blocks.plant]\ntype = \"replay_plant\"\ncsv = \"{}\"\n", csv.replace('\\', "/"));
+    let rreg = replay_registry();
+    let control = us_per_tick(&replay_text, Some("control"), &[], &rreg, reps);
+    let _ = std::fs::remove_dir_all(&dir);
+    control
+}
+
+/// The plant alone in both physics modes, and the proposed tick with a rapier step.
+fn plant_figures(
+    m: &mut Map<String, Value>,
+    r1: &str,
+    reg: &Registry,
+    reps: usize,
+) -> Result<(), String> {
+    let plant_only = |physics: &str| -> Result<f64, String> {
+        let text = format!(
+            "[run]\ndt = 0.01\nduration = 30.0\n[record]\nsignals = []\n[blocks.nu]\ntype = \"sine\"\namplitude = [0.01, 0.01, 0.0, 0.0, 0.0, 0.001]\nomega = 1.0\n\
+             [blocks.plant]\ntype = \"kinematic_plant\"\ntrajectory = \"sinusoid\"\noffset = [0.0, 0.0, 1.476]\namplitude = [0.3, 0.2, -0.25]\nomega = [0.4, 0.6, 0.3]\nphysics = \"{physics}\"\n\
+             [[wire]]\nfrom = \"nu.out\"\nto = \"plant.twist\"\n"
+        );
+        us_per_tick(&text, None, &[], reg, reps)
+    };
+    m.insert(
+        "plant_pose_update_us_per_tick".into(),
+        json!(plant_only("pose_update")?),
+    );
+    m.insert("plant_step_us_per_tick".into(), json!(plant_only("step")?));
+    let stepped =
+        format!("{r1}\n[variants.stepped]\n[variants.stepped.blocks.plant]\nphysics = \"step\"\n");
+    m.insert(
+        "geometric_proposed_step_us_per_tick".into(),
+        json!(us_per_tick(&stepped, Some("stepped"), &[], reg, reps)?),
+    );
+    Ok(())
+}
+
+/// The image pipeline's figures (`pipelines/paper.toml`, when it exists): real-time factor and
+/// per-frame medians of the render, dot, LK and fusion blocks from the engine's profile.
+fn paper_figures(m: &mut Map<String, Value>, reg: &Registry) -> Result<(), String> {
+    let Ok(paper) = pipeline_text("pipelines/paper.toml") else {
+        return Ok(());
+    };
+    let mut sim = build(&paper, Some("proposed"), &[], reg)?;
+    sim.enable_profiling();
+    let t0 = Instant::now();
+    sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+    let wall = t0.elapsed().as_secs_f64();
+    let simulated = sim.ticks() as f64 * sim_dt(&paper);
+    m.insert("paper_realtime_factor".into(), json!(simulated / wall));
+    for (block, samples) in sim.profile().unwrap_or_default() {
+        let med = median_u32(samples);
+        let (key, scale) = match block {
+            "camera" | "render" => ("render_ms", 1e6),
+            "dot" | "tracker" => ("dot_us", 1e3),
+            "flow" | "lk" => ("lk_ms", 1e6),
+            "fusion" => ("foe_us", 1e3),
+            _ => continue,
+        };
+        m.insert(key.into(), json!(med / scale));
+    }
+    if let Some(count) = ALLOC_COUNTER.get() {
+        m.insert(
+            "allocations_per_tick_paper".into(),
+            json!(allocations_per_tick(&paper, reg, *count)?),
+        );
+    }
+    Ok(())
+}
+
+/// Geometric R1 runs per second, `runs` independent runs spread over all cores.
+fn sweep_runs_per_s(r1: &str, reg: &Registry, runs: usize) -> Result<f64, String> {
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let per = runs.div_ceil(threads);
+    let t0 = Instant::now();
+    let results: Vec<Result<(), String>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                s.spawn(move || -> Result<(), String> {
+                    for _ in 0..per {
+                        let mut sim = build(r1, Some("proposed"), &[], reg)?;
+                        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or(Err("worker panicked".into())))
+            .collect()
+    });
+    for r in results {
+        r?;
+    }
+    Ok((per * threads) as f64 / t0.elapsed().as_secs_f64())
+}
+
 /// Runs the suite and returns the figures.
 pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
     let reps = if quick { 3 } else { 9 };
@@ -370,137 +489,27 @@ pub fn measure(quick: bool) -> Result<Map<String, Value>, String> {
             reps
         )?),
     );
-
-    // Control blocks alone: replay the plant's recorded outputs.
-    let dir = std::env::temp_dir().join(format!("servoflow-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
-    let out = crate::run::run_model(
-        load_model_from_source(
-            &Source::new("r1.toml", r1.clone()),
-            &LoadOptions {
-                variant: Some("proposed".into()),
-                ..Default::default()
-            },
-            &reg,
-        )
-        .map_err(|d| d.to_string())?,
-        Some(&dir),
-        &mut |_, _| {},
-    )?;
-    drop(out);
-    let csv = dir.join("signals.csv").display().to_string();
-    let replay_text = format!("{r1}\n[variants.control]\n[variants.control.blocks.plant]\ntype = \"replay_plant\"\ncsv = \"{}\"\n", csv.replace('\\', "/"));
-    let rreg = replay_registry();
-    let control = us_per_tick(&replay_text, Some("control"), &[], &rreg, reps)?;
-    m.insert("geometric_control_us_per_tick".into(), json!(control));
-
-    // The plant alone, both physics modes.
-    let plant_only = |physics: &str| -> Result<f64, String> {
-        let text = format!(
-            "[run]\ndt = 0.01\nduration = 30.0\n[record]\nsignals = []\n[blocks.nu]\ntype = \"sine\"\namplitude = [0.01, 0.01, 0.0, 0.0, 0.0, 0.001]\nomega = 1.0\n\
-             [blocks.plant]\ntype = \"kinematic_plant\"\ntrajectory = \"sinusoid\"\noffset = [0.0, 0.0, 1.476]\namplitude = [0.3, 0.2, -0.25]\nomega = [0.4, 0.6, 0.3]\nphysics = \"{physics}\"\n\
-             [[wire]]\nfrom = \"nu.out\"\nto = \"plant.twist\"\n"
-        );
-        us_per_tick(&text, None, &[], &reg, reps)
-    };
     m.insert(
-        "plant_pose_update_us_per_tick".into(),
-        json!(plant_only("pose_update")?),
+        "geometric_control_us_per_tick".into(),
+        json!(control_us_per_tick(&r1, &reg, reps)?),
     );
-    m.insert("plant_step_us_per_tick".into(), json!(plant_only("step")?));
-    let stepped =
-        format!("{r1}\n[variants.stepped]\n[variants.stepped.blocks.plant]\nphysics = \"step\"\n");
-    m.insert(
-        "geometric_proposed_step_us_per_tick".into(),
-        json!(us_per_tick(&stepped, Some("stepped"), &[], &reg, reps)?),
-    );
-
+    plant_figures(&mut m, &r1, &reg, reps)?;
     m.insert(
         "arm_kinematics_us_per_tick".into(),
         json!(arm_kinematics_us_per_tick(if quick { 2 } else { 7 })?),
     );
-
     if let Some(count) = ALLOC_COUNTER.get() {
         m.insert(
             "allocations_per_tick".into(),
             json!(allocations_per_tick(&r1, &reg, *count)?),
         );
     }
-
-    // Image pipeline.
-    if let Ok(paper) = pipeline_text("pipelines/paper.toml") {
-        let mut sim = build(&paper, Some("proposed"), &[], &reg)?;
-        sim.enable_profiling();
-        let t0 = Instant::now();
-        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
-        let wall = t0.elapsed().as_secs_f64();
-        let simulated = sim.ticks() as f64 * sim_dt(&paper);
-        m.insert("paper_realtime_factor".into(), json!(simulated / wall));
-        if let Some(p) = sim.profile() {
-            for (block, samples) in p {
-                let med = median_u32(samples);
-                match block {
-                    "camera" | "render" => {
-                        m.insert("render_ms".into(), json!(med / 1e6));
-                    }
-                    "dot" | "tracker" => {
-                        m.insert("dot_us".into(), json!(med / 1e3));
-                    }
-                    "flow" | "lk" => {
-                        m.insert("lk_ms".into(), json!(med / 1e6));
-                    }
-                    "fusion" => {
-                        m.insert("foe_us".into(), json!(med / 1e3));
-                    }
-                    _ => {}
-                }
-            }
-        }
-        if let Some(count) = ALLOC_COUNTER.get() {
-            m.insert(
-                "allocations_per_tick_paper".into(),
-                json!(allocations_per_tick(&paper, &reg, *count)?),
-            );
-        }
-    }
-
-    // Sweep throughput: independent R1 runs on all cores.
+    paper_figures(&mut m, &reg)?;
     let runs: usize = if quick { 16 } else { 48 };
-    let t0 = Instant::now();
-    let results: Vec<Result<(), String>> = std::thread::scope(|s| {
-        let threads = std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1);
-        let per = runs.div_ceil(threads);
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                let (r1, reg) = (&r1, &reg);
-                s.spawn(move || -> Result<(), String> {
-                    for _ in 0..per {
-                        let mut sim = build(r1, Some("proposed"), &[], reg)?;
-                        sim.run(&mut |_, _| {}).map_err(|e| e.to_string())?;
-                    }
-                    Ok(())
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or(Err("worker panicked".into())))
-            .collect()
-    });
-    for r in results {
-        r?;
-    }
-    let threads = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let done = runs.div_ceil(threads) * threads;
     m.insert(
         "sweep_runs_per_s".into(),
-        json!(done as f64 / t0.elapsed().as_secs_f64()),
+        json!(sweep_runs_per_s(&r1, &reg, runs)?),
     );
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(m)
 }
 

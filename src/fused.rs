@@ -75,12 +75,217 @@ pub struct FusedTrace {
     pub twist: Vec<[f64; 6]>,
 }
 
+/// The patch and FOE buffers of a fused run (sized once, before the loop).
+struct Scratch {
+    /// Patch point offsets in the target frame (m).
+    offsets: Vec<Vector3<f64>>,
+    /// Patch projections of the previous and the current tick (px).
+    prev: Vec<[f64; 2]>,
+    cur: Vec<[f64; 2]>,
+    /// Low-passed de-rotated flows d̄ (px per tick), mid-points, squared norms.
+    dbar: Vec<[f64; 2]>,
+    pts: Vec<[f64; 2]>,
+    norms: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(cfg: &FusedConfig) -> Self {
+        let n_side = cfg.patch.1;
+        let offsets: Vec<Vector3<f64>> = (0..n_side * n_side)
+            .map(|i| {
+                let s = |k: usize| {
+                    if n_side > 1 {
+                        cfg.patch.0 * (k as f64 / (n_side - 1) as f64 - 0.5)
+                    } else {
+                        0.0
+                    }
+                };
+                Vector3::new(s(i % n_side), s(i / n_side), 0.0)
+            })
+            .collect();
+        let np = offsets.len();
+        Scratch {
+            offsets,
+            prev: vec![[0.0f64; 2]; np],
+            cur: vec![[0.0f64; 2]; np],
+            dbar: vec![[0.0f64; 2]; np],
+            pts: vec![[0.0f64; 2]; np],
+            norms: vec![0.0f64; np],
+        }
+    }
+}
+
+/// What the loop carries from tick to tick.
+struct LoopState {
+    camera: Pose,
+    /// Depth observer state (f, 1/Z), DOB state w, filtered camera velocity v̄_c.
+    x: Vector3<f64>,
+    w: Vector2<f64>,
+    vbar: Vector3<f64>,
+    /// ω of the previous tick (de-rotation), μ held from the last valid FOE.
+    w_prev: Vector3<f64>,
+    mu: f64,
+}
+
+/// The rapier world with the two kinematic bodies, poses pushed each tick (as `physics = "pose_update"`).
+struct Plant {
+    world: PhysicsWorld,
+    cam: rapier3d::prelude::RigidBodyHandle,
+    tgt: rapier3d::prelude::RigidBodyHandle,
+}
+
+impl Plant {
+    fn new() -> Self {
+        let mut world = PhysicsWorld::new();
+        let (cam, _) = world.insert(
+            RigidBodyBuilder::kinematic_position_based(),
+            ColliderBuilder::ball(0.03).sensor(true),
+        );
+        let (tgt, _) = world.insert(
+            RigidBodyBuilder::kinematic_position_based(),
+            ColliderBuilder::cuboid(0.1, 0.1, 0.002).sensor(true),
+        );
+        Plant { world, cam, tgt }
+    }
+}
+
+/// Step 1: the feature f_k and the patch projections (into `sc.cur`) at time `t`.
+#[inline(always)]
+fn measure(cfg: &FusedConfig, camera: &Pose, t: f64, sc: &mut Scratch) -> Vector2<f64> {
+    let l = cfg.focal_px;
+    let (p_world, _) = cfg.trajectory.at(t);
+    let (rt, pcam) = camera.inverse_matrix();
+    let pc = rt * (p_world - pcam);
+    let f = Vector2::new(l * pc.x / pc.z, l * pc.y / pc.z);
+    let cur = &mut sc.cur[..sc.offsets.len()];
+    for (i, o) in sc.offsets.iter().enumerate() {
+        let q = rt * (p_world + o - pcam);
+        cur[i] = [l * q.x / q.z, l * q.y / q.z];
+    }
+    f
+}
+
+/// Step 4: de-rotate and low-pass the patch flows, fit the FOE and update the held μ.
+#[inline(always)]
+fn foe_step(
+    cfg: &FusedConfig,
+    st: &mut LoopState,
+    sc: &mut Scratch,
+    f: &Vector2<f64>,
+    (vperp, n): (&Vector3<f64>, &Vector3<f64>),
+    k: usize,
+) {
+    let (l, dt, h) = (cfg.focal_px, cfg.dt, cfg.h);
+    let np = sc.offsets.len();
+    let (cur, prev, dbar) = (&sc.cur[..np], &sc.prev[..np], &mut sc.dbar[..np]);
+    let (pts, norms) = (&mut sc.pts[..np], &mut sc.norms[..np]);
+    for i in 0..np {
+        let pbar = Vector2::new(
+            0.5 * (cur[i][0] + prev[i][0]),
+            0.5 * (cur[i][1] + prev[i][1]),
+        );
+        let rot = rotational_jacobian(&pbar, l) * st.w_prev * dt;
+        let d = [
+            cur[i][0] - prev[i][0] - rot.x,
+            cur[i][1] - prev[i][1] - rot.y,
+        ];
+        dbar[i] = if k == 1 {
+            d
+        } else {
+            [
+                dbar[i][0] + h * dt * (d[0] - dbar[i][0]),
+                dbar[i][1] + h * dt * (d[1] - dbar[i][1]),
+            ]
+        };
+        pts[i] = [pbar.x, pbar.y];
+        norms[i] = dbar[i][0].powi(2) + dbar[i][1].powi(2);
+    }
+    let inside = f.x.abs() <= 290.0 && f.y.abs() <= 210.0;
+    sc.norms
+        .select_nth_unstable_by(np / 2, |a, b| a.total_cmp(b));
+    if inside && np >= 6 && sc.norms[np / 2] >= 1e-12 {
+        if let Some((q, ratio)) = homogeneous_ls(&sc.pts, &sc.dbar, l) {
+            if ratio <= 0.3 {
+                if let Some(m) =
+                    mu_from_direction(&(vperp - st.vbar), n, &q, 2f64.to_radians().sin())
+                {
+                    st.mu = m.clamp(-0.5, 0.5);
+                }
+            }
+        }
+    }
+}
+
+/// Steps 2–7 of the proposed scheme: Ẑ_k, the DOB output, the FOE, the law, then the depth
+/// observer, DOB and v̄_c updates; returns ν_k.
+#[inline(always)]
+fn proposed_tick(
+    cfg: &FusedConfig,
+    obs: &ObsParams,
+    st: &mut LoopState,
+    sc: &mut Scratch,
+    f: &Vector2<f64>,
+    k: usize,
+) -> Vector6<f64> {
+    let (l, dt, h) = (cfg.focal_px, cfg.dt, cfg.h);
+    let e = -f;
+    // 2. Ẑ_k; 3. DOB output.
+    let z = 1.0 / st.x.z;
+    let r = f - st.w;
+    let vperp = -(translational_pinv(f, z, l).unwrap() * (h * r));
+    // 4. FOE: de-rotate, low-pass, homogeneous LS, guards, μ.
+    let n = ray(f, l);
+    if k >= 1 {
+        foe_step(cfg, st, sc, f, (&vperp, &n), k);
+    }
+    let vp = vperp + st.mu * n;
+    // 5. the law.
+    let nu = ibvs_command(f, &e, z, l, &Vector2::new(cfg.gain, cfg.gain), &vp).unwrap();
+    // 6. depth observer; 7. DOB and v̄_c.
+    let u = [
+        nu[0] - vp.x,
+        nu[1] - vp.y,
+        nu[2] - vp.z,
+        nu[3],
+        nu[4],
+        nu[5],
+    ];
+    let (mut x1, _) = observer_step(&st.x, f, &u, obs, dt);
+    x1.z = x1.z.clamp(1.0 / 20.0, 1.0 / 0.05);
+    st.x = x1;
+    st.w += dt * (interaction_matrix(f, z, l) * nu + h * r);
+    st.vbar += h * dt * (Vector3::new(nu[0], nu[1], nu[2]) - st.vbar);
+    nu
+}
+
+/// Step 8: apply ν_k for dt (camera pose by the SE(3) exponential; both rapier bodies moved to
+/// the poses of t + dt).
+#[inline(always)]
+fn apply(cfg: &FusedConfig, st: &mut LoopState, plant: &mut Plant, nu: &Vector6<f64>, t: f64) {
+    let dt = cfg.dt;
+    let to_r = servoflow_plant::kinematic_plant::to_rapier;
+    let nu6 = Vector6::from_column_slice(nu.as_slice());
+    st.camera = st.camera.compose(&exp_twist(
+        &Vector3::new(nu6[0], nu6[1], nu6[2]),
+        &Vector3::new(nu6[3], nu6[4], nu6[5]),
+        dt,
+    ));
+    st.w_prev = Vector3::new(nu6[3], nu6[4], nu6[5]);
+    let (target_next, _) = cfg.trajectory.at(t + dt);
+    plant.world.bodies[plant.cam].set_position(to_r(&st.camera), false);
+    plant.world.bodies[plant.tgt].set_position(
+        to_r(&Pose {
+            rotation: nalgebra::UnitQuaternion::identity(),
+            translation: target_next,
+        }),
+        false,
+    );
+}
+
 /// Runs the scheme for `cfg.ticks` ticks into `out` (which it clears and fills without reallocating
 /// when its capacity suffices).
 pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
     let l = cfg.focal_px;
-    let dt = cfg.dt;
-    let h = cfg.h;
     let obs = ObsParams {
         focal_px: l,
         k1: cfg.k[0],
@@ -92,123 +297,32 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         mode: servoflow_ibvs::depth_observer::Mode::APriori,
         points: vec![vec![0.0; 3]],
     };
-    let n_side = cfg.patch.1;
-    let offsets: Vec<Vector3<f64>> = (0..n_side * n_side)
-        .map(|i| {
-            let s = |k: usize| {
-                if n_side > 1 {
-                    cfg.patch.0 * (k as f64 / (n_side - 1) as f64 - 0.5)
-                } else {
-                    0.0
-                }
-            };
-            Vector3::new(s(i % n_side), s(i / n_side), 0.0)
-        })
-        .collect();
-    let np = offsets.len();
-    let mut prev = vec![[0.0f64; 2]; np];
-    let mut cur = vec![[0.0f64; 2]; np];
-    let mut dbar = vec![[0.0f64; 2]; np];
-    let mut pts = vec![[0.0f64; 2]; np];
-    let mut norms = vec![0.0f64; np];
-    // rapier world with the two kinematic bodies, poses pushed each tick (as `physics = "pose_update"`).
-    let mut world = PhysicsWorld::new();
-    let (cam_h, _) = world.insert(
-        RigidBodyBuilder::kinematic_position_based(),
-        ColliderBuilder::ball(0.03).sensor(true),
-    );
-    let (tgt_h, _) = world.insert(
-        RigidBodyBuilder::kinematic_position_based(),
-        ColliderBuilder::cuboid(0.1, 0.1, 0.002).sensor(true),
-    );
-    let to_r = servoflow_plant::kinematic_plant::to_rapier;
-
-    let mut camera = Pose::identity();
-    let mut x = Vector3::new(0.0, 0.0, 1.0 / cfg.depth_guess);
-    let mut w = Vector2::zeros();
-    let mut vbar = Vector3::zeros();
-    let mut w_prev = Vector3::zeros();
-    let mut mu = 0.0;
+    let mut sc = Scratch::new(cfg);
+    let mut plant = Plant::new();
+    let mut st = LoopState {
+        camera: Pose::identity(),
+        x: Vector3::new(0.0, 0.0, 1.0 / cfg.depth_guess),
+        w: Vector2::zeros(),
+        vbar: Vector3::zeros(),
+        w_prev: Vector3::zeros(),
+        mu: 0.0,
+    };
     out.error_norm.clear();
     out.depth_estimate.clear();
     out.twist.clear();
     for k in 0..cfg.ticks {
-        let t = k as f64 * dt;
+        let t = k as f64 * cfg.dt;
         // 1. measure f_k and the patch.
-        let (p_world, _) = cfg.trajectory.at(t);
-        let (rt, pcam) = camera.inverse_matrix();
-        let pc = rt * (p_world - pcam);
-        let f = Vector2::new(l * pc.x / pc.z, l * pc.y / pc.z);
-        for (i, o) in offsets.iter().enumerate() {
-            let q = rt * (p_world + o - pcam);
-            cur[i] = [l * q.x / q.z, l * q.y / q.z];
-        }
+        let f = measure(cfg, &st.camera, t, &mut sc);
         if k == 0 {
-            x.x = f.x;
-            x.y = f.y;
-            w = f;
+            st.x.x = f.x;
+            st.x.y = f.y;
+            st.w = f;
         }
         let e = -f;
         let nu = if cfg.proposed {
-            // 2. Ẑ_k; 3. DOB output.
-            let z = 1.0 / x.z;
-            let r = f - w;
-            let vperp = -(translational_pinv(&f, z, l).unwrap() * (h * r));
-            // 4. FOE: de-rotate, low-pass, homogeneous LS, guards, μ.
-            let n = ray(&f, l);
-            if k >= 1 {
-                for i in 0..np {
-                    let pbar = Vector2::new(
-                        0.5 * (cur[i][0] + prev[i][0]),
-                        0.5 * (cur[i][1] + prev[i][1]),
-                    );
-                    let rot = rotational_jacobian(&pbar, l) * w_prev * dt;
-                    let d = [
-                        cur[i][0] - prev[i][0] - rot.x,
-                        cur[i][1] - prev[i][1] - rot.y,
-                    ];
-                    dbar[i] = if k == 1 {
-                        d
-                    } else {
-                        [
-                            dbar[i][0] + h * dt * (d[0] - dbar[i][0]),
-                            dbar[i][1] + h * dt * (d[1] - dbar[i][1]),
-                        ]
-                    };
-                    pts[i] = [pbar.x, pbar.y];
-                    norms[i] = dbar[i][0].powi(2) + dbar[i][1].powi(2);
-                }
-                let inside = f.x.abs() <= 290.0 && f.y.abs() <= 210.0;
-                norms.select_nth_unstable_by(np / 2, |a, b| a.total_cmp(b));
-                if inside && np >= 6 && norms[np / 2] >= 1e-12 {
-                    if let Some((q, ratio)) = homogeneous_ls(&pts, &dbar, l) {
-                        if ratio <= 0.3 {
-                            if let Some(m) =
-                                mu_from_direction(&(vperp - vbar), &n, &q, 2f64.to_radians().sin())
-                            {
-                                mu = m.clamp(-0.5, 0.5);
-                            }
-                        }
-                    }
-                }
-            }
-            let vp = vperp + mu * n;
-            // 5. the law.
-            let nu = ibvs_command(&f, &e, z, l, &Vector2::new(cfg.gain, cfg.gain), &vp).unwrap();
-            // 6. depth observer; 7. DOB and v̄_c.
-            let u = [
-                nu[0] - vp.x,
-                nu[1] - vp.y,
-                nu[2] - vp.z,
-                nu[3],
-                nu[4],
-                nu[5],
-            ];
-            let (mut x1, _) = observer_step(&x, &f, &u, &obs, dt);
-            x1.z = x1.z.clamp(1.0 / 20.0, 1.0 / 0.05);
-            x = x1;
-            w += dt * (interaction_matrix(&f, z, l) * nu + h * r);
-            vbar += h * dt * (Vector3::new(nu[0], nu[1], nu[2]) - vbar);
+            let z = 1.0 / st.x.z;
+            let nu = proposed_tick(cfg, &obs, &mut st, &mut sc, &f, k);
             out.depth_estimate.push(z);
             nu
         } else {
@@ -226,22 +340,7 @@ pub fn run(cfg: &FusedConfig, out: &mut FusedTrace) {
         out.error_norm.push(e.norm());
         out.twist.push([nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]]);
         // 8. apply ν_k for dt.
-        let nu6 = Vector6::from_column_slice(nu.as_slice());
-        camera = camera.compose(&exp_twist(
-            &Vector3::new(nu6[0], nu6[1], nu6[2]),
-            &Vector3::new(nu6[3], nu6[4], nu6[5]),
-            dt,
-        ));
-        w_prev = Vector3::new(nu6[3], nu6[4], nu6[5]);
-        let (target_next, _) = cfg.trajectory.at(t + dt);
-        world.bodies[cam_h].set_position(to_r(&camera), false);
-        world.bodies[tgt_h].set_position(
-            to_r(&Pose {
-                rotation: nalgebra::UnitQuaternion::identity(),
-                translation: target_next,
-            }),
-            false,
-        );
-        std::mem::swap(&mut prev, &mut cur);
+        apply(cfg, &mut st, &mut plant, &nu, t);
+        std::mem::swap(&mut sc.prev, &mut sc.cur);
     }
 }
