@@ -107,6 +107,7 @@ pub(super) struct State {
 /// and NaN for ±inf or NaN, and a NaN survives the sum, so one subtraction and one addition per
 /// element, no branch.
 #[inline]
+#[allow(clippy::eq_op)] // x − x is the point: NaN exactly for a non-finite x
 fn all_finite(sigs: &[Signal]) -> bool {
     let mut acc = 0.0f64;
     for sig in sigs {
@@ -371,5 +372,23 @@ impl State {
                 .map(|b| Vec::with_capacity(ticks / self.periods[b] as usize + 1))
                 .collect(),
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+    use crate::signal::Signal;
+
+    #[test]
+    fn the_scan_flags_exactly_the_non_finite_values() {
+        let v = |x: &[f64]| Signal::Vector(x.to_vec());
+        let extremes = [f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -0.0, 0.0];
+        assert!(all_finite(&[v(&extremes), v(&[]), v(&[1.0, -2.0])]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            assert!(!all_finite(&[v(&[1.0]), v(&[0.0, bad, 3.0])]), "{bad}");
+        }
+        // Non-vector signals are not scanned.
+        assert!(all_finite(&[Signal::default()]));
     }
 }
