@@ -254,14 +254,15 @@ impl IdealCamera {
             };
             fr.feature[2 * i..2 * i + 2].copy_from_slice(&f);
         }
-        for (i, o) in self.offsets.iter().enumerate() {
+        let slots = fr.patch.iter_mut().zip(fr.patch_ok.iter_mut());
+        for (o, (patch, patch_ok)) in self.offsets.iter().zip(slots) {
             let (mut q, ok) = project(&self.p, cam, &(target.translation + target_r * o));
             if self.p.patch_noise_px > 0.0 {
                 q[0] += self.patch_noise.sample(&mut self.rng);
                 q[1] += self.patch_noise.sample(&mut self.rng);
             }
-            fr.patch[i] = q;
-            fr.patch_ok[i] = ok;
+            *patch = q;
+            *patch_ok = ok;
         }
     }
 }
@@ -355,14 +356,24 @@ impl Block for IdealCamera {
             flow.len = n;
             let have_prev = tick.k > 0 && prev.is_some();
             flow.interval = if have_prev { tick.dt } else { 0.0 };
-            for i in 0..n {
-                flow.cur[i] = fr.patch[i];
-                let pv = prev
-                    .map(|p| (p.patch[i], p.patch_ok[i]))
-                    .unwrap_or(([0.0; 2], false));
-                flow.prev[i] = pv.0;
-                flow.valid[i] = have_prev && pv.1 && fr.patch_ok[i];
-                flow.ids[i] = i as u64;
+            // Every slice taken once (one bounds check each, none per point).
+            flow.cur[..n].copy_from_slice(&fr.patch[..n]);
+            for (i, id) in flow.ids[..n].iter_mut().enumerate() {
+                *id = i as u64;
+            }
+            let (prev_pts, valid) = (&mut flow.prev[..n], &mut flow.valid[..n]);
+            match prev {
+                Some(p) => {
+                    prev_pts.copy_from_slice(&p.patch[..n]);
+                    let oks = p.patch_ok[..n].iter().zip(&fr.patch_ok[..n]);
+                    for (v, (&was, &is)) in valid.iter_mut().zip(oks) {
+                        *v = have_prev && was && is;
+                    }
+                }
+                None => {
+                    prev_pts.fill([0.0; 2]);
+                    valid.fill(false);
+                }
             }
         }
     }
