@@ -520,16 +520,22 @@ impl Block for VelocityFusion {
     }
     fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
         let nu = inp.vector(self.io.twist);
-        let flow = Some(inp.flow(self.io.flow));
-        for i in 0..self.pending_len {
-            if self.dnew_ok[i] {
-                self.dbar[i] = self.dnew[i];
-                self.dbar_ok[i] = true;
-                if let Some(fl) = flow {
-                    self.dbar_id[i] = fl.ids[i];
-                }
-            } else if flow.map(|fl| i < fl.len && !fl.valid[i]).unwrap_or(false) {
-                self.dbar_ok[i] = false;
+        let fl = inp.flow(self.io.flow);
+        let n = self.pending_len;
+        // Every slice taken once: one bounds check each instead of one per track and access.
+        let (dnew, dnew_ok) = (&self.dnew[..n], &self.dnew_ok[..n]);
+        let (dbar, dbar_ok, dbar_id) = (
+            &mut self.dbar[..n],
+            &mut self.dbar_ok[..n],
+            &mut self.dbar_id[..n],
+        );
+        for i in 0..n {
+            if dnew_ok[i] {
+                dbar[i] = dnew[i];
+                dbar_ok[i] = true;
+                dbar_id[i] = fl.ids[i];
+            } else if i < fl.len && !fl.valid[i] {
+                dbar_ok[i] = false;
             }
         }
         self.mu = self.mu_new;
