@@ -86,6 +86,8 @@ pub(super) struct State {
     pub periods: Vec<u64>,
     /// Time of the current tick, t_k = k·dt (s).
     pub t: f64,
+    /// The tick as a block of the base period sees it (shared by every period-1 block).
+    pub tick: Tick,
     /// Blocks with a non-trivial `update`, in file order.
     pub updating: Vec<usize>,
     pub dt: f64,
@@ -101,25 +103,32 @@ pub(super) struct State {
     pub profile: Option<Profile>,
 }
 
-/// Whether every element of every vector signal in `sigs` is finite (accumulated without a
-/// branch per element).
+/// Whether every element of every vector signal in `sigs` is finite: x − x is +0 for a finite x
+/// and NaN for ±inf or NaN, and a NaN survives the sum, so one subtraction and one addition per
+/// element, no branch.
 #[inline]
+#[allow(clippy::eq_op)] // x − x is the point: NaN exactly for a non-finite x
 fn all_finite(sigs: &[Signal]) -> bool {
-    let mut finite = true;
+    let mut acc = 0.0f64;
     for sig in sigs {
         if let Signal::Vector(v) = sig {
-            for x in v {
-                finite &= x.is_finite();
+            for &x in v {
+                acc += x - x;
             }
         }
     }
-    finite
+    acc == 0.0
 }
 
 impl State {
     /// Points each delayed wire's reader at this tick's ring slot; sets t_k.
     pub fn begin_tick(&mut self) {
         self.t = self.k as f64 * self.dt;
+        self.tick = Tick {
+            k: self.k,
+            t: self.t,
+            dt: self.dt,
+        };
         for d in &self.delays {
             let (b, i) = d.reader;
             self.slots[b].srcs[i] = d.base + (self.k % d.len) as usize;
@@ -135,13 +144,30 @@ impl State {
     /// Calls block `b`'s `output` if it runs this tick.
     #[inline]
     pub fn output_if_active(&mut self, b: usize) {
-        if !self.active(b) {
+        if self.profile.is_some() {
+            if self.active(b) {
+                self.output_profiled(b);
+            }
             return;
         }
-        if self.profile.is_some() {
-            return self.output_profiled(b);
+        self.output_unprofiled(b)
+    }
+
+    /// Calls block `b`'s `output` if it runs this tick (profiling off: the caller checked).
+    #[inline(always)]
+    pub fn output_unprofiled(&mut self, b: usize) {
+        let slot = &mut self.slots[b];
+        if slot.period == 1 {
+            return Self::call_output(slot, &mut self.signals, &mut self.event_flags, &self.tick);
         }
-        self.output_inner(b)
+        if self.k.is_multiple_of(slot.period) {
+            let tick = Tick {
+                k: self.k,
+                t: self.t,
+                dt: slot.dt,
+            };
+            Self::call_output(slot, &mut self.signals, &mut self.event_flags, &tick);
+        }
     }
 
     #[inline(never)]
@@ -161,8 +187,15 @@ impl State {
             t: self.t,
             dt: slot.dt,
         };
+        Self::call_output(slot, &mut self.signals, &mut self.event_flags, &tick);
+    }
+
+    /// One `output` call: the storage split around the block's outputs, the call, the
+    /// non-finite scan and the block's same-block wires.
+    #[inline(always)]
+    fn call_output(slot: &mut Slot, signals: &mut [Signal], event_flags: &mut [bool], tick: &Tick) {
         let (start, end) = (slot.start, slot.end);
-        let (lo, rest) = self.signals.split_at_mut(start);
+        let (lo, rest) = signals.split_at_mut(start);
         let (mine, hi) = rest.split_at_mut(end - start);
         let view = View {
             lo,
@@ -171,9 +204,9 @@ impl State {
             srcs: &slot.srcs,
             connected: &slot.connected,
         };
-        let flags = &mut self.event_flags[slot.e0..slot.e1];
+        let flags = &mut event_flags[slot.e0..slot.e1];
         slot.block.output(
-            &tick,
+            tick,
             &view,
             &mut Outputs::new(mine),
             &mut Events::new(flags),
@@ -189,33 +222,49 @@ impl State {
 
     /// Runs `update` of every block that has one and is active this tick.
     pub fn update_phase(&mut self) {
-        for i in 0..self.updating.len() {
-            let b = self.updating[i];
-            if self.active(b) {
-                self.update(b);
+        if self.profile.is_some() {
+            for i in 0..self.updating.len() {
+                let b = self.updating[i];
+                if self.active(b) {
+                    self.update_profiled(b);
+                }
+            }
+            return;
+        }
+        for &b in self.updating.iter() {
+            let slot = &mut self.slots[b];
+            if slot.period == 1 {
+                Self::call_update(slot, &self.signals, &mut self.event_flags, &self.tick);
+            } else if self.k.is_multiple_of(slot.period) {
+                let tick = Tick {
+                    k: self.k,
+                    t: self.t,
+                    dt: slot.dt,
+                };
+                Self::call_update(slot, &self.signals, &mut self.event_flags, &tick);
             }
         }
     }
 
-    fn update(&mut self, b: usize) {
-        if self.profile.is_none() {
-            return self.update_inner(b);
-        }
+    #[inline(never)]
+    fn update_profiled(&mut self, b: usize) {
         let t0 = std::time::Instant::now();
-        self.update_inner(b);
-        if let Some(p) = self.profile.as_mut() {
-            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
-        }
-    }
-
-    fn update_inner(&mut self, b: usize) {
         let slot = &mut self.slots[b];
         let tick = Tick {
             k: self.k,
             t: self.t,
             dt: slot.dt,
         };
-        let (lo, rest) = self.signals.split_at(slot.start);
+        Self::call_update(slot, &self.signals, &mut self.event_flags, &tick);
+        if let Some(p) = self.profile.as_mut() {
+            p.this_tick[b] += t0.elapsed().as_nanos() as u64;
+        }
+    }
+
+    /// One `update` call: the view of the storage around the block's outputs, the call.
+    #[inline(always)]
+    fn call_update(slot: &mut Slot, signals: &[Signal], event_flags: &mut [bool], tick: &Tick) {
+        let (lo, rest) = signals.split_at(slot.start);
         let view = View {
             lo,
             hi: &rest[slot.end - slot.start..],
@@ -224,9 +273,9 @@ impl State {
             connected: &slot.connected,
         };
         slot.block.update(
-            &tick,
+            tick,
             &view,
-            &mut Events::new(&mut self.event_flags[slot.e0..slot.e1]),
+            &mut Events::new(&mut event_flags[slot.e0..slot.e1]),
         );
     }
 
@@ -323,5 +372,23 @@ impl State {
                 .map(|b| Vec::with_capacity(ticks / self.periods[b] as usize + 1))
                 .collect(),
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::all_finite;
+    use crate::signal::Signal;
+
+    #[test]
+    fn the_scan_flags_exactly_the_non_finite_values() {
+        let v = |x: &[f64]| Signal::Vector(x.to_vec());
+        let extremes = [f64::MAX, f64::MIN, f64::MIN_POSITIVE, 5e-324, -0.0, 0.0];
+        assert!(all_finite(&[v(&extremes), v(&[]), v(&[1.0, -2.0])]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            assert!(!all_finite(&[v(&[1.0]), v(&[0.0, bad, 3.0])]), "{bad}");
+        }
+        // Non-vector signals are not scanned.
+        assert!(all_finite(&[Signal::default()]));
     }
 }
