@@ -17,24 +17,7 @@ const FN_LINES: usize = 100;
 const FILE_LINES: usize = 650;
 
 /// Functions allowed over [`FN_LINES`]: (file, function, reason).
-const LONG_FNS: &[(&str, &str, &str)] = &[
-    (
-        "crates/servoflow-ibvs/src/velocity_fusion.rs",
-        "estimate_mu",
-        "hot path, being split by the performance work (issue 11 item 5) under instruction counts",
-    ),
-    (
-        "src/fused.rs",
-        "run",
-        "the hand-fused baseline loop of `framework_overhead_ratio`: split only with callgrind \
-         checking its instruction count (issue 11 item 5)",
-    ),
-    (
-        "src/bench.rs",
-        "measure",
-        "owned by the performance work (issue 11 item 5), split with it",
-    ),
-];
+const LONG_FNS: &[(&str, &str, &str)] = &[];
 
 /// Files allowed over [`FILE_LINES`]: (file, reason).
 const LONG_FILES: &[(&str, &str)] = &[
