@@ -9,6 +9,7 @@ mod foe_fns;
 mod ibvs_law;
 mod interaction;
 mod metrics;
+mod target_geometry;
 mod velocity_fusion;
 
 /// Every block type of the crate is registered and passes the test kit's contract checks
