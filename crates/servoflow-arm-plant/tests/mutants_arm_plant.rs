@@ -734,3 +734,38 @@ fn registered_under_its_names() {
         assert!(reg.get(name).is_some(), "{name} not registered");
     }
 }
+
+#[test]
+fn contacts_are_those_of_the_poses_the_tick_outputs() {
+    // The target card crosses the camera along the optical axis at 10 m/s: at t = 0.03 s (tick 3)
+    // its origin is on the camera centre; 0.1 m (one sample) before or after, the ball (0.03 m)
+    // and the card (0.004 m thick) are apart. `update` of tick k moves the bodies towards their
+    // poses at t_{k+1} with a rapier step, whose contact detection runs on the poses it starts
+    // from: those of t_k (placed by the previous update, or by `allocate` for tick 0), the poses
+    // the block outputs at tick k. So the first contact is the event of tick 3 (later ones are
+    // the card behind the camera, among the links).
+    let q0 = Drive::new(Params::default()).q_after_output([0.0; 6]);
+    let f_m_c = viper().fmc(&q0);
+    let z_c = f_m_c.rotation * Vector3::z();
+    let start = f_m_c.translation.vector + 0.3 * z_c;
+    // The card faces the camera: its normal (target z) along the optical axis.
+    let r = f_m_c.rotation.scaled_axis();
+    let mut d = Drive::new(Params {
+        initial_joints: q0.as_slice().to_vec(),
+        base_to_target: [start.x, start.y, start.z, r.x, r.y, r.z],
+        target_velocity: [-10.0 * z_c.x, -10.0 * z_c.y, -10.0 * z_c.z],
+        target_half_size: 0.05,
+        physics: Physics::Step,
+        ..Params::default()
+    });
+    let mut contact = Vec::new();
+    for _ in 0..8 {
+        d.output([0.0; 6]);
+        contact.push(d.update().contains(&"link_target_contact"));
+    }
+    assert_eq!(
+        contact[..4],
+        [false, false, false, true],
+        "contact per tick"
+    );
+}
