@@ -9,7 +9,14 @@
 #   MUTANTS_JOBS     parallel jobs (default 1: the machine is shared)
 #   MUTANTS_TIMEOUT  seconds per test run of one mutant (default 60)
 #   MUTANTS_OUT      output folder (default target/mutants/CRATE); mutants.out/ lands inside it
-#   MUTANTS_EXTRA    extra cargo-mutants arguments (e.g. "--shard 0/4")
+#   MUTANTS_EXTRA    extra cargo-mutants arguments (e.g. "--shard 0/4 --sharding round-robin")
+#   MUTANTS_TESTS    the cargo test target arguments (default "--lib --tests"; e.g. "--lib --test
+#                    behaviour": fewer test binaries to build per mutant, a lower bound of the score)
+#   MUTANTS_IN_PLACE=1  mutate this tree in place (cargo-mutants --in-place) and build in
+#                    $CARGO_TARGET_DIR, so no copy of the tree and no cold baseline build: run it
+#                    in a worktree used only for this (`git worktree add --detach DIR BRANCH`), with
+#                    its own target dir, and never edit that tree while it runs (each mutant is
+#                    written into the source files and restored after). --jobs does not apply.
 set -euo pipefail
 if [ $# -lt 2 ]; then
     echo "usage: $0 CRATE FILE [FILE...]" >&2
@@ -27,15 +34,24 @@ for f in "$@"; do
 done
 out=${MUTANTS_OUT:-target/mutants/$crate}
 mkdir -p "$out"
-# cargo-mutants builds in its own copy of the tree: a shared CARGO_TARGET_DIR would make every
-# mutant rebuild over the others' artefacts.
-unset CARGO_TARGET_DIR
+if [ "${MUTANTS_IN_PLACE:-0}" = 1 ]; then
+    if [ -n "$(git status --porcelain --untracked-files=no)" ]; then
+        echo "$0: MUTANTS_IN_PLACE needs a clean tree (mutants are written into it)" >&2
+        exit 2
+    fi
+    mode=(--in-place)
+else
+    # cargo-mutants builds in its own copy of the tree: a shared CARGO_TARGET_DIR would make
+    # every mutant rebuild over the others' artefacts.
+    unset CARGO_TARGET_DIR
+    mode=(--jobs "${MUTANTS_JOBS:-1}")
+fi
 start=$(date +%s)
 set +e
 # shellcheck disable=SC2086
-cargo mutants -p "$crate" "${files[@]}" --jobs "${MUTANTS_JOBS:-1}" \
-    --timeout "${MUTANTS_TIMEOUT:-60}" --build-timeout 600 --output "$out" \
-    ${MUTANTS_EXTRA:-} -- --lib --tests
+cargo mutants -p "$crate" "${files[@]}" "${mode[@]}" \
+    --timeout "${MUTANTS_TIMEOUT:-60}" --build-timeout 900 --output "$out" \
+    ${MUTANTS_EXTRA:-} -- ${MUTANTS_TESTS:---lib --tests}
 rc=$?
 set -e
 echo "cargo-mutants exit $rc after $(($(date +%s) - start)) s; results in $out/mutants.out/"
