@@ -395,12 +395,12 @@ fn singularity_event_below_manipulability_min_only() {
 /// of the fixed distances between consecutive joint origins, the flange and the camera (m).
 fn reach_and_distance(arm: &Arm, b2t: &[f64; 6]) -> (f64, f64) {
     let j = &arm.chain.joints;
-    let reach: f64 = j[1..]
+    let mut reach: f64 = j[1..]
         .iter()
         .map(|x| x.origin.translation.vector.norm())
-        .sum::<f64>()
-        + arm.chain.tool.translation.vector.norm()
-        + arm.e_m_c.translation.vector.norm();
+        .sum();
+    // Summed in this order, the block's threshold and this one are the same f64.
+    reach += arm.chain.tool.translation.vector.norm() + arm.e_m_c.translation.vector.norm();
     let shoulder = (arm.chain.base * j[0].origin).translation.vector;
     let dist = (Vector3::new(b2t[0], b2t[1], b2t[2]) - shoulder).norm();
     (reach, dist)
@@ -443,7 +443,25 @@ fn target_out_of_reach_beyond_reach_plus_standoff() {
         ..Params::default()
     };
     let margin = dist - reach;
-    for (standoff, raised) in [(0.0, true), (margin - 1e-9, true), (margin + 1e-9, false)] {
+    // A standoff that puts the threshold exactly on the distance: not out of reach (`>`).
+    let mut exact = margin;
+    for _ in 0..64 {
+        if reach + exact == dist {
+            break;
+        }
+        exact = if reach + exact < dist {
+            f64::from_bits(exact.to_bits() + 1)
+        } else {
+            f64::from_bits(exact.to_bits() - 1)
+        };
+    }
+    assert_eq!(reach + exact, dist);
+    for (standoff, raised) in [
+        (0.0, true),
+        (margin - 1e-9, true),
+        (exact, false),
+        (margin + 1e-9, false),
+    ] {
         let mut d = Drive::new(mk(standoff));
         let ev = d.output([0.0; 6]);
         assert_eq!(
