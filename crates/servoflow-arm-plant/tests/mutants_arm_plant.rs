@@ -787,3 +787,46 @@ fn contacts_are_those_of_the_poses_the_tick_outputs() {
         "contact per tick"
     );
 }
+
+#[test]
+fn the_last_link_is_a_capsule_to_the_flange() {
+    // A 1 cm card halfway between joint 6's origin (the wrist centre) and the flange, 90 mm from
+    // each: only the last link's capsule (radius 40 mm, wrist centre to flange) touches it; the
+    // camera ball (30 mm, 46 mm off the flange axis) and the forearm (beyond the wrist centre)
+    // do not.
+    let q0 = Drive::new(Params::default()).q_after_output([0.0; 6]);
+    let arm = viper();
+    let flange = arm.fme(&q0).translation.vector;
+    let mut m = arm.chain.base;
+    for (j, qi) in arm.chain.joints.iter().zip(q0.iter()) {
+        m = m * j.origin * UnitQuaternion::from_axis_angle(&j.axis, *qi);
+    }
+    let wrist = m.translation.vector;
+    let mid = 0.5 * (wrist + flange);
+    assert!(
+        (flange - wrist).norm() > 0.15,
+        "last link {} m",
+        (flange - wrist).norm()
+    );
+    let cam = arm.fmc(&q0).translation.vector;
+    assert!(
+        (cam - mid).norm() > 0.03 + 0.02,
+        "camera {} m away",
+        (cam - mid).norm()
+    );
+    for (at, want) in [(mid, true), (mid + Vector3::new(0.0, 0.0, 0.5), false)] {
+        let mut d = Drive::new(Params {
+            initial_joints: q0.as_slice().to_vec(),
+            base_to_target: [at.x, at.y, at.z, 0.0, 0.0, 0.0],
+            target_half_size: 0.005,
+            physics: Physics::Step,
+            ..Params::default()
+        });
+        let mut seen = Vec::new();
+        for _ in 0..3 {
+            d.output([0.0; 6]);
+            seen.push(d.update().contains(&"link_target_contact"));
+        }
+        assert_eq!(seen, [want; 3], "card at {at:?} (want {want})");
+    }
+}
