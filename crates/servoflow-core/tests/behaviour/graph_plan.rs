@@ -136,3 +136,87 @@ fn an_undeclared_loop_lists_its_cycle_and_the_three_ways_out() {
     let s = ran(&text.replace("to = \"w.b\"\n", "to = \"w.b\"\ndelay = 1\n"));
     assert_eq!(s.columns().len(), 4);
 }
+
+/// A loop `one → s.a`, `s.out → g1 → … → g{n} → s.b` of n + 1 wires, with `extra` appended.
+fn long_loop(n: usize, extra: &str) -> String {
+    let mut body = String::from(
+        "[blocks.one]\ntype = \"constant\"\nvalue = 1.0\n[blocks.s]\ntype = \"sum\"\n",
+    );
+    for i in 1..=n {
+        body.push_str(&format!("[blocks.g{i}]\ntype = \"gain\"\nk = 0.5\n"));
+    }
+    body.push_str(
+        "[[wire]]\nfrom = \"one.out\"\nto = \"s.a\"\n[[wire]]\nfrom = \"s.out\"\nto = \"g1.in\"\n",
+    );
+    for i in 2..=n {
+        body.push_str(&format!(
+            "[[wire]]\nfrom = \"g{}.out\"\nto = \"g{i}.in\"\n",
+            i - 1
+        ));
+    }
+    body.push_str(&format!(
+        "[[wire]]\nfrom = \"g{n}.out\"\nto = \"s.b\"\n{extra}"
+    ));
+    pipeline(1.0, 1.0, &body)
+}
+
+#[test]
+fn a_delay_naming_no_wire_lists_the_first_twelve_of_the_loop_wires() {
+    for (n, listed, more) in [(11, 12, None), (14, 12, Some(3))] {
+        let names: Vec<String> = std::iter::once("\"s\"".to_string())
+            .chain((1..=n).map(|i| format!("\"g{i}\"")))
+            .collect();
+        let spec = format!(
+            "[[loop]]\nblocks = [{}]\npolicy = \"delay\"\nwire = \"g1.out -> s.b\"\nname = \"x\"\n",
+            names.join(", ")
+        );
+        let e = messages(&long_loop(n, &spec));
+        has(&e, "loop `x`: there is no wire `g1.out -> s.b` to delay; set wire to one of the loop's wires: ");
+        let m = e.iter().find(|m| m.contains("loop `x`")).unwrap();
+        let list = m.split("loop's wires: ").nth(1).unwrap();
+        assert_eq!(list.matches(" (line ").count(), listed, "{n} wires: {list}");
+        match more {
+            Some(k) => assert!(list.ends_with(&format!(", and {k} more")), "{list}"),
+            None => assert!(!list.contains("more"), "{list}"),
+        }
+    }
+}
+
+#[test]
+fn an_undeclared_loop_that_is_no_simple_cycle_reports_its_shortest_cycle() {
+    // Two cycles through s, g and t: s → g → t → s (3 wires) and s → g → h1 … h8 → t → s
+    // (11 wires); the h blocks come first in the file. The shortest is reported, whatever node
+    // the search starts from.
+    let mut body = String::new();
+    for i in 1..=8 {
+        body.push_str(&format!("[blocks.h{i}]\ntype = \"gain\"\nk = 0.5\n"));
+    }
+    body.push_str(
+        "[blocks.one]\ntype = \"constant\"\nvalue = 1.0\n[blocks.s]\ntype = \"sum\"\n\
+         [blocks.g]\ntype = \"gain\"\nk = 0.5\n[blocks.t]\ntype = \"sum\"\n",
+    );
+    let mut wire = |from: &str, to: &str| {
+        body.push_str(&format!("[[wire]]\nfrom = \"{from}\"\nto = \"{to}\"\n"));
+    };
+    wire("h8.out", "t.b");
+    for i in (2..=8).rev() {
+        wire(&format!("h{}.out", i - 1), &format!("h{i}.in"));
+    }
+    wire("g.out", "h1.in");
+    wire("one.out", "s.a");
+    wire("s.out", "g.in");
+    wire("g.out", "t.a");
+    wire("t.out", "s.b");
+    let e = messages(&pipeline(1.0, 1.0, &body));
+    assert_eq!(e.len(), 1, "{e:#?}");
+    let cycle = e[0]
+        .split(": ")
+        .nth(2)
+        .unwrap_or_else(|| panic!("{}", e[0]));
+    let cycle = cycle.split(". ").next().unwrap();
+    let wires: Vec<&str> = cycle.split(" ; ").collect();
+    assert_eq!(wires.len(), 3, "{cycle}");
+    for w in ["s.out -> g.in", "g.out -> t.a", "t.out -> s.b"] {
+        assert!(cycle.contains(w), "no {w} in {cycle}");
+    }
+}
