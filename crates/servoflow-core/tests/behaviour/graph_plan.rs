@@ -185,16 +185,16 @@ fn a_delay_naming_no_wire_lists_the_first_twelve_of_the_loop_wires() {
 #[test]
 fn an_undeclared_loop_that_is_no_simple_cycle_reports_its_shortest_cycle() {
     // Two cycles through s, g and t: s → g → t → s (3 wires) and s → g → h1 … h8 → t → s
-    // (11 wires); the h blocks come first in the file. The shortest is reported, whatever node
-    // the search starts from.
-    let mut body = String::new();
+    // (11 wires). The search starts from every port of the loop: the first one tried (the first
+    // the depth-first component search finishes, with t first in the file) is t.b, which is on
+    // the long cycle only; the shortest is reported all the same.
+    let mut body = String::from(
+        "[blocks.t]\ntype = \"sum\"\n[blocks.s]\ntype = \"sum\"\n[blocks.g]\ntype = \"gain\"\nk = 0.5\n",
+    );
     for i in 1..=8 {
         body.push_str(&format!("[blocks.h{i}]\ntype = \"gain\"\nk = 0.5\n"));
     }
-    body.push_str(
-        "[blocks.one]\ntype = \"constant\"\nvalue = 1.0\n[blocks.s]\ntype = \"sum\"\n\
-         [blocks.g]\ntype = \"gain\"\nk = 0.5\n[blocks.t]\ntype = \"sum\"\n",
-    );
+    body.push_str("[blocks.one]\ntype = \"constant\"\nvalue = 1.0\n");
     let mut wire = |from: &str, to: &str| {
         body.push_str(&format!("[[wire]]\nfrom = \"{from}\"\nto = \"{to}\"\n"));
     };
