@@ -10,6 +10,7 @@
 #   MUTANTS_TIMEOUT  seconds per test run of one mutant (default 60)
 #   MUTANTS_OUT      output folder (default target/mutants/CRATE); mutants.out/ lands inside it
 #   MUTANTS_EXTRA    extra cargo-mutants arguments (e.g. "--shard 0/4 --sharding round-robin")
+#   MUTANTS_EXCLUDE_RE  a regex of mutant names not to run (cargo-mutants --exclude-re)
 #   MUTANTS_TESTS    the cargo test target arguments (default "--lib --tests"; e.g. "--lib --test
 #                    behaviour": fewer test binaries to build per mutant, a lower bound of the score)
 #   MUTANTS_IN_PLACE=1  mutate this tree in place (cargo-mutants --in-place) and build in
@@ -45,6 +46,9 @@ else
     # every mutant rebuild over the others' artefacts.
     unset CARGO_TARGET_DIR
     mode=(--jobs "${MUTANTS_JOBS:-1}")
+fi
+if [ -n "${MUTANTS_EXCLUDE_RE:-}" ]; then
+    mode+=(--exclude-re "$MUTANTS_EXCLUDE_RE")
 fi
 start=$(date +%s)
 set +e
