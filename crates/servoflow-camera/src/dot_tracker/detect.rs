@@ -155,7 +155,7 @@ impl Detector {
         let y1 = ((cy + r).ceil() as i64).min(h - 1);
         // `(v as f64) < threshold` ⇔ `v < ⌈threshold⌉` for a grey level v: integer compares,
         // integer sums (the same result as the float test, vectorisable).
-        let t = self.threshold.ceil().clamp(0.0, 256.0) as u16;
+        let t = dark_below(self.threshold);
         let (mut n, mut sx, mut sy) = (0i64, 0i64, 0i64);
         if x1 < x0 {
             return None;
@@ -178,12 +178,12 @@ impl Detector {
 
     /// Coarse search (every second pixel and row) for dark pixels: their centroid and count.
     pub(super) fn search(&self, img: &Image) -> Option<([f64; 2], f64)> {
-        let thr = self.threshold as u8;
+        let thr = dark_below(self.threshold);
         let (mut n, mut sx, mut sy) = (0u64, 0u64, 0u64);
         for y in (0..self.h).step_by(2) {
             let row = &img.data[y * self.w..(y + 1) * self.w];
             for x in (0..self.w).step_by(2) {
-                if row[x] < thr {
+                if (row[x] as u16) < thr {
                     n += 1;
                     sx += x as u64;
                     sy += y as u64;
@@ -196,6 +196,12 @@ impl Detector {
         let c = [sx as f64 / n as f64, sy as f64 / n as f64];
         Some((c, (4 * n) as f64))
     }
+}
+
+/// `⌈threshold⌉` as an integer grey bound: `v < dark_below(t)` ⇔ `(v as f64) < t` for a grey
+/// level v (a fractional threshold is not truncated).
+fn dark_below(threshold: f64) -> u16 {
+    threshold.ceil().clamp(0.0, 256.0) as u16
 }
 
 /// Most blobs one full-image search keeps (the first ones in reading order).
@@ -227,9 +233,9 @@ impl BlobSearch {
     /// Finds the dark blobs: the samples of a 2-px grid darker than `threshold`, grouped into
     /// 8-connected components of the grid; each blob's centroid and area (4 px² per sample).
     pub(super) fn run(&mut self, img: &Image, w: usize, threshold: f64) {
-        let thr = threshold as u8;
+        let thr = dark_below(threshold);
         let (gw, gh) = (self.gw, self.gh);
-        let dark = |g: usize| img.data[(g / gw) * 2 * w + (g % gw) * 2] < thr;
+        let dark = |g: usize| (img.data[(g / gw) * 2 * w + (g % gw) * 2] as u16) < thr;
         self.seen.fill(false);
         self.blobs.clear();
         for g0 in 0..gw * gh {

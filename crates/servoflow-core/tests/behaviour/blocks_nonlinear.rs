@@ -169,6 +169,26 @@ fn relay_switches_at_its_thresholds_inclusive() {
 }
 
 #[test]
+fn relay_thresholds_set_where_it_switches_on_and_off() {
+    // on at x ≥ 2, off at x ≤ 1, else unchanged (starts off): by hand from the doc comment. With
+    // the default thresholds (0.5, −0.5) the first 1.5 would switch it on and 1.0 would not switch
+    // it off.
+    let p = "on_threshold = 2\noff_threshold = 1\non_value = 3\noff_value = -1";
+    let mut h = harness("relay", p, 0.1, 1);
+    assert_eq!(
+        run_scalar(&mut h, &[1.5, 2.0, 1.5, 1.0, 1.5, 1.999, 2.5, 0.5]),
+        [-1.0, 3.0, 3.0, -1.0, -1.0, -1.0, 3.0, -1.0]
+    );
+    // Negative thresholds: on at x ≥ −1, off at x ≤ −3.
+    let p = "on_threshold = -1\noff_threshold = -3";
+    let mut h = harness("relay", p, 0.1, 1);
+    assert_eq!(
+        run_scalar(&mut h, &[-2.0, -1.0, -2.9, -3.0, -1.5]),
+        [0.0, 1.0, 1.0, 0.0, 0.0]
+    );
+}
+
+#[test]
 fn switch_passes_a_from_the_threshold_on() {
     let mut h = harness("switch", "threshold = 2", 0.1, 2);
     let (a, b) = (vec![1.0, 2.0], vec![3.0, 4.0]);

@@ -1,0 +1,1 @@
+//! `optical_flow` options (below).
