@@ -34,7 +34,10 @@ fn frame(h: &mut Harness, img: &[u8], frame: u64, guess: &[f64]) -> (Vec<f64>, V
     common::set_image(h, 0, img, frame);
     h.inputs[1].as_vector_mut().copy_from_slice(guess);
     h.step();
-    (h.outputs[0].as_vector().to_vec(), h.outputs[1].as_vector().to_vec())
+    (
+        h.outputs[0].as_vector().to_vec(),
+        h.outputs[1].as_vector().to_vec(),
+    )
 }
 
 /// Image px → centred px for a `w` × `h` image.
@@ -46,7 +49,12 @@ fn assert_at(f: &[f64], want: &[[f64; 2]]) {
     assert_eq!(f.len(), 2 * want.len());
     for (i, w) in want.iter().enumerate() {
         let e = (f[2 * i] - w[0]).hypot(f[2 * i + 1] - w[1]);
-        assert!(e < 1e-9, "dot {i}: ({}, {}) vs {w:?}", f[2 * i], f[2 * i + 1]);
+        assert!(
+            e < 1e-9,
+            "dot {i}: ({}, {}) vs {w:?}",
+            f[2 * i],
+            f[2 * i + 1]
+        );
     }
 }
 
@@ -100,7 +108,10 @@ fn dots_and_initial_give_the_identities_in_the_order_of_initial() {
         assert_at(&f, &want);
     }
     // Without `initial`, two dots take the order of the `guess` input.
-    let mut t = tracker(Params { dots: 2, ..one(w, h) });
+    let mut t = tracker(Params {
+        dots: 2,
+        ..one(w, h)
+    });
     let g: Vec<f64> = [1, 0].iter().flat_map(|&i| centred(c[i], w, h)).collect();
     let (f, vis) = frame(&mut t, &img, 1, &g);
     assert_eq!(vis, [1.0, 1.0]);
@@ -274,11 +285,17 @@ fn noise_px_adds_zero_mean_noise_of_that_sigma_to_the_feature() {
             for (i, d) in dev.iter().enumerate() {
                 let (m, s) = mean_std(d);
                 if sigma == 0.0 {
-                    assert!(m.abs() < 1e-9 && s < 1e-9, "dots {dots}, coordinate {i}: {m} {s}");
+                    assert!(
+                        m.abs() < 1e-9 && s < 1e-9,
+                        "dots {dots}, coordinate {i}: {m} {s}"
+                    );
                 } else {
                     // 5 standard errors: σ/√n for the mean, σ/√(2n) for σ, n = 1500.
                     let n = frames as f64;
-                    assert!(m.abs() < 5.0 * sigma / n.sqrt(), "dots {dots}, {i}: mean {m}");
+                    assert!(
+                        m.abs() < 5.0 * sigma / n.sqrt(),
+                        "dots {dots}, {i}: mean {m}"
+                    );
                     assert!(
                         (s - sigma).abs() < 5.0 * sigma / (2.0 * n).sqrt(),
                         "dots {dots}, {i}: σ {s}"

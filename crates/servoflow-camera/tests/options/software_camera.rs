@@ -36,7 +36,9 @@ fn tick(h: &mut Harness, t: [f64; 3]) -> Shot {
     h.inputs[0]
         .as_vector_mut()
         .copy_from_slice(&pose([0.0; 3], [0.0; 3]));
-    h.inputs[1].as_vector_mut().copy_from_slice(&pose(t, [0.0; 3]));
+    h.inputs[1]
+        .as_vector_mut()
+        .copy_from_slice(&pose(t, [0.0; 3]));
     h.step();
     let img = common::image(&h.outputs[0]);
     Shot {
@@ -100,16 +102,16 @@ fn blur(img: &mut [f64], w: usize, passes: usize) {
         for r in 0..h {
             for c in 0..w {
                 let at = |cc: usize| src[r * w + cc];
-                img[r * w + c] = 0.25 * (at(c.saturating_sub(1)) + at((c + 1).min(w - 1)))
-                    + 0.5 * at(c);
+                img[r * w + c] =
+                    0.25 * (at(c.saturating_sub(1)) + at((c + 1).min(w - 1))) + 0.5 * at(c);
             }
         }
         let src = img.to_vec();
         for r in 0..h {
             for c in 0..w {
                 let at = |rr: usize| src[rr * w + c];
-                img[r * w + c] = 0.25 * (at(r.saturating_sub(1)) + at((r + 1).min(h - 1)))
-                    + 0.5 * at(r);
+                img[r * w + c] =
+                    0.25 * (at(r.saturating_sub(1)) + at((r + 1).min(h - 1))) + 0.5 * at(r);
             }
         }
     }
@@ -145,7 +147,10 @@ fn assert_truth(truth: &[f64], want: &[[f64; 2]]) {
     for (i, w) in want.iter().enumerate() {
         for j in 0..2 {
             let g = truth[2 * i + j];
-            assert!((g - w[j]).abs() <= 1e-9 * w[j].abs().max(1.0), "point {i}: {g} vs {w:?}");
+            assert!(
+                (g - w[j]).abs() <= 1e-9 * w[j].abs().max(1.0),
+                "point {i}: {g} vs {w:?}"
+            );
         }
     }
 }
@@ -177,7 +182,8 @@ fn width_and_height_set_the_image_and_its_principal_point() {
     assert_eq!(shot.data.len(), 320 * 200);
     assert_image(&shot.data, &reference(&p, t, &[false]), "320×200");
     // Visible while f_u ∈ [−W/2, W/2 − 1] and f_v ∈ [−H/2, H/2 − 1] (λ = 800, Z = 1).
-    let vis = |p: &Params, fu: f64, fv: f64| shoot(p.clone(), [fu / 800.0, fv / 800.0, 1.0]).visible;
+    let vis =
+        |p: &Params, fu: f64, fv: f64| shoot(p.clone(), [fu / 800.0, fv / 800.0, 1.0]).visible;
     assert_eq!(vis(&p, 158.9, 0.0), [1.0]);
     assert_eq!(vis(&p, 159.1, 0.0), [0.0]);
     assert_eq!(vis(&p, -159.9, 0.0), [1.0]);
@@ -201,7 +207,10 @@ fn points_are_drawn_and_projected_in_their_order() {
     let p = plain(pts.clone());
     let t = [-0.02, 0.01, 0.9];
     let shot = shoot(p.clone(), t);
-    let want: Vec<[f64; 2]> = pts.iter().map(|q| projection(800.0, t, q[0], q[1])).collect();
+    let want: Vec<[f64; 2]> = pts
+        .iter()
+        .map(|q| projection(800.0, t, q[0], q[1]))
+        .collect();
     assert_truth(&shot.truth, &want);
     assert_eq!(shot.visible, [1.0; 3]);
     assert_image(&shot.data, &reference(&p, t, &[false; 3]), "three dots");
@@ -210,7 +219,11 @@ fn points_are_drawn_and_projected_in_their_order() {
 #[test]
 fn card_size_and_dot_radius_set_the_drawn_shapes() {
     let t = [0.0, 0.0, 1.0];
-    for (card, dot, ring) in [(0.06, 0.004, 0.01), (0.2, 0.012, 0.02), (0.12, 0.002, 0.016)] {
+    for (card, dot, ring) in [
+        (0.06, 0.004, 0.01),
+        (0.2, 0.012, 0.02),
+        (0.12, 0.002, 0.016),
+    ] {
         let p = Params {
             card_size: card,
             dot_radius: dot,
@@ -232,11 +245,17 @@ fn card_size_and_dot_radius_set_the_drawn_shapes() {
             .count() as f64;
         let rp = 800.0 * dot;
         let area = std::f64::consts::PI * rp * rp;
-        assert!((dark - area).abs() <= 2.0 * std::f64::consts::PI * rp + 4.0, "{dark} vs {area}");
+        assert!(
+            (dark - area).abs() <= 2.0 * std::f64::consts::PI * rp + 4.0,
+            "{dark} vs {area}"
+        );
         // The card's white area (not background, not dot): (λ·card)² minus the dot.
         let white = shot.data.iter().filter(|&&g| g as f64 > mid).count() as f64;
         let side = 800.0 * card;
-        assert!((white - (side * side - area)).abs() <= 4.0 * side + 8.0, "{white} vs {side}²");
+        assert!(
+            (white - (side * side - area)).abs() <= 4.0 * side + 8.0,
+            "{white} vs {side}²"
+        );
     }
 }
 
@@ -350,7 +369,10 @@ fn background_and_exposure_scale_the_grey_levels() {
         assert_eq!(shot.data[0], (bg * exposure).round() as u8);
         // The white card saturates at 255 for exposure 2 (0.94·510 = 479.4).
         let centre_white = shot.data[(240 + 20) * 640 + 320];
-        assert_eq!(centre_white, (WHITE * 255.0 * exposure).round().min(255.0) as u8);
+        assert_eq!(
+            centre_white,
+            (WHITE * 255.0 * exposure).round().min(255.0) as u8
+        );
     }
 }
 
@@ -376,7 +398,10 @@ fn noise_has_its_sigma_inside_the_rendered_box_only() {
         // σ/√(2n) for σ), n ≈ 9000.
         let want = (sigma * sigma + 1.0 / 12.0).sqrt();
         assert!(m.abs() < 5.0 * sigma / n.sqrt(), "σ {sigma}: mean {m}");
-        assert!((s - want).abs() < 5.0 * sigma / (2.0 * n).sqrt(), "σ {sigma}: {s} vs {want}");
+        assert!(
+            (s - want).abs() < 5.0 * sigma / (2.0 * n).sqrt(),
+            "σ {sigma}: {s} vs {want}"
+        );
         // Outside the card's box (its edge ± 2 px): the exact background.
         let far: Vec<u8> = (0..480)
             .flat_map(|r| (0..640).map(move |c| (r, c)))
@@ -460,7 +485,11 @@ fn drop_frames_hold_the_previous_frame_within_half_a_period() {
         if k == 3 || k == 6 {
             let prev = last.as_ref().unwrap();
             assert!(shot.data == prev.data, "tick {k}: held image");
-            assert_eq!((shot.frame, &shot.truth), (prev.frame, &prev.truth), "tick {k}");
+            assert_eq!(
+                (shot.frame, &shot.truth),
+                (prev.frame, &prev.truth),
+                "tick {k}"
+            );
         } else {
             assert!(shot.data == fresh.data, "tick {k}: new frame");
             assert_eq!(shot.truth, fresh.truth, "tick {k}");
