@@ -369,13 +369,13 @@ fn min_eig_drops_the_tracks_whose_window_has_too_little_texture() {
         &fr,
     )[1];
     let (mut kept, mut dropped) = (0, 0);
-    for i in 0..f.len {
-        assert_eq!(f.prev[i], base.prev[i], "same seeds");
-        if eig[i] > 1.2 * t {
-            assert!(f.valid[i], "track {i}: λ {} > {t}", eig[i]);
+    assert_eq!(f.prev[..f.len], base.prev[..base.len], "same seeds");
+    for (i, &l) in eig.iter().enumerate() {
+        if l > 1.2 * t {
+            assert!(f.valid[i], "track {i}: λ {l} > {t}");
             kept += 1;
-        } else if eig[i] < t / 1.2 {
-            assert!(!f.valid[i], "track {i}: λ {} < {t}", eig[i]);
+        } else if l < t / 1.2 {
+            assert!(!f.valid[i], "track {i}: λ {l} < {t}");
             dropped += 1;
         }
     }
