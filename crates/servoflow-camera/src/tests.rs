@@ -311,3 +311,56 @@ fn several_dots_need_an_initial_association() {
     let e = SoftwareCamera::new(bad).err().expect("refused").to_string();
     assert!(e.contains("must lie on the card"), "{e}");
 }
+
+/// A white 640 × 480 frame `frame` with black squares `(x0, y0, side)`.
+fn squares(frame: u64, sq: &[(usize, usize, usize)]) -> Signal {
+    let mut img = servoflow_core::Image::new(640, 480);
+    img.data.fill(200);
+    for &(x0, y0, side) in sq {
+        for y in y0..y0 + side {
+            img.data[y * 640 + x0..y * 640 + x0 + side].fill(0);
+        }
+    }
+    img.frame = frame;
+    Signal::Image(img)
+}
+
+#[test]
+fn single_dot_loss_causes_and_reacquisition_raise_their_events() {
+    let mut trk = tracker(1, vec![], false).unwrap();
+    let frames = [
+        vec![(300, 200, 6)], // acquired (no re-acquisition event for the first one)
+        vec![],              // not found
+        vec![(310, 205, 6)], // re-acquired
+        vec![(310, 205, 2)], // area 4 < min_area_px 6: too small
+        vec![(0, 100, 6)],   // dark pixels on the image border
+        vec![(0, 100, 6)],   // held frame (same number): nothing new
+    ];
+    let want = [
+        // (visible, lost, not_found, reacquired, too_small, at_border) after each frame
+        (1.0, 0, 0, 0, 0, 0),
+        (0.0, 1, 1, 0, 0, 0),
+        (1.0, 1, 1, 1, 0, 0),
+        (0.0, 2, 1, 1, 1, 0),
+        (0.0, 3, 1, 1, 1, 1),
+        (0.0, 4, 1, 1, 1, 1),
+    ];
+    for (k, (sq, w)) in frames.iter().zip(want).enumerate() {
+        trk.inputs[0] = squares((k as u64 + 1).min(5), sq);
+        trk.step();
+        let got = (
+            trk.outputs[1].as_vector()[0],
+            trk.count("dot_lost"),
+            trk.count("dot_not_found"),
+            trk.count("dot_reacquired"),
+            trk.count("dot_too_small"),
+            trk.count("dot_at_border"),
+        );
+        assert_eq!(got, w, "frame {k}");
+    }
+    // The re-acquired dot's centroid: the square's centre (312.5, 207.5) in centred px.
+    let mut trk = tracker(1, vec![], false).unwrap();
+    trk.inputs[0] = squares(1, &[(310, 205, 6)]);
+    trk.step();
+    assert_eq!(trk.outputs[0].as_vector(), [312.5 - 320.0, 207.5 - 240.0]);
+}

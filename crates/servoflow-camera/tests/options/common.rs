@@ -37,3 +37,41 @@ pub fn mean_std(x: &[f64]) -> (f64, f64) {
     let v = x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n;
     (m, v.sqrt())
 }
+
+/// The crate's seeded noise stream as its docs (rng.rs) describe it, written here: SplitMix64
+/// from the state `seed ^ 0x853c_49e6_748f_ea9b`, uniforms from the top 53 bits, standard normals
+/// from Box–Muller pairs (`r·cos` first, then `r·sin` of the same pair).
+pub struct Gauss {
+    state: u64,
+    spare: Option<f64>,
+}
+
+impl Gauss {
+    /// The stream of a block allocated with `seed`.
+    pub fn new(seed: u64) -> Self {
+        Gauss {
+            state: seed ^ 0x853c_49e6_748f_ea9b,
+            spare: None,
+        }
+    }
+
+    fn uniform(&mut self) -> f64 {
+        self.state = self.state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The next standard normal.
+    pub fn next(&mut self) -> f64 {
+        if let Some(s) = self.spare.take() {
+            return s;
+        }
+        let u1 = self.uniform().max(1e-300);
+        let a = std::f64::consts::TAU * self.uniform();
+        let r = (-2.0 * u1.ln()).sqrt();
+        self.spare = Some(r * a.sin());
+        r * a.cos()
+    }
+}

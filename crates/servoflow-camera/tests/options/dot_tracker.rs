@@ -6,7 +6,7 @@
 use servoflow_camera::dot_tracker::{DotTracker, Params};
 use servoflow_core::testkit::Harness;
 
-use crate::common::{self, mean_std};
+use crate::common::{self, mean_std, Gauss};
 
 const WHITE: u8 = 200;
 
@@ -101,6 +101,9 @@ fn dots_and_initial_give_the_identities_in_the_order_of_initial() {
         initial,
         ..one(w, h)
     });
+    // N ≥ 2 keeps the blob search's grid of 2-px samples, 5 bytes each (a flag and a u32 slot).
+    assert_eq!(t.block.buffer_bytes(), 5 * 80 * 60);
+    assert_eq!(tracker(one(w, h)).block.buffer_bytes(), 0);
     let want: Vec<[f64; 2]> = order.iter().map(|&i| centred(c[i], w, h)).collect();
     for k in 1..4 {
         let (f, vis) = frame(&mut t, &img, k, &[0.0; 6]);
@@ -116,6 +119,23 @@ fn dots_and_initial_give_the_identities_in_the_order_of_initial() {
     let (f, vis) = frame(&mut t, &img, 1, &g);
     assert_eq!(vis, [1.0, 1.0]);
     assert_at(&f, &[centred(c[1], w, h), centred(c[0], w, h)]);
+    // The guess is centred px: in a 200 × 60 image, dots at centred u = 9.5 and 89.5. Read
+    // without the (W/2, H/2) offset, scaled by it, or with the offsets swapped, the first guess
+    // would be nearer the second dot and the identities would swap.
+    let (w, h) = (200, 60);
+    let mut img = canvas(w, h);
+    let c = [
+        square(&mut img, w, 107, 27, 6, 0),
+        square(&mut img, w, 187, 27, 6, 0),
+    ];
+    let mut t = tracker(Params {
+        dots: 2,
+        ..one(w, h)
+    });
+    let g: Vec<f64> = c.iter().flat_map(|&p| centred(p, w, h)).collect();
+    let (f, vis) = frame(&mut t, &img, 1, &g);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &[centred(c[0], w, h), centred(c[1], w, h)]);
 }
 
 #[test]
@@ -233,6 +253,38 @@ fn window_factor_sets_how_far_from_the_dot_texture_is_weighed() {
 }
 
 #[test]
+fn window_factor_sets_the_fine_window_and_the_coarse_reach() {
+    // The fine window ρ = 1.6·R̂ + 2 = 7.42 px (R̂ = 3.39) around the black 6 × 6 square leaves
+    // out a grey-180 pixel 7.52 px from its centre: acquired and tracked exactly at the square's
+    // centre (a window any wider would be pulled by 20·7.5/7220 ≈ 0.02 px).
+    let (w, h) = (128, 96);
+    let mut img = canvas(w, h);
+    let c = square(&mut img, w, 40, 40, 6, 0);
+    img[42 * w + 50] = 180;
+    let mut t = tracker(one(w, h));
+    for k in 1..4 {
+        let (f, vis) = frame(&mut t, &img, k, &[0.0; 2]);
+        assert_eq!(vis, [1.0]);
+        assert_at(&f, &[centred(c, w, h)]);
+    }
+    // The coarse search looks for dark pixels within 2ρ = 14.84 px (a square, its pixel bounds
+    // rounded out: columns up to ⌈42.5 + 14.84⌉ = 58): a jump of 18 px right is followed, one of
+    // 19 px is lost.
+    for (jump, found) in [(18, true), (19, false)] {
+        let mut t = tracker(one(w, h));
+        let mut a = canvas(w, h);
+        let c0 = square(&mut a, w, 40, 40, 6, 0);
+        let mut b = canvas(w, h);
+        let c1 = square(&mut b, w, 40 + jump, 40, 6, 0);
+        assert_at(&frame(&mut t, &a, 1, &[0.0; 2]).0, &[centred(c0, w, h)]);
+        let (f, vis) = frame(&mut t, &b, 2, &[0.0; 2]);
+        assert_eq!(vis, [if found { 1.0 } else { 0.0 }], "jump {jump}");
+        let want = if found { c1 } else { c0 };
+        assert_at(&f, &[centred(want, w, h)]);
+    }
+}
+
+#[test]
 fn max_radius_px_rejects_larger_blobs() {
     // A black 6 × 6 square: R̂ = √(36/π) = 3.385 px.
     let (w, h) = (96, 64);
@@ -280,6 +332,18 @@ fn noise_px_adds_zero_mean_noise_of_that_sigma_to_the_feature() {
                 for (i, d) in dev.iter_mut().enumerate() {
                     let truth = centred(c[i / 2], w, h)[i % 2];
                     d.push(f[i] - truth);
+                }
+            }
+            // Exactly σ times the seeded stream (harness seed 1), x then y of each dot per frame.
+            let mut g = Gauss::new(1);
+            for k in 0..frames as usize {
+                for (i, d) in dev.iter().enumerate() {
+                    let want = sigma * g.next();
+                    assert!(
+                        (d[k] - want).abs() < 1e-9,
+                        "dots {dots}, frame {k}, {i}: {}",
+                        d[k]
+                    );
                 }
             }
             for (i, d) in dev.iter().enumerate() {

@@ -8,7 +8,7 @@
 use servoflow_camera::optical_flow::{OpticalFlow, Params};
 use servoflow_core::FlowSet;
 
-use crate::common::{self, mean_std};
+use crate::common::{self, mean_std, Gauss};
 
 const W: usize = 160;
 const H: usize = 120;
@@ -474,6 +474,12 @@ fn noise_px_adds_zero_mean_noise_of_that_sigma_to_the_current_points() {
                 }
             }
         }
+    }
+    // Exactly σ times the seeded stream (harness seed 1), x then y of each valid track in order.
+    let mut g = Gauss::new(1);
+    for (k, &e) in d.iter().enumerate() {
+        let want = sigma * g.next();
+        assert!((e - want).abs() < 1e-9, "draw {k}: {e} vs {want}");
     }
     // 5 standard errors: σ/√n for the mean, σ/√(2n) for σ (n ≈ 1800).
     let n = d.len() as f64;
