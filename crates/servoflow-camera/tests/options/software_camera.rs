@@ -409,6 +409,28 @@ fn noise_has_its_sigma_inside_the_rendered_box_only() {
             .map(|(r, c)| shot.data[r * 640 + c])
             .collect();
         assert!(far.len() > 290_000 && far.iter().all(|&g| g == 80));
+        // Exactly the seeded stream (harness seed 1): one draw per pixel of the box, row after
+        // row; the box is the card's image (±48 px around the centre) widened by 2 px and
+        // rounded out, [270, 370) × [190, 290); noise = σ·√3·(Irwin–Hall(4) of the draw's four
+        // 16-bit parts − 2).
+        let want = reference(&p, t, &[false]);
+        let mut g = common::Gauss::new(1);
+        let mut off = 0;
+        for r in 190..290 {
+            for c in 270..370 {
+                let z = g.next_u64();
+                let parts = (0..4).map(|i| (z >> (16 * i)) & 0xffff).sum::<u64>();
+                let n = (parts as f64 / 65536.0 - 2.0) * 3f64.sqrt();
+                let e = (want[r * 640 + c] + sigma * n).round().clamp(0.0, 255.0) as u8;
+                let got = shot.data[r * 640 + c];
+                assert!(
+                    got.abs_diff(e) <= 1,
+                    "σ {sigma}: pixel ({c}, {r}) is {got}, want {e}"
+                );
+                off += (got != e) as usize;
+            }
+        }
+        assert!(off <= MAX_OFF, "σ {sigma}: {off} pixels one level off");
     }
 }
 
