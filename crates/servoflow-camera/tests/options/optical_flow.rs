@@ -233,11 +233,11 @@ fn min_tracks_sets_when_the_tracks_are_re_seeded_with_new_ids() {
 #[test]
 fn roi_half_px_bounds_the_seeds_and_the_valid_tracks() {
     // Seeds lie in the ROI square (half-size r, its pixel bounds rounded out: ≤ r + 1) around
-    // the feature. Then, on the same image, the feature moves 12 px right: a track is valid iff
+    // the feature. Then, on the same image, the feature moves by (12, 9) px: a track is valid iff
     // it is within 1.25·r of the new feature.
     let img = moving([0.0, 0.0], 1).remove(0).0;
-    let d = 12.0;
-    let fr = vec![(img.clone(), [0.0, 0.0]), (img, [d, 0.0])];
+    let d = [12.0, 9.0];
+    let fr = vec![(img.clone(), [0.0, 0.0]), (img, d)];
     for (r, some_invalid) in [(20.0, true), (40.0, false)] {
         let f = &run(
             Params {
@@ -254,7 +254,7 @@ fn roi_half_px_bounds_the_seeds_and_the_valid_tracks() {
             "r {r}: seeds up to {widest}"
         );
         let lim = 1.25 * r;
-        let rel = |i: usize| [f.cur[i][0] - d, f.cur[i][1]];
+        let rel = |i: usize| [f.cur[i][0] - d[0], f.cur[i][1] - d[1]];
         for i in 0..f.len {
             let inside = rel(i)[0].abs() <= lim && rel(i)[1].abs() <= lim;
             assert_eq!(f.valid[i], inside, "r {r}: track {i} at {:?}", f.cur[i]);
