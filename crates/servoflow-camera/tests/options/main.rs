@@ -9,4 +9,5 @@ mod common;
 
 mod dot_tracker;
 mod optical_flow;
+mod optical_flow_crop;
 mod software_camera;

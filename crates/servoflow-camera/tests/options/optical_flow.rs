@@ -10,11 +10,11 @@ use servoflow_core::FlowSet;
 
 use crate::common::{self, mean_std, Gauss};
 
-const W: usize = 160;
-const H: usize = 120;
+pub(crate) const W: usize = 160;
+pub(crate) const H: usize = 120;
 
 /// Gaussian blobs `[x, y, amplitude]` (image px, grey) on a jittered 9-px grid over the image.
-fn blobs() -> Vec<[f64; 3]> {
+pub(crate) fn blobs() -> Vec<[f64; 3]> {
     let mut s = 0x2545_f491_4f6c_dd1du64;
     let mut u = || {
         s ^= s << 13;
@@ -34,7 +34,7 @@ fn blobs() -> Vec<[f64; 3]> {
 }
 
 /// The blob field moved by `shift` (px) in a `w` × `h` image (absolute pixel positions).
-fn field(b: &[[f64; 3]], w: usize, h: usize, shift: [f64; 2]) -> Vec<u8> {
+pub(crate) fn field(b: &[[f64; 3]], w: usize, h: usize, shift: [f64; 2]) -> Vec<u8> {
     let mut img = vec![0u8; w * h];
     for y in 0..h {
         for x in 0..w {
@@ -67,7 +67,7 @@ fn run(p: Params, frames: &[(Vec<u8>, [f64; 2])]) -> Vec<FlowSet> {
     out
 }
 
-fn params() -> Params {
+pub(crate) fn params() -> Params {
     Params {
         width: W as u64,
         height: H as u64,
