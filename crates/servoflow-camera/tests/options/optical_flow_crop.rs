@@ -10,7 +10,7 @@ use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::video;
 use servoflow_camera::optical_flow::{OpticalFlow, Params};
-use servoflow_core::FlowSet;
+use servoflow_core::{Events, FlowSet, Inputs, Outputs, Signal, Tick};
 
 use crate::common;
 use crate::optical_flow::{blobs, field, params, H, W};
@@ -278,13 +278,44 @@ fn visible_zero_drops_every_track_and_the_next_seeds_have_new_ids() {
     assert_eq!(out2[4].cur[..32], out[4].cur[..32]);
 }
 
+/// The harness's inputs as the block's [`Inputs`] (every one wired).
+struct Wired<'a>(&'a [Signal]);
+
+impl Inputs for Wired<'_> {
+    fn signal_at(&self, position: usize) -> &Signal {
+        &self.0[position]
+    }
+    fn connected_at(&self, _position: usize) -> bool {
+        true
+    }
+}
+
 #[test]
-fn without_seeds_there_is_no_flow_and_no_interval() {
-    // A flat image has no corner: the previous frame exists but has no points, so the output
-    // stays empty with interval 0 (no pair, no time between pairs).
+fn without_seeds_there_is_no_flow_no_interval_and_no_opencv_error() {
+    // A flat image has no corner: the previous frame exists but has no points, so there is
+    // nothing to track (the output stays empty with interval 0) and LK is not asked to (no
+    // `lk_opencv_error`). The block is driven by hand here to read its events.
+    let mut h = common::harness(OpticalFlow::new(params()).expect("valid params"));
+    let names = h.block.events().to_vec();
+    let err = names.iter().position(|&e| e == "lk_opencv_error").unwrap();
     let img = vec![128u8; W * H];
-    let fr: Vec<Frame> = (0..3).map(|_| (img.clone(), [0.0, 0.0], 1.0)).collect();
-    for (k, f) in run(params(), &fr).iter().enumerate() {
+    for k in 0..3u64 {
+        common::set_image(&mut h, 0, &img, k + 1);
+        h.inputs[2].as_vector_mut()[0] = 1.0;
+        let mut flags = vec![false; names.len()];
+        let tick = Tick {
+            k,
+            t: k as f64 * common::DT,
+            dt: common::DT,
+        };
+        h.block.output(
+            &tick,
+            &Wired(&h.inputs),
+            &mut Outputs::new(&mut h.outputs),
+            &mut Events::new(&mut flags),
+        );
+        let f = h.outputs[0].as_flow().expect("a flow");
         assert_eq!((f.len, f.interval), (0, 0.0), "frame {}", k + 1);
+        assert!(!flags[err], "frame {}: an OpenCV error", k + 1);
     }
 }
