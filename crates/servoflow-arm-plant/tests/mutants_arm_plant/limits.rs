@@ -1,7 +1,7 @@
 //! Joint limits, robot overrides, DH tables, contacts and registration.
 
-use super::*;
 use super::motion::jacobian_by_differences;
+use super::*;
 
 #[test]
 fn joint_limit_reached_then_frozen() {
