@@ -1,0 +1,195 @@
+//! Tests written for the survivors of a cargo-mutants sample of servoflow-arm (docs/testing.md,
+//! "Mutation testing"): the default rest configuration, the wrap of IK angles into (−π, π], which
+//! DH tables the closed-form IK accepts, a non-zero twist on the last row, the strict threshold of
+//! the joint-space pseudo-inverse, the frozen-joint test of the `stop` policy, and the URDF
+//! end-effector default.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use nalgebra::{DMatrix, DVector, Isometry3, Matrix6};
+use servoflow_arm::{
+    Arm, DhRow, IkMethod, JointIbvs, JointLimits, JointStepper, Joints, LimitPolicy, UrdfOptions,
+};
+
+fn row(a: f64, d: f64, alpha_deg: f64, offset_deg: f64) -> DhRow {
+    DhRow {
+        a,
+        d,
+        alpha: alpha_deg.to_radians(),
+        theta_offset: offset_deg.to_radians(),
+    }
+}
+
+/// The Viper 850 table of robots/viper850.toml, written again here.
+fn viper_rows() -> [DhRow; 6] {
+    [
+        row(0.075, 0.335, -90.0, 0.0),
+        row(0.365, 0.0, 0.0, 0.0),
+        row(0.090, 0.0, -90.0, -180.0),
+        row(0.0, 0.405, 90.0, 0.0),
+        row(0.0, 0.0, -90.0, 0.0),
+        row(0.0, 0.0, 0.0, -180.0),
+    ]
+}
+
+fn flange() -> DhRow {
+    row(0.0, 0.1816, 0.0, 0.0)
+}
+
+fn open_limits() -> JointLimits {
+    JointLimits {
+        min: Joints::repeat(-PI),
+        max: Joints::repeat(PI),
+    }
+}
+
+fn arm(rows: &[DhRow; 6], limits: JointLimits) -> Arm {
+    Arm::from_dh(
+        "test",
+        rows,
+        flange(),
+        Isometry3::identity(),
+        limits,
+        Joints::repeat(1.0),
+    )
+    .expect("a valid table")
+}
+
+/// Largest entry of the difference of two homogeneous matrices.
+fn pose_gap(a: &Isometry3<f64>, b: &Isometry3<f64>) -> f64 {
+    (a.to_homogeneous() - b.to_homogeneous()).abs().max()
+}
+
+#[test]
+fn default_rest_is_the_middle_of_a_range_without_zero() {
+    let mut limits = open_limits();
+    limits.min[0] = 0.5;
+    limits.max[0] = 1.5;
+    limits.min[1] = -2.0;
+    limits.max[1] = -1.0;
+    let a = arm(&viper_rows(), limits);
+    assert_eq!(a.rest[0], 1.0, "0.5 (lo + hi) of [0.5, 1.5]");
+    assert_eq!(a.rest[1], -1.5, "0.5 (lo + hi) of [-2, -1]");
+    assert_eq!(a.rest[2], 0.0, "a range holding 0 rests at 0");
+}
+
+/// Every IK solution lies in (−π, π], and the configuration the pose came from is among them.
+fn assert_ik_recovers(a: &Arm, q: &Joints, method: IkMethod) {
+    let target = a.fme(q);
+    let (all, m) = a.ik_flange_all(&target);
+    assert_eq!(m, method);
+    assert!(!all.is_empty());
+    for s in &all {
+        assert!(
+            s.iter().all(|x| *x > -PI && *x <= PI),
+            "a solution outside (-π, π]: {s:?}"
+        );
+        assert!(
+            pose_gap(&a.fme(s), &target) < 1e-9,
+            "a solution that misses the pose: {s:?}"
+        );
+    }
+    let found = all
+        .iter()
+        .any(|s| s.iter().zip(q.iter()).all(|(x, y)| (x - y).abs() < 1e-7));
+    assert!(found, "{q:?} not among {all:?}");
+}
+
+#[test]
+fn ik_angles_are_wrapped_up_from_below_minus_pi() {
+    // θ₆ = q₆ + π: for q₆ = 2.5 the closed form's atan2 gives θ₆ − 2π, so q₆ comes out as
+    // 2.5 − 2π < −π and only the `+= 2π` of the wrap brings it back.
+    let mut rows = viper_rows();
+    rows[5].theta_offset = PI;
+    let a = arm(&rows, open_limits());
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 2.5]);
+    assert_ik_recovers(&a, &q, IkMethod::Analytic);
+}
+
+#[test]
+fn a_twist_on_the_last_row_keeps_the_closed_form_exact() {
+    // α₆ is not part of the spherical-wrist pattern: the closed form removes Rx(α₆) from R06.
+    let mut rows = viper_rows();
+    rows[5].alpha = 0.7;
+    let a = arm(&rows, open_limits());
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    assert_ik_recovers(&a, &q, IkMethod::Analytic);
+}
+
+#[test]
+fn a_table_off_the_wrist_pattern_is_solved_numerically() {
+    // Only the first twist differs from the pattern: every d and a condition still holds.
+    let mut rows = viper_rows();
+    rows[0].alpha = (-80.0f64).to_radians();
+    let a = arm(&rows, open_limits());
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    let (_, m) = a.ik_flange_all(&a.fme(&q));
+    assert_eq!(m, IkMethod::Numeric);
+    let mut rows = viper_rows();
+    rows[3].alpha = FRAC_PI_2 * 0.9;
+    let (_, m) = arm(&rows, open_limits()).ik_flange_all(&a.fme(&q));
+    assert_eq!(m, IkMethod::Numeric);
+}
+
+#[test]
+fn the_pseudo_inverse_keeps_only_singular_values_strictly_above_the_threshold() {
+    let l = DMatrix::from_fn(2, 6, |i, j| if i == j { 1.0 } else { 0.1 * (i + j) as f64 });
+    let ke = DVector::from_vec(vec![0.01, -0.02]);
+    let mut ibvs = JointIbvs::new(2);
+    let (_, rank) = ibvs.rate(&l, &Matrix6::identity(), &ke);
+    assert_eq!(rank, 2);
+    // At a threshold of 1 the cut is the largest eigenvalue itself, which is not above it.
+    ibvs.rel_threshold = 1.0;
+    let (qd, rank) = ibvs.rate(&l, &Matrix6::identity(), &ke);
+    assert_eq!(rank, 0);
+    assert_eq!(qd, Joints::zeros());
+}
+
+#[test]
+fn a_frozen_joint_leaves_its_limit_when_one_step_back_stays_inside() {
+    // Range 0.05 rad; frozen at the upper limit, a rate of −0.1 rad/s for dt = 0.01 s moves the
+    // joint 0.001 back: inside the range, so the robot is free again.
+    let mut limits = open_limits();
+    limits.min[0] = 0.95;
+    limits.max[0] = 1.0;
+    let mut s = JointStepper::new(limits, Joints::repeat(10.0), LimitPolicy::Stop);
+    let mut q = Joints::zeros();
+    q[0] = 0.999;
+    let mut up = Joints::zeros();
+    up[0] = 1.0;
+    for _ in 0..3 {
+        s.step(&mut q, &up, 0.01);
+    }
+    assert_eq!(
+        s.frozen_on(),
+        Some(0),
+        "the push past the limit freezes joint 1"
+    );
+    assert!(
+        (q[0] - 1.0).abs() < 1e-12,
+        "joint 1 sits on its limit: {}",
+        q[0]
+    );
+    let mut back = Joints::zeros();
+    back[0] = -0.1;
+    s.step(&mut q, &back, 0.01);
+    assert_eq!(s.frozen_on(), None);
+    assert!((q[0] - 0.999).abs() < 1e-12, "one step back: {}", q[0]);
+}
+
+#[test]
+fn urdf_end_effector_defaults_to_tool0_without_a_flange_link() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../robots/viper850.urdf"
+    ))
+    .expect("the repository's URDF");
+    let with_flange =
+        Arm::from_urdf_str(&text, "viper850.urdf", &UrdfOptions::default()).expect("loads");
+    let renamed = text.replace("\"flange\"", "\"tool0\"");
+    assert_ne!(renamed, text);
+    let with_tool0 = Arm::from_urdf_str(&renamed, "tool0.urdf", &UrdfOptions::default())
+        .expect("a URDF whose flange link is called tool0 loads");
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    assert!(pose_gap(&with_flange.fme(&q), &with_tool0.fme(&q)) < 1e-15);
+}
