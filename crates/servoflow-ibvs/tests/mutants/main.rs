@@ -9,6 +9,7 @@ mod foe_fns;
 mod ibvs_law;
 mod interaction;
 mod metrics;
+mod pinv;
 mod target_geometry;
 mod velocity_fusion;
 

@@ -1,0 +1,75 @@
+//! `Pinv` (x = A⁺ b, multipoint.md §2) against the normal equations solved with nalgebra: the QR
+//! fast path on a column already along its axis (the sign choice of the Householder vector), the
+//! route taken, and the Jacobi route dropping a singular value below RCOND·σ_max.
+
+use nalgebra::{DMatrix, DVector};
+use servoflow_ibvs::pinv::Pinv;
+
+/// x = (AᵀA)⁻¹ Aᵀ b for a full-column-rank A (row-major `a`, `rows` × `cols`).
+fn normal_equations(a: &[f64], rows: usize, cols: usize, b: &[f64]) -> Vec<f64> {
+    let m = DMatrix::from_row_slice(rows, cols, a);
+    let ata = m.transpose() * &m;
+    let x = ata.try_inverse().expect("full column rank")
+        * m.transpose()
+        * DVector::from_column_slice(b);
+    x.iter().copied().collect()
+}
+
+#[test]
+fn a_column_along_its_axis_is_reflected_away_from_it() {
+    // Column 0 is e₀ up to 1e-9: with the reflection towards +‖a₀‖ its Householder vector would
+    // cancel to zero (‖a₀‖ rounds to a₀₀ = 1), leaving row 2 out of the least squares.
+    let a = [1.0, 0.5, 1e-9, 1.0, 0.0, 1.0];
+    let b = [1.0, 2.0, 3.0];
+    let mut p = Pinv::new(3, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 3, &b, &mut x);
+    assert!(!p.used_svd, "a well-conditioned A takes the QR route");
+    let want = normal_equations(&a, 3, 2, &b);
+    for (g, w) in x.iter().zip(&want) {
+        assert!(
+            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{x:?} vs {want:?}"
+        );
+    }
+}
+
+#[test]
+fn a_well_conditioned_square_matrix_takes_the_qr_route() {
+    let a = [2.0, 1.0, 0.0, 1.0, 3.0, 1.0, 0.0, 1.0, 4.0];
+    let b = [1.0, -1.0, 2.0];
+    let mut p = Pinv::new(3, 3);
+    let mut x = [0.0; 3];
+    p.solve(&a, 3, &b, &mut x);
+    assert!(!p.used_svd);
+    let want = normal_equations(&a, 3, 3, &b);
+    for (g, w) in x.iter().zip(&want) {
+        assert!((g - w).abs() <= 1e-13, "{x:?} vs {want:?}");
+    }
+}
+
+#[test]
+fn a_singular_value_below_rcond_is_dropped() {
+    // σ = 1 and 1e-8 (ratio below RCOND = 1e-6): the QR certificate fails, the Jacobi route keeps
+    // only σ = 1, so x = [b₀, 0] and not b₁/1e-8 in the second entry.
+    let a = [1.0, 0.0, 0.0, 1e-8];
+    let b = [1.0, 1.0];
+    let mut p = Pinv::new(2, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 2, &b, &mut x);
+    assert!(p.used_svd);
+    assert_eq!(x, [1.0, 0.0]);
+}
+
+#[test]
+fn the_rank_certificate_is_scale_free() {
+    // σ = 1e6 and 1e-2 (ratio 1e-8 < RCOND): ‖R‖ is large and ‖R⁻¹‖ small, so only their
+    // product (the condition bound) sends this A to the Jacobi route, which drops σ = 1e-2.
+    let a = [1e6, 0.0, 0.0, 1e-2];
+    let b = [1.0, 1.0];
+    let mut p = Pinv::new(2, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 2, &b, &mut x);
+    assert!(p.used_svd);
+    assert_eq!(x, [1e-6, 0.0]);
+}
