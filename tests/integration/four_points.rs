@@ -32,15 +32,24 @@ fn pose(t: [f64; 3], deg: [f64; 3]) -> String {
 }
 
 fn run(variant: &str, sets: &[(String, String)]) -> Simulation {
+    run_text(&four_points_toml(), variant, sets)
+}
+
+/// The text of pipelines/four_points.toml.
+pub(crate) fn four_points_toml() -> String {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/four_points.toml");
-    let text = std::fs::read_to_string(&path).expect("pipelines/four_points.toml");
+    std::fs::read_to_string(&path).expect("pipelines/four_points.toml")
+}
+
+/// Loads `text` (a version of pipelines/four_points.toml) with `variant` and `sets`, and runs it.
+pub(crate) fn run_text(text: &str, variant: &str, sets: &[(String, String)]) -> Simulation {
     let opts = LoadOptions {
         variant: Some(variant.to_string()),
         sets: sets.to_vec(),
         seed: None,
     };
     let model = load_model_from_source(
-        &Source::new("four_points.toml", &text),
+        &Source::new("four_points.toml", text),
         &opts,
         &servoflow::registry(),
     )

@@ -18,14 +18,9 @@
 //! SE(3) exponential at small ‖ω‖dt: servoflow-plant's closed form (1 − cos θ)/θ² loses digits
 //! for 1e-6 ≤ θ ≪ 1 where the reference uses its series (below 1e-3).
 
-use std::path::Path;
+use servoflow::core::Simulation;
 
-use servoflow::core::diag::Source;
-use servoflow::core::{load_model_from_source, LoadOptions, Simulation};
-
-use servoflow::run::run_model;
-
-use super::four_points::{column, theta_u, trace_in};
+use super::four_points::{column, four_points_toml, run_text, theta_u, trace_in};
 
 const D: f64 = std::f64::consts::PI / 180.0;
 const SQUARE: &str = "[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0]]";
@@ -140,9 +135,7 @@ fn scenarios() -> Vec<Scenario> {
 
 /// Runs pipelines/four_points.toml, recording every port (the estimators' outputs too).
 fn run(variant: &str, sets: &[(String, String)]) -> Simulation {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/four_points.toml");
-    let text = std::fs::read_to_string(&path).expect("pipelines/four_points.toml");
-    let text: String = text
+    let text: String = four_points_toml()
         .lines()
         .map(|l| {
             if l.starts_with("signals = [") {
@@ -153,20 +146,7 @@ fn run(variant: &str, sets: &[(String, String)]) -> Simulation {
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let opts = LoadOptions {
-        variant: Some(variant.to_string()),
-        sets: sets.to_vec(),
-        seed: None,
-    };
-    let model = load_model_from_source(
-        &Source::new("four_points.toml", &text),
-        &opts,
-        &servoflow::registry(),
-    )
-    .unwrap_or_else(|d| panic!("{d}"));
-    let out = run_model(model, None, &mut |_, _| {}).expect("runs");
-    assert!(out.error.is_none(), "{:?}", out.error);
-    out.sim
+    run_text(&text, variant, sets)
 }
 
 /// A stored reference trace of `scripts/multipoint_reference.py`: header and rows.

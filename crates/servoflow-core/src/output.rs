@@ -12,8 +12,9 @@ use crate::metrics::{json_num, MetricDef, MetricResult};
 use crate::model::Model;
 use crate::pipeline::{LoopDef, LoopPolicy, PipelineDef, RecordDef, WireDef};
 
-/// Writes `bytes` to `path` atomically (temporary file + rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// The hidden temporary sibling `.NAME.partial-PID{ext}` of `path`, which an atomic write fills
+/// and then renames over `path` (`ext` keeps an extension a writer needs, e.g. `".png"`).
+pub fn partial_path(path: &Path, ext: &str) -> std::path::PathBuf {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -22,7 +23,12 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.partial-{}", std::process::id()));
+    dir.join(format!(".{name}.partial-{}{ext}", std::process::id()))
+}
+
+/// Writes `bytes` to `path` atomically (temporary file + rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = partial_path(path, "");
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
