@@ -14,10 +14,12 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PYTHON" -m venv "$VENV"
 fi
 "$VENV/bin/pip" install -q --disable-pip-version-check "maturin>=1.9.4,<2" numpy pandas pytest
-# maturin is called by pip as the PEP 517 backend; it must be on PATH, and the build uses the
-# shared target folder (release profile, as the CLI's `cargo build --release`).
-export PATH="$VENV/bin:$PATH" CARGO_TARGET_DIR="$TARGET"
-pip install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps python/
+# The extension is built by maturin in the shared target folder with cargo's test profile, so it
+# reuses every artifact `cargo test --workspace` has just built (dependencies and workspace
+# crates); `pip install python/` (the README's install) builds the same code with the release
+# profile instead.
+export PATH="$VENV/bin:$PATH" CARGO_TARGET_DIR="$TARGET" VIRTUAL_ENV="$VENV"
+maturin develop -q -m python/pyproject.toml --profile test
 
 # The command lines the results are compared with: the debug builds that `cargo test --workspace`
 # has just made (fresh), else release builds.
