@@ -7,14 +7,15 @@
 /// arrays, a `white_noise`'s `size`): 65 536 f64 = 512 KiB per signal.
 pub const MAX_VECTOR_LEN: usize = 65_536;
 
-/// Most samples a block may hold in a delay line or history buffer (a camera latency in frames, a
+/// Most samples a block may hold in a delay line or history buffer (a latency in frames, a
 /// transport delay in ticks): 1 000 000.
 pub const MAX_HISTORY: u64 = 1_000_000;
 
-/// Most points a block may track or render per frame (LK flow points, a dot patch): 10 000.
+/// Most point pairs a block may hold per tick (the capacity of a flow-set port, a block's point
+/// list): 10 000.
 pub const MAX_POINTS: usize = 10_000;
 
-/// Largest image side in pixels a camera block may render: 8 192.
+/// Largest side, in elements, of an image signal a block may produce: 8 192.
 pub const MAX_IMAGE_SIDE: usize = 8_192;
 
 /// Most values (ticks × recorded columns) a run may record: 50 000 000 f64 = 400 MB, so that

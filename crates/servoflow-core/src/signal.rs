@@ -105,12 +105,13 @@ impl Image {
     }
 }
 
-/// Tracked point pairs from the previous to the current frame, in centred pixel coordinates (px).
+/// Tracked point pairs from the previous to the current sample, in the plane coordinates (and
+/// unit) the producing block documents.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FlowSet {
-    /// Positions at the previous frame (px).
+    /// Positions at the previous sample.
     pub prev: Vec<[f64; 2]>,
-    /// Positions at the current frame (px).
+    /// Positions at the current sample.
     pub cur: Vec<[f64; 2]>,
     /// Whether pair i is a valid track.
     pub valid: Vec<bool>,

@@ -413,7 +413,7 @@ mod tests {
     #[test]
     fn errors_are_at_the_value_and_suggest() {
         let e = parse(
-            "[metrics.e]\nsignal = \"a.out\"\nreduce = [\"rmss\"]\nrate = 3\nunits = \"px\"\n",
+            "[metrics.e]\nsignal = \"a.out\"\nreduce = [\"rmss\"]\nrate = 3\nunits = \"m\"\n",
         )
         .unwrap_err();
         assert!(
