@@ -14,12 +14,15 @@ if [ ! -x "$VENV/bin/python" ]; then
   "$PYTHON" -m venv "$VENV"
 fi
 "$VENV/bin/pip" install -q --disable-pip-version-check "maturin>=1.9.4,<2" numpy pandas pytest
-# The extension is built by maturin in the shared target folder with cargo's test profile, so it
-# reuses every artifact `cargo test --workspace` has just built (dependencies and workspace
-# crates); `pip install python/` (the README's install) builds the same code with the release
-# profile instead.
-export PATH="$VENV/bin:$PATH" CARGO_TARGET_DIR="$TARGET" VIRTUAL_ENV="$VENV"
-maturin develop -q -m python/pyproject.toml --profile test
+# The wheel is built by maturin (run in python/, where its pyproject.toml is) in the shared target
+# folder with the dev profile, so it reuses the dependencies `cargo test --workspace` has just built
+# (the dev and test profiles build them alike) and recompiles only the workspace crates; then it is
+# installed as a user's `pip install` would. (`pip install python/`, the README's install, builds
+# the same wheel with the release profile.)
+export PATH="$VENV/bin:$PATH" CARGO_TARGET_DIR="$TARGET"
+rm -rf "$TARGET/py-wheel"
+(cd python && maturin build -q --profile dev --auditwheel skip --interpreter "$VENV/bin/python" --out "$TARGET/py-wheel")
+pip install -q --disable-pip-version-check --force-reinstall --no-deps "$TARGET"/py-wheel/servoflow-*.whl
 
 # The command lines the results are compared with: the debug builds that `cargo test --workspace`
 # has just made (fresh), else release builds.

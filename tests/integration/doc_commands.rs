@@ -10,9 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::root;
 
 /// One quoted command: where it is and its arguments (a shell word list, comment removed).
 struct Quoted {
@@ -84,9 +82,7 @@ fn doc_files() -> Vec<String> {
 /// A scratch folder whose entries link to the repository's (without `target`, `runs`, `.git`), so
 /// commands write their `runs/` there and read the shipped pipelines.
 fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("servoflow-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = crate::common::scratch("doc_commands", name);
     for e in std::fs::read_dir(root()).unwrap() {
         let e = e.unwrap();
         let n = e.file_name();

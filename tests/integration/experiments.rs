@@ -3,61 +3,16 @@
 //! would, plus the distribution sampler in-process.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use servoflow::core::diag::Source;
 use servoflow::core::pipeline::load_with_distributions;
 use servoflow::core::LoadOptions;
 
-struct Out {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
-impl Out {
-    #[track_caller]
-    fn expect(&self, code: i32, what: &str) -> &Self {
-        assert_eq!(
-            self.code, code,
-            "{what}: expected exit code {code}, got {}\n--- stdout\n{}\n--- stderr\n{}",
-            self.code, self.stdout, self.stderr
-        );
-        assert!(
-            !self.stderr.contains("panicked"),
-            "{what}: panicked\n{}",
-            self.stderr
-        );
-        self
-    }
-}
-
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn servoflow<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Out {
-    let out = Command::new(env!("CARGO_BIN_EXE_servoflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the servoflow binary runs");
-    Out {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
+use crate::common::{root, run as servoflow};
 
 /// A fresh scratch folder for one test (removed first if a previous run left it).
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "servoflow-experiments-{}-{name}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::scratch("experiments", name)
 }
 
 fn s(p: &Path) -> String {
@@ -133,7 +88,7 @@ fn dob_bandwidth_sweep_reproduces_the_improvement_curve() {
         "--out",
         &s(&d),
     ])
-    .expect(0, "sweep");
+    .expect_code(0, "sweep");
     let (h, rows) = csv(&d.join("sweep.csv"));
     assert_eq!(
         &h[..6],
@@ -202,7 +157,7 @@ fn dob_bandwidth_sweep_reproduces_the_improvement_curve() {
         "--out",
         &s(&d2),
     ])
-    .expect(0, "sweep k3 = 0");
+    .expect_code(0, "sweep k3 = 0");
     let (h, rows) = csv(&d2.join("sweep.csv"));
     let p = rows.iter().find(|r| r[0] == "proposed").unwrap();
     near(
@@ -227,7 +182,7 @@ fn dob_bandwidth_sweep_reproduces_the_improvement_curve() {
 fn ablation_of_r1_matches_the_reference_table() {
     let d = scratch("ablate");
     let out = servoflow(&["ablate", "pipelines/r1.toml", "--out", &s(&d)]);
-    out.expect(0, "ablate");
+    out.expect_code(0, "ablate");
     assert!(out.stdout.contains("| proposed"), "{}", out.stdout);
     let (h, rows) = csv(&d.join("ablation.csv"));
     assert_eq!(
@@ -271,7 +226,7 @@ fn ablation_of_r1_matches_the_reference_table() {
     }
     assert_png(&d.join("error_norms.png"));
     std::fs::remove_file(d.join("error_norms.png")).unwrap();
-    servoflow(&["plot", &s(&d)]).expect(0, "plot an ablation");
+    servoflow(&["plot", &s(&d)]).expect_code(0, "plot an ablation");
     assert_png(&d.join("error_norms.png"));
     let _ = std::fs::remove_dir_all(&d);
 }
@@ -288,7 +243,7 @@ fn run_draws_its_figures_and_plot_redraws_them() {
         "--out",
         &s(&d),
     ])
-    .expect(0, "run");
+    .expect_code(0, "run");
     let figs = [
         "error_norm.png",
         "depth.png",
@@ -300,7 +255,7 @@ fn run_draws_its_figures_and_plot_redraws_them() {
         std::fs::remove_file(d.join(f)).unwrap();
     }
     let out = servoflow(&["plot", &s(&d)]);
-    out.expect(0, "plot a run");
+    out.expect_code(0, "plot a run");
     for f in figs {
         assert_png(&d.join(f));
     }
@@ -334,7 +289,7 @@ fn seeded_ablation_is_byte_identical_across_jobs_reruns_and_shards() {
         let mut a: Vec<String> = common.iter().map(|x| x.to_string()).collect();
         a.extend(extra.iter().map(|x| x.to_string()));
         a.extend(["--out".into(), s(dir)]);
-        servoflow(&a).expect(0, &format!("ablate {extra:?}"));
+        servoflow(&a).expect_code(0, &format!("ablate {extra:?}"));
     };
     run(&["--jobs", "1"], &d.join("j1"));
     run(&["--jobs", "2"], &d.join("j2"));
@@ -352,7 +307,7 @@ fn seeded_ablation_is_byte_identical_across_jobs_reruns_and_shards() {
         "--out",
         &s(&d.join("merged")),
     ])
-    .expect(0, "merge");
+    .expect_code(0, "merge");
     let read = |p: &str| std::fs::read(d.join(p)).unwrap_or_else(|e| panic!("{p}: {e}"));
     for f in ["ablation.csv", "ablation.md"] {
         let want = read(&format!("j1/{f}"));
@@ -425,7 +380,7 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
         a.extend(extra.iter().map(|x| x.to_string()));
         a.extend(["--out".into(), s(&out_dir)]);
         let out = servoflow(&a);
-        out.expect(1, &format!("{extra:?}"));
+        out.expect_code(1, &format!("{extra:?}"));
         assert!(
             out.stderr.contains(msg),
             "{extra:?}: stderr lacks {msg:?}:\n{}",
@@ -448,7 +403,7 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
         .map(|x| x.to_string())
         .collect();
         a.extend(["--out".into(), s(&dir)]);
-        servoflow(&a).expect(0, name);
+        servoflow(&a).expect_code(0, name);
         dir
     };
     let a1 = shard(&["--seeds", "2", "--shard", "1/2"], "a1");
@@ -467,7 +422,7 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
         a.extend(dirs.iter().map(|p| s(p)));
         a.extend(["--out".into(), s(&merged)]);
         let out = servoflow(&a);
-        out.expect(1, &format!("merge {msg}"));
+        out.expect_code(1, &format!("merge {msg}"));
         assert!(
             out.stderr.contains(msg),
             "merge: stderr lacks {msg:?}:\n{}",
@@ -496,15 +451,15 @@ fn bad_input_is_a_clear_error_and_writes_nothing() {
         "--out",
         &s(&e2),
     ])
-    .expect(0, "edited shard");
+    .expect_code(0, "edited shard");
     let out = servoflow(&["merge", &s(&a1), &s(&e2), "--out", &s(&merged)]);
-    out.expect(1, "merge different pipelines");
+    out.expect_code(1, "merge different pipelines");
     assert!(
         out.stderr.contains("pipeline text differs"),
         "{}",
         out.stderr
     );
-    servoflow(&["merge", &s(&a2), &s(&a1), "--out", &s(&merged)]).expect(0, "good merge");
+    servoflow(&["merge", &s(&a2), &s(&a1), "--out", &s(&merged)]).expect_code(0, "good merge");
     assert!(merged.join("ablation.csv").is_file());
     let _ = std::fs::remove_dir_all(&d);
 }

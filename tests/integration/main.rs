@@ -10,6 +10,7 @@ static ALLOC: servoflow_core::alloc_count::CountingAllocator =
 mod alloc;
 mod arm;
 mod cli;
+mod common;
 mod doc_commands;
 mod docs;
 mod experiments;

@@ -2,37 +2,23 @@
 //! through `summary.json` and `ablate` with no code — checked on `pipelines/first_order.toml`, a
 //! loop of standard blocks whose error has a closed form — and their errors at the value's position.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
 use serde_json::Value;
 use servoflow::core::diag::Source;
 use servoflow::core::{load_model_from_source, LoadOptions};
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::root;
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("servoflow-metrics-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::scratch("metrics", name)
 }
 
 #[track_caller]
 fn servoflow(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_servoflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the servoflow binary runs");
-    assert!(
-        out.status.success(),
-        "servoflow {args:?} failed:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+    let out = crate::common::run(args);
+    out.expect_code(0, &format!("servoflow {args:?}"));
+    out.stdout
 }
 
 /// The loop e_k = r (1 − g)^k with r = 1, N = 100 ticks of dt = 0.1 s: the tracking error's

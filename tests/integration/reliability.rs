@@ -7,14 +7,10 @@ use std::time::Duration;
 
 const FIXED_POINT: &str = "tests/pipelines/loop_fixed_point.toml";
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::root;
 
 fn cmd(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_servoflow"));
-    c.current_dir(root()).args(args);
-    c
+    crate::common::command(args)
 }
 
 /// Runs the binary; returns (exit code, stderr), failing on a panic.
@@ -27,12 +23,7 @@ fn sf(args: &[&str]) -> (i32, String) {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("reliability")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+    crate::common::scratch("reliability", name)
 }
 
 fn s(p: &Path) -> &str {

@@ -479,29 +479,9 @@ fn the_low_pass_example_trades_noise_for_lag() {
     );
 }
 
-/// The ```toml blocks of a Markdown file.
-fn toml_blocks(md: &str) -> Vec<String> {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join(md))
-        .expect("the doc exists");
-    let mut blocks = Vec::new();
-    let mut cur: Option<String> = None;
-    for line in text.lines() {
-        match (&mut cur, line.trim_start()) {
-            (None, l) if l.starts_with("```toml") => cur = Some(String::new()),
-            (Some(_), l) if l.starts_with("```") => blocks.extend(cur.take()),
-            (Some(b), _) => {
-                b.push_str(line);
-                b.push('\n');
-            }
-            _ => {}
-        }
-    }
-    blocks
-}
-
 #[test]
 fn the_standard_library_page_examples_run() {
-    let blocks = toml_blocks("docs/standard-library.md");
+    let blocks = crate::common::fenced_blocks("docs/standard-library.md", "toml");
     assert!(blocks.len() >= 4);
     for b in &blocks {
         let r = run(b);

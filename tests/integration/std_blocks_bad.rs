@@ -2,8 +2,7 @@
 //! `servoflow validate` (and `run`) with exit code 1 and a first `FILE:LINE:COL: message` at the
 //! offending value's line, saying what to change.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
 struct Case {
     /// Name of the scratch file.
@@ -103,10 +102,7 @@ const CASES: &[Case] = &[
 ];
 
 fn scratch() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("std_blocks_bad");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+    crate::common::scratch("std_blocks_bad", "cases")
 }
 
 /// Checks one command's output; returns what is wrong, if anything.
@@ -151,8 +147,8 @@ fn bad_standard_block_params_are_reported_at_their_value() {
         std::fs::write(&path, &text).expect("write the case");
         let file = path.to_string_lossy().into_owned();
         for cmd in ["validate", "run"] {
-            let mut c = Command::new(env!("CARGO_BIN_EXE_servoflow"));
-            c.arg(cmd).arg(&path);
+            let mut c = crate::common::command([cmd]);
+            c.arg(&path);
             if cmd == "run" {
                 c.arg("--quiet").arg("--out").arg(dir.join(case.name));
             }

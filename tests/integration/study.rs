@@ -4,25 +4,14 @@
 //! with `FILE:LINE:COL`.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+use crate::common::root;
 
 /// (exit code, stdout, stderr) of `servoflow ARGS` run from the repository root.
 fn servoflow(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_servoflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the servoflow binary runs");
-    let (o, e) = (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    );
-    assert!(!e.contains("panicked"), "servoflow {args:?} panicked:\n{e}");
-    (out.status.code().unwrap_or(-1), o, e)
+    let out = crate::common::run(args);
+    out.expect_no_panic(&format!("servoflow {args:?}"));
+    (out.code, out.stdout, out.stderr)
 }
 
 #[track_caller]
@@ -33,10 +22,7 @@ fn ok(args: &[&str]) -> String {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("servoflow-study-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    crate::common::scratch("study", name)
 }
 
 /// A small study of R1 written into `dir`: proposed over h ∈ {2, 5}, classical over K ∈ {1, 2},

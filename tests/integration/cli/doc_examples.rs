@@ -4,21 +4,7 @@ use super::*;
 
 /// The ```toml blocks of a Markdown file.
 fn toml_blocks(md: &str) -> Vec<String> {
-    let text = std::fs::read_to_string(root().join(md)).expect("the doc exists");
-    let mut blocks = Vec::new();
-    let mut cur: Option<String> = None;
-    for line in text.lines() {
-        match (&mut cur, line.trim_start()) {
-            (None, l) if l.starts_with("```toml") => cur = Some(String::new()),
-            (Some(_), l) if l.starts_with("```") => blocks.extend(cur.take()),
-            (Some(b), _) => {
-                b.push_str(line);
-                b.push('\n');
-            }
-            _ => {}
-        }
-    }
-    blocks
+    crate::common::fenced_blocks(md, "toml")
 }
 
 #[test]

@@ -4,59 +4,8 @@
 //! share (running the binary, scratch folders, parsing diagnostics and `signals.csv`).
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-/// What one run of the binary gave.
-struct Out {
-    code: i32,
-    stdout: String,
-    stderr: String,
-}
-
-impl Out {
-    /// Fails with everything the binary printed, so a failing assertion shows why.
-    #[track_caller]
-    fn expect_code(&self, code: i32, what: &str) {
-        assert_eq!(
-            self.code, code,
-            "{what}: expected exit code {code}, got {}\n--- stdout\n{}\n--- stderr\n{}",
-            self.code, self.stdout, self.stderr
-        );
-        self.expect_no_panic(what);
-    }
-
-    #[track_caller]
-    fn expect_no_panic(&self, what: &str) {
-        assert!(
-            !self.stderr.contains("panicked"),
-            "{what}: the binary panicked\n{}",
-            self.stderr
-        );
-    }
-}
-
-/// The repository root (paths in the tests are relative to it, as a user would type them).
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// Runs `servoflow ARGS...` from the repository root and returns its exit code and output.
-fn servoflow<I, S>(args: I) -> Out
-where
-    I: IntoIterator<Item = S>,
-    S: AsRef<std::ffi::OsStr>,
-{
-    let out = Command::new(env!("CARGO_BIN_EXE_servoflow"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the servoflow binary runs");
-    Out {
-        code: out.status.code().unwrap_or(-1),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
+use crate::common::{root, run as servoflow, Out};
 
 /// `servoflow!("run", file, "--out", dir)`: any mix of `&str`, `String` and paths.
 macro_rules! servoflow {
@@ -66,14 +15,9 @@ macro_rules! servoflow {
     }};
 }
 
-/// A fresh, empty folder under cargo's scratch directory for integration tests.
+/// A fresh, empty folder for one CLI test.
 fn scratch(name: &str) -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("cli")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+    crate::common::scratch("cli", name)
 }
 
 /// A parsed `FILE:LINE:COL: message` diagnostic (the shape `^[^:]+:\d+:\d+: .+`).
