@@ -293,7 +293,7 @@ impl Block for ReplayPlant {
     fn ports(&self) -> &Ports {
         &self.ports
     }
-    fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, tick: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         let r = &self.rows[(tick.k as usize).min(self.rows.len() - 1)];
         let [cam, tgt, depth, vel, pc] = self.outs;
         out.set(cam, &r[0..7]);

@@ -13,30 +13,11 @@
 use servoflow_core::graph::Step;
 use servoflow_core::{Block, Events, Inputs, Model, Outputs, Signal, Tick};
 
-/// One block's input sources, resolved once.
+/// One block's inputs, resolved once: per input, the index into the loop's signal storage it reads
+/// (another block's output, or a zero signal when unwired) and whether it is wired.
 struct Wiring {
-    /// For each input: `(source block, source output)`, or `None` when unwired.
-    sources: Vec<Option<(usize, usize)>>,
-    /// A zero signal per input (what an unwired optional input reads).
-    zeros: Vec<Signal>,
-}
-
-/// Inputs of one block: references into the other blocks' outputs.
-struct Refs<'a> {
-    outs: &'a [Vec<Signal>],
-    node: &'a Wiring,
-}
-
-impl Inputs for Refs<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        match self.node.sources[i] {
-            Some((b, p)) => &self.outs[b][p],
-            None => &self.node.zeros[i],
-        }
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.node.sources[i].is_some()
-    }
+    srcs: Vec<usize>,
+    connected: Vec<bool>,
 }
 
 /// The R1 `proposed` blocks, wired by hand from a built model (no delays, no loops, one rate).
@@ -44,9 +25,13 @@ pub struct GuardedLoop {
     blocks: Vec<Box<dyn Block>>,
     wiring: Vec<Wiring>,
     flags: Vec<Vec<bool>>,
-    outs: Vec<Vec<Signal>>,
+    /// Every block's outputs (block after block, from `offsets[b]` to `offsets[b + 1]`), then the
+    /// zero signals of unwired inputs.
+    signals: Vec<Signal>,
+    offsets: Vec<usize>,
     order: Vec<usize>,
-    record: Vec<(usize, usize, usize)>,
+    /// Recorded columns: (signal index, element).
+    record: Vec<(usize, usize)>,
     dt: f64,
     ticks: u64,
     /// Recorded samples, row-major as the engine's (`t` then each column).
@@ -79,14 +64,28 @@ impl GuardedLoop {
         }
         let dt = def.run.dt;
         let (mut blocks, mut wiring, mut flags) = (Vec::new(), Vec::new(), Vec::new());
-        let mut outs: Vec<Vec<Signal>> = Vec::new();
+        let mut offsets = vec![0];
+        for inst in &instances {
+            offsets.push(offsets[offsets.len() - 1] + inst.output_shapes.len());
+        }
+        let mut signals: Vec<Signal> = instances
+            .iter()
+            .flat_map(|inst| inst.output_shapes.iter().map(|s| s.allocate()))
+            .collect();
         for (b, inst) in instances.into_iter().enumerate() {
             if inst.period != 1 {
                 return Err("the guarded loop runs every block every tick".into());
             }
-            let mut sources = vec![None; inst.input_shapes.len()];
+            let mut srcs = vec![usize::MAX; inst.input_shapes.len()];
             for w in wires.iter().filter(|w| w.to_block == b) {
-                sources[w.to_port] = Some((w.from_block, w.from_port));
+                srcs[w.to_port] = offsets[w.from_block] + w.from_port;
+            }
+            let connected: Vec<bool> = srcs.iter().map(|&g| g != usize::MAX).collect();
+            for (i, g) in srcs.iter_mut().enumerate() {
+                if *g == usize::MAX {
+                    *g = signals.len();
+                    signals.push(inst.input_shapes[i].allocate());
+                }
             }
             let setup = servoflow_core::Setup {
                 name: inst.name.clone(),
@@ -94,23 +93,19 @@ impl GuardedLoop {
                 seed: servoflow_core::seed::mix_seed(def.run.seed, &inst.name),
                 input_shapes: inst.input_shapes.clone(),
                 output_shapes: inst.output_shapes.clone(),
-                connected: sources.iter().map(Option::is_some).collect(),
+                connected: connected.clone(),
             };
             let mut block = inst.block;
             block.allocate(&setup)?;
             flags.push(vec![false; block.events().len()]);
             blocks.push(block);
-            wiring.push(Wiring {
-                sources,
-                zeros: inst.input_shapes.iter().map(|s| s.allocate()).collect(),
-            });
-            outs.push(inst.output_shapes.iter().map(|s| s.allocate()).collect());
+            wiring.push(Wiring { srcs, connected });
         }
         let mut cols = Vec::new();
         for p in &record {
-            let n = outs[p.block][p.port].as_vector().len();
-            for i in 0..n {
-                cols.push((p.block, p.port, i));
+            let g = offsets[p.block] + p.port;
+            for i in 0..signals[g].as_vector().len() {
+                cols.push((g, i));
             }
         }
         let ticks = def.run.ticks;
@@ -120,7 +115,8 @@ impl GuardedLoop {
             blocks,
             wiring,
             flags,
-            outs,
+            signals,
+            offsets,
             order,
             record: cols,
             dt,
@@ -144,26 +140,25 @@ impl GuardedLoop {
                 dt: self.dt,
             };
             for &b in &self.order {
-                let mut mine = std::mem::take(&mut self.outs[b]);
-                let refs = Refs {
-                    outs: &self.outs,
-                    node: &self.wiring[b],
-                };
+                let (start, end) = (self.offsets[b], self.offsets[b + 1]);
+                let (lo, rest) = self.signals.split_at_mut(start);
+                let (mine, hi) = rest.split_at_mut(end - start);
+                let w = &self.wiring[b];
                 self.blocks[b].output(
                     &tick,
-                    &refs,
-                    &mut Outputs::new(&mut mine),
+                    &Inputs::around(lo, hi, end, &w.srcs, &w.connected),
+                    &mut Outputs::new(mine),
                     &mut Events::new(&mut self.flags[b]),
                 );
-                self.outs[b] = mine;
             }
             for b in 0..self.blocks.len() {
                 if self.blocks[b].has_update() {
-                    let refs = Refs {
-                        outs: &self.outs,
-                        node: &self.wiring[b],
-                    };
-                    self.blocks[b].update(&tick, &refs, &mut Events::new(&mut self.flags[b]));
+                    let (start, end) = (self.offsets[b], self.offsets[b + 1]);
+                    let (lo, rest) = self.signals.split_at(start);
+                    let w = &self.wiring[b];
+                    let inputs =
+                        Inputs::around(lo, &rest[end - start..], end, &w.srcs, &w.connected);
+                    self.blocks[b].update(&tick, &inputs, &mut Events::new(&mut self.flags[b]));
                 }
                 for (f, c) in self.flags[b].iter_mut().zip(self.counts[b].iter_mut()) {
                     if *f {
@@ -173,8 +168,8 @@ impl GuardedLoop {
                 }
             }
             self.data.push(tick.t);
-            for &(b, p, i) in &self.record {
-                self.data.push(self.outs[b][p].as_vector()[i]);
+            for &(g, i) in &self.record {
+                self.data.push(self.signals[g].as_vector()[i]);
             }
         }
     }

@@ -116,7 +116,7 @@ impl Block for FourPtLaw {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let c_m_o = pose7(inp.vector(self.cam)).inverse() * pose7(inp.vector(self.tgt));
         let (s, mut l) = features(&c_m_o);
         if self.p.mean {

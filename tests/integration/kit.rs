@@ -70,7 +70,7 @@ mod deliberately_wrong {
         fn ports(&self) -> &Ports {
             &self.0
         }
-        fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+        fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
             let x = inp.scalar(self.1);
             out.set_scalar(self.2, x);
         }
@@ -90,7 +90,7 @@ mod deliberately_wrong {
         fn ports(&self) -> &Ports {
             &self.0
         }
-        fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+        fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
             let v: Vec<f64> = inp.vector(self.1).to_vec();
             out.set_scalar(self.2, v.iter().sum());
         }

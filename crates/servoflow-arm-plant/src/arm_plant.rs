@@ -418,7 +418,7 @@ impl Block for ArmPlant {
         let _ = setup;
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let (f_m_o, vel) = self.target_at(tick.t);
         let c_m_f = self.f_m_c.inverse();
         let pc = c_m_f * nalgebra::Point3::from(f_m_o.translation.vector);
@@ -450,7 +450,7 @@ impl Block for ArmPlant {
             ev.raise(self.io.ev.reach);
         }
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, ev: &mut Events) {
         let cmd = inp.vector(self.io.rates);
         if !cmd.iter().all(|x| x.is_finite()) {
             ev.raise(self.io.ev.nonfinite);

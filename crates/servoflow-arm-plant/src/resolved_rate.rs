@@ -97,7 +97,7 @@ impl Block for ResolvedRate {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let (jv, tv) = (inp.vector(self.jacobian), inp.vector(self.twist));
         if !jv.iter().chain(tv).all(|x| x.is_finite()) {
             // No SVD of a non-finite matrix: NaN out, which the engine reports as

@@ -5,17 +5,7 @@
 
 use servoflow_arm_plant::resolved_rate::{Params, ResolvedRate};
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Block, Events, Inputs, Outputs, Signal, Tick};
-
-struct In<'a>(&'a [Signal], &'a [bool]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
+use servoflow_core::{Block, Events, Inputs, Outputs, Tick};
 
 fn run(hs: &mut Harness, nu: [f64; 6], j: &[f64]) -> bool {
     hs.inputs[0].as_vector_mut().copy_from_slice(&nu);
@@ -27,7 +17,7 @@ fn run(hs: &mut Harness, nu: [f64; 6], j: &[f64]) -> bool {
             t: 0.0,
             dt: 0.01,
         },
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Outputs::new(&mut hs.outputs),
         &mut Events::new(&mut flags),
     );

@@ -455,7 +455,7 @@ impl Block for OpticalFlow {
         self.rng = Rng::new(setup.seed);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         if self.done_k == Some(tick.k) {
             return; // Already computed in this tick (the output is still in place).
         }

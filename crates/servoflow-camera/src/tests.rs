@@ -16,17 +16,6 @@ struct Rig<B: Block> {
     k: u64,
 }
 
-struct View<'a>(&'a [Signal], &'a [bool]);
-
-impl Inputs for View<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
-
 impl<B: Block> Rig<B> {
     fn new(mut block: B, connected: Vec<bool>) -> Result<Self, String> {
         let ins: Vec<_> = block.ports().inputs().iter().map(|p| p.shape).collect();
@@ -56,7 +45,7 @@ impl<B: Block> Rig<B> {
             dt: 0.01,
         };
         let mut flags = vec![false; self.counts.len()];
-        let view = View(&self.inputs, &self.connected);
+        let view = Inputs::new(&self.inputs, &self.connected);
         self.block.output(
             &t,
             &view,

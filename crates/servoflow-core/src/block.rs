@@ -224,41 +224,106 @@ impl Ports {
     }
 }
 
-/// Read access to a block's inputs during a tick, implemented by the scheduler and the test kit.
-/// Blocks read through the typed methods on `dyn Inputs` ([`get`](trait.Inputs.html#method.get),
-/// `vector`, `scalar`, `image`, `flow`, `is_connected`) with the handles their [`Ports`] returned.
-pub trait Inputs {
-    /// The signal on the input at `position` (a zero signal of the right shape if it is optional
-    /// and unwired). For implementors; blocks use the typed accessors.
-    fn signal_at(&self, position: usize) -> &Signal;
-    /// Whether the input at `position` is wired. For implementors; blocks use `is_connected`.
-    fn connected_at(&self, position: usize) -> bool;
+/// Read access to a block's inputs during a tick: the signals its inputs are wired to, borrowed
+/// from the scheduler's storage (or a test harness's), and whether each input is wired. Blocks read
+/// with the handles their [`Ports`] returned: [`get`](Inputs::get), [`vector`](Inputs::vector),
+/// [`scalar`](Inputs::scalar), [`image`](Inputs::image), [`flow`](Inputs::flow),
+/// [`is_connected`](Inputs::is_connected).
+///
+/// A concrete type (not a trait object), so that a read inlines into the block: the storage is one
+/// list of signals with the reading block's own outputs cut out of it (they are being written),
+/// i.e. the part before them and the part after them, and each input is one index into it.
+#[derive(Clone, Copy)]
+pub struct Inputs<'a> {
+    /// `signals[..start]`: the storage before the block's own outputs.
+    lo: &'a [Signal],
+    /// `signals[end..]`: the storage after them.
+    hi: &'a [Signal],
+    /// Index of `hi[0]` in the storage.
+    end: usize,
+    /// Per input, its index into the storage; an input past the end of `srcs` reads its own
+    /// position (the plain list of [`Inputs::new`]).
+    srcs: &'a [usize],
+    /// Per input, whether it is wired.
+    connected: &'a [bool],
 }
 
-impl dyn Inputs + '_ {
+impl<'a> Inputs<'a> {
+    /// Inputs read from a plain list: `signals[i]` is input i (in declaration order) and
+    /// `connected[i]` whether it counts as wired. For test harnesses and other drivers of a block.
+    pub fn new(signals: &'a [Signal], connected: &'a [bool]) -> Self {
+        Inputs {
+            lo: signals,
+            hi: &[],
+            end: signals.len(),
+            srcs: &[],
+            connected,
+        }
+    }
+
+    /// Inputs read from one signal storage around the reading block's own outputs
+    /// `signals[start..end]`: `before` is `signals[..start]`, `after` is `signals[end..]`, input i
+    /// reads `signals[srcs[i]]` (never an index in `start..end`: those signals are being written)
+    /// and `connected[i]` says whether it is wired. This is the scheduler's view.
+    pub fn around(
+        before: &'a [Signal],
+        after: &'a [Signal],
+        end: usize,
+        srcs: &'a [usize],
+        connected: &'a [bool],
+    ) -> Self {
+        Inputs {
+            lo: before,
+            hi: after,
+            end,
+            srcs,
+            connected,
+        }
+    }
+
+    /// The signal on the input at `position` (a zero signal of the right shape if it is optional
+    /// and unwired).
+    #[inline(always)]
+    fn signal_at(&self, position: usize) -> &'a Signal {
+        let g = match self.srcs.get(position) {
+            Some(&g) => g,
+            None => position,
+        };
+        match self.lo.get(g) {
+            Some(s) => s,
+            None => &self.hi[g - self.end],
+        }
+    }
+
     /// The value on input `h`.
-    pub fn get<K: PortKind>(&self, h: In<K>) -> K::Ref<'_> {
+    #[inline]
+    pub fn get<K: PortKind>(&self, h: In<K>) -> K::Ref<'a> {
         K::read(self.signal_at(h.0))
     }
     /// The vector on input `h`.
-    pub fn vector(&self, h: In<Vector>) -> &[f64] {
+    #[inline]
+    pub fn vector(&self, h: In<Vector>) -> &'a [f64] {
         Vector::read(self.signal_at(h.0))
     }
     /// The first element of the vector on input `h` (for scalar ports).
+    #[inline]
     pub fn scalar(&self, h: In<Vector>) -> f64 {
         self.vector(h)[0]
     }
     /// The image on input `h`.
-    pub fn image(&self, h: In<ImageKind>) -> &Image {
+    #[inline]
+    pub fn image(&self, h: In<ImageKind>) -> &'a Image {
         ImageKind::read(self.signal_at(h.0))
     }
     /// The flow set on input `h`.
-    pub fn flow(&self, h: In<FlowKind>) -> &FlowSet {
+    #[inline]
+    pub fn flow(&self, h: In<FlowKind>) -> &'a FlowSet {
         FlowKind::read(self.signal_at(h.0))
     }
     /// Whether input `h` is wired (always true for an input that is not optional).
+    #[inline]
     pub fn is_connected<K>(&self, h: In<K>) -> bool {
-        self.connected_at(h.0)
+        self.connected[h.0]
     }
 }
 
@@ -394,7 +459,7 @@ impl Setup {
 /// impl Block for Double {
 ///     fn ports(&self) -> &Ports { &self.ports }
 ///     fn has_update(&self) -> bool { false }
-///     fn output(&mut self, _t: &Tick, inp: &dyn Inputs, out: &mut Outputs, _ev: &mut Events) {
+///     fn output(&mut self, _t: &Tick, inp: &Inputs, out: &mut Outputs, _ev: &mut Events) {
 ///         for (o, xi) in out.vector(self.y).iter_mut().zip(inp.vector(self.x)) { *o = 2.0 * xi; }
 ///     }
 /// }
@@ -410,20 +475,14 @@ pub trait Block: Send {
         Ok(())
     }
     /// Computes the outputs of this tick (see the trait's contract).
-    fn output(
-        &mut self,
-        tick: &Tick,
-        inputs: &dyn Inputs,
-        outputs: &mut Outputs,
-        events: &mut Events,
-    );
+    fn output(&mut self, tick: &Tick, inputs: &Inputs, outputs: &mut Outputs, events: &mut Events);
     /// Whether [`update`](Block::update) does anything. Stateless blocks return `false` so the
     /// scheduler skips the call (it is most of their per-tick cost).
     fn has_update(&self) -> bool {
         true
     }
     /// Advances the state over this tick (see the trait's contract). Stateless blocks keep the default.
-    fn update(&mut self, tick: &Tick, inputs: &dyn Inputs, events: &mut Events) {
+    fn update(&mut self, tick: &Tick, inputs: &Inputs, events: &mut Events) {
         let _ = (tick, inputs, events);
     }
     /// Checks the parameters against the block's sample period `dt` (s), when the pipeline is
@@ -498,20 +557,8 @@ mod tests {
         let y = p.output(Port::vector("y", 2, "y"), &[&a]);
         let e0 = p.event("e0");
         let e1 = p.event("e1");
-        struct V(Vec<Signal>, Vec<bool>);
-        impl Inputs for V {
-            fn signal_at(&self, i: usize) -> &Signal {
-                &self.0[i]
-            }
-            fn connected_at(&self, i: usize) -> bool {
-                self.1[i]
-            }
-        }
-        let v = V(
-            vec![Signal::Vector(vec![1.0, 2.0]), Signal::Vector(vec![0.0])],
-            vec![true, false],
-        );
-        let inp: &dyn Inputs = &v;
+        let signals = [Signal::Vector(vec![1.0, 2.0]), Signal::Vector(vec![0.0])];
+        let inp = Inputs::new(&signals, &[true, false]);
         assert_eq!(inp.vector(a), [1.0, 2.0]);
         assert!(inp.is_connected(a) && !inp.is_connected(b));
         let mut sig = vec![Signal::Vector(vec![0.0, 0.0])];

@@ -31,20 +31,6 @@ pub struct Report {
     pub allocations_per_tick: Option<f64>,
 }
 
-struct VecInputs<'a> {
-    signals: &'a [Signal],
-    connected: &'a [bool],
-}
-
-impl Inputs for VecInputs<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.signals[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.connected[i]
-    }
-}
-
 /// A block driven by hand: its inputs are plain signals the test sets.
 pub struct Harness {
     /// The block under test.
@@ -124,10 +110,7 @@ impl Harness {
     /// Calls `output` for the current tick.
     pub fn output(&mut self) {
         let t = self.tick();
-        let inp = VecInputs {
-            signals: &self.inputs,
-            connected: &self.connected,
-        };
+        let inp = Inputs::new(&self.inputs, &self.connected);
         self.block.output(
             &t,
             &inp,
@@ -139,10 +122,7 @@ impl Harness {
     /// Calls `update` and advances to the next tick.
     pub fn update(&mut self) {
         let t = self.tick();
-        let inp = VecInputs {
-            signals: &self.inputs,
-            connected: &self.connected,
-        };
+        let inp = Inputs::new(&self.inputs, &self.connected);
         self.block
             .update(&t, &inp, &mut Events::new(&mut self.flags));
         self.k += 1;

@@ -192,7 +192,7 @@ impl DepthObserver {
     }
 
     /// The shared input u and point i's measurement y_i, if finite.
-    fn input(&self, inp: &dyn Inputs, i: usize) -> Option<(Vector2<f64>, [f64; 6])> {
+    fn input(&self, inp: &Inputs, i: usize) -> Option<(Vector2<f64>, [f64; 6])> {
         let f = inp.vector(self.feature);
         let nu = inp.vector(self.twist);
         let mut u = [nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]];
@@ -232,7 +232,7 @@ impl DepthObserver {
         (x1, c, clamped)
     }
 
-    fn lost(&self, inp: &dyn Inputs, i: usize) -> bool {
+    fn lost(&self, inp: &Inputs, i: usize) -> bool {
         inp.is_connected(self.visible) && inp.vector(self.visible)[i] < 0.5
     }
 }
@@ -250,7 +250,7 @@ impl Block for DepthObserver {
         self.excitation.iter_mut().for_each(|c| *c = 0.0);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         for i in 0..self.n {
             let x = if self.a_posteriori && !self.lost(inp, i) {
                 match self.input(inp, i) {
@@ -265,7 +265,7 @@ impl Block for DepthObserver {
         }
         out.set(self.excitation_out, &self.excitation);
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, ev: &mut Events) {
         for i in 0..self.n {
             if self.lost(inp, i) {
                 ev.raise(self.lost_ev);

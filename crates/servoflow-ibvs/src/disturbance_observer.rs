@@ -137,7 +137,7 @@ impl DisturbanceObserver {
         })
     }
 
-    fn depths(&mut self, inp: &dyn Inputs) {
+    fn depths(&mut self, inp: &Inputs) {
         for (o, z) in self.zbuf.iter_mut().zip(inp.vector(self.depth)) {
             *o = if *z > 0.0 && z.is_finite() {
                 *z
@@ -177,7 +177,7 @@ impl DisturbanceObserver {
         }
     }
 
-    fn lost(&self, inp: &dyn Inputs) -> bool {
+    fn lost(&self, inp: &Inputs) -> bool {
         inp.is_connected(self.visible) && inp.vector(self.visible).iter().any(|v| *v < 0.5)
     }
 }
@@ -201,7 +201,7 @@ impl Block for DisturbanceObserver {
         self.v_hold = Vector3::zeros();
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let f = inp.vector(self.feature);
         if self.lost(inp) || !f.iter().all(|x| x.is_finite()) {
             out.set(self.velocity, self.v_hold.as_slice());
@@ -213,7 +213,7 @@ impl Block for DisturbanceObserver {
         out.set(self.velocity, v.as_slice());
         out.set(self.residual, &self.rbuf);
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, ev: &mut Events) {
         let f = inp.vector(self.feature);
         let nu = Vector6::from_column_slice(inp.vector(self.twist));
         self.depths(inp);

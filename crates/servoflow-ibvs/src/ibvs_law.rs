@@ -282,7 +282,7 @@ impl Block for IbvsLaw {
     fn allocate(&mut self, _: &Setup) -> Result<(), String> {
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let f = inp.vector(self.feature);
         {
             let e = out.vector(self.error);

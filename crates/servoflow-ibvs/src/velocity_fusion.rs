@@ -238,7 +238,7 @@ impl VelocityFusion {
     /// Computes μ for this tick (or `None` to hold it), filling the pending d̄.
     fn estimate_mu(
         &mut self,
-        inp: &dyn Inputs,
+        inp: &Inputs,
         vperp: &Vector3<f64>,
         f: &Vector2<f64>,
         z: f64,
@@ -474,7 +474,7 @@ impl Block for VelocityFusion {
         self.mu_f = 0.0;
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let v = inp.vector(self.io.dob_velocity);
         let vperp = Vector3::new(v[0], v[1], v[2]);
         let fv = inp.vector(self.io.feature);
@@ -518,7 +518,7 @@ impl Block for VelocityFusion {
         out.set_scalar(self.io.mu, mu_out);
         out.set(self.io.camera_velocity_filtered, self.vbar.as_slice());
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, _: &mut Events) {
         let nu = inp.vector(self.io.twist);
         let fl = inp.flow(self.io.flow);
         let n = self.pending_len;

@@ -322,7 +322,7 @@ impl Block for IdealCamera {
         self.rng = ChaCha8Rng::seed_from_u64(setup.seed);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let (cv, tv) = (inp.vector(self.camera_pose), inp.vector(self.target_pose));
         let finite = cv.iter().chain(tv).all(|x| x.is_finite());
         if !finite {
@@ -390,7 +390,7 @@ impl Block for IdealCamera {
             }
         }
     }
-    fn update(&mut self, _: &Tick, _: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, _: &Inputs, _: &mut Events) {
         // The frame just shown becomes the previous frame of the next tick's flow.
         let slot = self.shown_slot(self.frames);
         if let Some(prev) = self.prev_out.as_mut() {

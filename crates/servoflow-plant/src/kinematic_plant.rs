@@ -317,7 +317,7 @@ impl Block for KinematicPlant {
         self.world.bodies[self.target_body].set_position(to_rapier(&target), true);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, tick: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         let (target, vel) = self.target_pose(tick.t);
         let pc = self.camera.to_local(&target.translation);
         let vc = self.camera.rotation.inverse_transform_vector(&vel);
@@ -327,7 +327,7 @@ impl Block for KinematicPlant {
         out.set(self.target_velocity, vc.as_slice());
         out.set(self.target_camera, pc.as_slice());
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, ev: &mut Events) {
         let nu = inp.vector(self.twist);
         if nu.iter().all(|x| x.is_finite()) {
             let step = exp_twist(

@@ -92,7 +92,7 @@ impl Block for TwistSaturation {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let nu = inp.vector(self.input);
         let s = if self.p.enabled {
             saturation_scale(nu, self.p.max_linear_speed, self.p.max_angular_speed)

@@ -4,21 +4,11 @@
 //! feature_true, visible, depth, patch; events feature_lost, point_not_visible, input_nonfinite.
 
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Events, Inputs, Outputs, Signal, Tick};
+use servoflow_core::{Events, Inputs, Outputs, Tick};
 use servoflow_plant::ideal_camera::{IdealCamera, Params, Visibility};
 
 const DT: f64 = 0.01;
 const L: f64 = 800.0;
-
-struct In<'a>(&'a [Signal], &'a [bool]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
 
 /// output at tick k (events: lost, not visible, nonfinite), then update.
 fn tick(hs: &mut Harness, k: u64, update: bool) -> [bool; 3] {
@@ -30,14 +20,14 @@ fn tick(hs: &mut Harness, k: u64, update: bool) -> [bool; 3] {
     };
     hs.block.output(
         &t,
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Outputs::new(&mut hs.outputs),
         &mut Events::new(&mut flags),
     );
     if update {
         hs.block.update(
             &t,
-            &In(&hs.inputs, &hs.connected),
+            &Inputs::new(&hs.inputs, &hs.connected),
             &mut Events::new(&mut flags),
         );
     }

@@ -6,20 +6,10 @@
 //! events camera_target_contact, input_nonfinite.
 
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Events, Inputs, Outputs, Signal, Tick};
+use servoflow_core::{Events, Inputs, Outputs, Tick};
 use servoflow_plant::kinematic_plant::{KinematicPlant, Params, Physics, TrajectoryKind};
 
 const DT: f64 = 0.01;
-
-struct In<'a>(&'a [Signal], &'a [bool]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
 
 fn tick(k: u64) -> Tick {
     Tick {
@@ -35,13 +25,13 @@ fn step(hs: &mut Harness, k: u64) -> [bool; 2] {
     let t = tick(k);
     hs.block.output(
         &t,
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Outputs::new(&mut hs.outputs),
         &mut Events::new(&mut flags),
     );
     hs.block.update(
         &t,
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Events::new(&mut flags),
     );
     flags
@@ -51,7 +41,7 @@ fn output(hs: &mut Harness, k: u64) {
     let mut flags = [false; 2];
     hs.block.output(
         &tick(k),
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Outputs::new(&mut hs.outputs),
         &mut Events::new(&mut flags),
     );

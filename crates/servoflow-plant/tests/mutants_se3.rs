@@ -4,7 +4,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Block, Events, Inputs, Outputs, Signal, Tick};
+use servoflow_core::{Block, Events, Inputs, Outputs, Tick};
 use servoflow_plant::se3::{exp_twist, Pose};
 use servoflow_plant::twist_saturation::{saturation_scale, Params, TwistSaturation};
 
@@ -135,16 +135,6 @@ fn saturation_scale_by_hand() {
     );
 }
 
-struct In<'a>(&'a [Signal], &'a [bool]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
-
 fn run(hs: &mut Harness, nu: [f64; 6]) -> bool {
     hs.inputs[0].as_vector_mut().copy_from_slice(&nu);
     let mut flags = vec![false; 1];
@@ -155,7 +145,7 @@ fn run(hs: &mut Harness, nu: [f64; 6]) -> bool {
     };
     hs.block.output(
         &t,
-        &In(&hs.inputs, &hs.connected),
+        &Inputs::new(&hs.inputs, &hs.connected),
         &mut Outputs::new(&mut hs.outputs),
         &mut Events::new(&mut flags),
     );

@@ -6,16 +6,6 @@
 use servoflow_core::{Block, Events, Inputs, Outputs, Signal, Tick};
 use servoflow_plant::twist_saturation::{Params, TwistSaturation};
 
-struct In<'a>(&'a [Signal]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, _: usize) -> bool {
-        true
-    }
-}
-
 /// (out, scale, saturated) of one `output` call with input ν.
 fn run(p: Params, nu: [f64; 6]) -> (Vec<f64>, f64, bool) {
     let mut b = TwistSaturation::new(p);
@@ -32,7 +22,7 @@ fn run(p: Params, nu: [f64; 6]) -> (Vec<f64>, f64, bool) {
             t: 0.0,
             dt: 0.01,
         },
-        &In(&ins),
+        &Inputs::new(&ins, &[true]),
         &mut Outputs::new(&mut outs),
         &mut Events::new(&mut flags),
     );

@@ -296,7 +296,7 @@ impl PyBlock {
         &self,
         py: Python<'py>,
         live: &Live,
-        inputs: &dyn Inputs,
+        inputs: &Inputs,
     ) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (i, n) in live.in_names.iter().enumerate() {
@@ -403,7 +403,7 @@ impl Block for PyBlock {
         self.live = Some(live);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inputs: &dyn Inputs, outputs: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, tick: &Tick, inputs: &Inputs, outputs: &mut Outputs, _: &mut Events) {
         if self.failed {
             return;
         }
@@ -434,7 +434,7 @@ impl Block for PyBlock {
     fn has_update(&self) -> bool {
         self.decl.has_update
     }
-    fn update(&mut self, tick: &Tick, inputs: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, tick: &Tick, inputs: &Inputs, _: &mut Events) {
         if self.failed {
             return;
         }

@@ -189,7 +189,7 @@ impl KalmanVelocityEstimator {
         }
     }
 
-    fn depth(&self, inp: &dyn Inputs) -> f64 {
+    fn depth(&self, inp: &Inputs) -> f64 {
         let z = inp.scalar(self.depth);
         if z > 0.0 && z.is_finite() {
             z
@@ -198,7 +198,7 @@ impl KalmanVelocityEstimator {
         }
     }
 
-    fn lost(&self, inp: &dyn Inputs) -> bool {
+    fn lost(&self, inp: &Inputs) -> bool {
         inp.is_connected(self.visible) && inp.scalar(self.visible) < 0.5
     }
 
@@ -252,7 +252,7 @@ impl Block for KalmanVelocityEstimator {
         self.reset();
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let f = read2(inp.vector(self.feature));
         if !self.initialised || self.lost(inp) || self.lost || !f.iter().all(|x| x.is_finite()) {
             out.set(self.velocity, self.v_hold.as_slice());
@@ -264,7 +264,7 @@ impl Block for KalmanVelocityEstimator {
         out.set(self.velocity, v.as_slice());
         out.set(self.image_velocity, d.as_slice());
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, ev: &mut Events) {
         let dt = tick.dt;
         if self.lost(inp) {
             ev.raise(self.lost_ev);

@@ -60,10 +60,10 @@ impl Block for Misdeclared {
     fn ports(&self) -> &Ports {
         &self.1
     }
-    fn output(&mut self, t: &Tick, i: &dyn Inputs, o: &mut Outputs, e: &mut Events) {
+    fn output(&mut self, t: &Tick, i: &Inputs, o: &mut Outputs, e: &mut Events) {
         self.0.output(t, i, o, e)
     }
-    fn update(&mut self, t: &Tick, i: &dyn Inputs, e: &mut Events) {
+    fn update(&mut self, t: &Tick, i: &Inputs, e: &mut Events) {
         self.0.update(t, i, e)
     }
 }

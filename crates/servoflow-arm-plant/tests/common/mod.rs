@@ -7,17 +7,7 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use servoflow_arm_plant::arm_plant::{ArmPlant, Params};
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Events, Inputs, Outputs, Signal, Tick};
-
-struct In<'a>(&'a [Signal], &'a [bool]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.1[i]
-    }
-}
+use servoflow_core::{Events, Inputs, Outputs, Tick};
 
 /// An arm plant driven by hand at a fixed sample period.
 pub struct Drive {
@@ -65,7 +55,7 @@ impl Drive {
         let t = self.tick();
         self.hs.block.output(
             &t,
-            &In(&self.hs.inputs, &self.hs.connected),
+            &Inputs::new(&self.hs.inputs, &self.hs.connected),
             &mut Outputs::new(&mut self.hs.outputs),
             &mut Events::new(&mut flags),
         );
@@ -78,7 +68,7 @@ impl Drive {
         let t = self.tick();
         self.hs.block.update(
             &t,
-            &In(&self.hs.inputs, &self.hs.connected),
+            &Inputs::new(&self.hs.inputs, &self.hs.connected),
             &mut Events::new(&mut flags),
         );
         self.k += 1;

@@ -16,16 +16,6 @@ mod motion;
 
 const DT: f64 = 0.01;
 
-struct In<'a>(&'a [Signal]);
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.0[i]
-    }
-    fn connected_at(&self, _: usize) -> bool {
-        true
-    }
-}
-
 /// An allocated `arm_plant` with its port storage and event flags.
 struct Drive {
     block: ArmPlant,
@@ -74,7 +64,7 @@ impl Drive {
         let t = self.tick();
         self.block.output(
             &t,
-            &In(&self.inputs),
+            &Inputs::new(&self.inputs, &[true]),
             &mut Outputs::new(&mut self.outputs),
             &mut Events::new(&mut self.flags),
         );
@@ -84,8 +74,11 @@ impl Drive {
     fn update(&mut self) -> Vec<&'static str> {
         self.flags.iter_mut().for_each(|f| *f = false);
         let t = self.tick();
-        self.block
-            .update(&t, &In(&self.inputs), &mut Events::new(&mut self.flags));
+        self.block.update(
+            &t,
+            &Inputs::new(&self.inputs, &[true]),
+            &mut Events::new(&mut self.flags),
+        );
         self.k += 1;
         self.raised()
     }

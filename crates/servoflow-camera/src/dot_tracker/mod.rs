@@ -339,7 +339,7 @@ impl Block for DotTracker {
         self.rng = Rng::new(setup.seed);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         if self.done_k != Some(tick.k) {
             self.done_k = Some(tick.k);
             let img = inp.image(self.image);

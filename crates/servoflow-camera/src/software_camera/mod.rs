@@ -455,7 +455,7 @@ impl Block for SoftwareCamera {
         self.rng = Rng::new(setup.seed);
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         if self.rendered_k == Some(tick.k) {
             return; // Already rendered in this tick (the outputs are still in place).
         }

@@ -10,7 +10,7 @@ use opencv::core::{self, Mat, Point2f, Rect, Size, TermCriteria, Vector};
 use opencv::prelude::*;
 use opencv::video;
 use servoflow_camera::optical_flow::{OpticalFlow, Params};
-use servoflow_core::{Events, FlowSet, Inputs, Outputs, Signal, Tick};
+use servoflow_core::{Events, FlowSet, Inputs, Outputs, Tick};
 
 use crate::common;
 use crate::optical_flow::{blobs, field, params, H, W};
@@ -278,18 +278,6 @@ fn visible_zero_drops_every_track_and_the_next_seeds_have_new_ids() {
     assert_eq!(out2[4].cur[..32], out[4].cur[..32]);
 }
 
-/// The harness's inputs as the block's [`Inputs`] (every one wired).
-struct Wired<'a>(&'a [Signal]);
-
-impl Inputs for Wired<'_> {
-    fn signal_at(&self, position: usize) -> &Signal {
-        &self.0[position]
-    }
-    fn connected_at(&self, _position: usize) -> bool {
-        true
-    }
-}
-
 #[test]
 fn without_seeds_there_is_no_flow_no_interval_and_no_opencv_error() {
     // A flat image has no corner: the previous frame exists but has no points, so there is
@@ -310,7 +298,7 @@ fn without_seeds_there_is_no_flow_no_interval_and_no_opencv_error() {
         };
         h.block.output(
             &tick,
-            &Wired(&h.inputs),
+            &Inputs::new(&h.inputs, &h.connected),
             &mut Outputs::new(&mut h.outputs),
             &mut Events::new(&mut flags),
         );

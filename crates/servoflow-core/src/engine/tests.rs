@@ -24,7 +24,7 @@ impl crate::Block for Stopper {
     fn output(
         &mut self,
         t: &crate::Tick,
-        _: &dyn crate::Inputs,
+        _: &crate::Inputs,
         out: &mut crate::Outputs,
         _: &mut crate::Events,
     ) {

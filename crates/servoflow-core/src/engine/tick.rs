@@ -28,31 +28,6 @@ pub(super) struct Latch {
     pub dst: usize,
 }
 
-/// The inputs of one block call: each input is one index into the signal storage, which is
-/// split around the block's own outputs (`lo` = `signals[..start]`, `hi` = `signals[end..]`).
-struct View<'a> {
-    lo: &'a [Signal],
-    hi: &'a [Signal],
-    end: usize,
-    srcs: &'a [usize],
-    connected: &'a [bool],
-}
-
-impl Inputs for View<'_> {
-    #[inline]
-    fn signal_at(&self, i: usize) -> &Signal {
-        // An input never reads its own block's outputs (same-block wires go through latches).
-        let g = self.srcs[i];
-        match self.lo.get(g) {
-            Some(s) => s,
-            None => &self.hi[g - self.end],
-        }
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.connected[i]
-    }
-}
-
 /// What the hot loop needs of one block, in one place (one bounds check per call).
 pub(super) struct Slot {
     pub block: Box<dyn Block>,
@@ -197,13 +172,8 @@ impl State {
         let (start, end) = (slot.start, slot.end);
         let (lo, rest) = signals.split_at_mut(start);
         let (mine, hi) = rest.split_at_mut(end - start);
-        let view = View {
-            lo,
-            hi,
-            end,
-            srcs: &slot.srcs,
-            connected: &slot.connected,
-        };
+        // An input never reads its own block's outputs (same-block wires go through latches).
+        let view = Inputs::around(lo, hi, end, &slot.srcs, &slot.connected);
         let flags = &mut event_flags[slot.e0..slot.e1];
         slot.block.output(
             tick,
@@ -265,13 +235,8 @@ impl State {
     #[inline(always)]
     fn call_update(slot: &mut Slot, signals: &[Signal], event_flags: &mut [bool], tick: &Tick) {
         let (lo, rest) = signals.split_at(slot.start);
-        let view = View {
-            lo,
-            hi: &rest[slot.end - slot.start..],
-            end: slot.end,
-            srcs: &slot.srcs,
-            connected: &slot.connected,
-        };
+        let hi = &rest[slot.end - slot.start..];
+        let view = Inputs::around(lo, hi, slot.end, &slot.srcs, &slot.connected);
         slot.block.update(
             tick,
             &view,

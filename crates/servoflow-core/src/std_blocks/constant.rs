@@ -43,7 +43,7 @@ impl Block for Constant {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         out.set(self.y, &self.value);
     }
 }

@@ -44,7 +44,7 @@ impl Block for Gain {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let k = self.k;
         for (o, x) in out.vector(self.y).iter_mut().zip(inp.vector(self.x)) {
             *o = k * x;

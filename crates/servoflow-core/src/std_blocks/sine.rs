@@ -97,7 +97,7 @@ impl Block for Sine {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, tick: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, tick: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         for (i, o) in out.vector(self.y).iter_mut().enumerate() {
             *o =
                 self.offset[i] + self.amplitude[i] * (self.omega[i] * tick.t + self.phase[i]).sin();

@@ -55,7 +55,7 @@ impl Block for Sum {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let [sa, sb] = self.signs;
         let (a, b) = (inp.vector(self.a), inp.vector(self.b));
         for ((o, x), y) in out.vector(self.y).iter_mut().zip(a).zip(b) {

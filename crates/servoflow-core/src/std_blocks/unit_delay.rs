@@ -69,10 +69,10 @@ impl Block for UnitDelay {
         };
         Ok(())
     }
-    fn output(&mut self, _: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         out.set(self.y, &self.state);
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         self.state.copy_from_slice(inp.vector(self.x));
     }
 }

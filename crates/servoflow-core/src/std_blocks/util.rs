@@ -47,7 +47,7 @@ impl<F: Fn(f64) -> f64 + Send> Block for Unary<F> {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         for (o, x) in out.vector(self.y).iter_mut().zip(inp.vector(self.x)) {
             *o = (self.f)(*x);
         }
@@ -86,7 +86,7 @@ impl<F: Fn(f64, f64) -> f64 + Send> Block for Binary<F> {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let (a, b) = (inp.vector(self.a), inp.vector(self.b));
         for ((o, x), y) in out.vector(self.y).iter_mut().zip(a).zip(b) {
             *o = (self.f)(*x, *y);

@@ -226,7 +226,7 @@ impl Block for TwoChannels {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         out.set_scalar(self.o[0], 2.0 * inp.scalar(self.i[0]));
         out.set_scalar(self.o[1], inp.scalar(self.i[1]) + 1.0);
     }

@@ -219,7 +219,7 @@ impl Block for Optional {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let v = if inp.is_connected(self.x) {
             inp.scalar(self.x)
         } else {

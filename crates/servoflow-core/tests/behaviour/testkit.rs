@@ -59,7 +59,7 @@ impl Block for Faulty {
     fn has_update(&self) -> bool {
         self.fault != Fault::SkippedUpdate
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.scalar(self.x);
         let y = match self.fault {
             Fault::Shared => SHARED.fetch_add(1, std::sync::atomic::Ordering::Relaxed) as f64,
@@ -69,7 +69,7 @@ impl Block for Faulty {
         };
         out.set_scalar(self.y, y);
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         self.state += inp.scalar(self.x);
     }
 }

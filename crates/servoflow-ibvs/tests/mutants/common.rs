@@ -3,21 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use servoflow_core::testkit::Harness;
-use servoflow_core::{Events, Inputs, Outputs, Signal, Tick};
-
-struct In<'a> {
-    signals: &'a [Signal],
-    connected: &'a [bool],
-}
-
-impl Inputs for In<'_> {
-    fn signal_at(&self, i: usize) -> &Signal {
-        &self.signals[i]
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.connected[i]
-    }
-}
+use servoflow_core::{Events, Inputs, Outputs, Tick};
 
 /// Calls `output` of the harnessed block at tick `k` (period `dt`) and returns the names of the
 /// events it raised.
@@ -29,10 +15,7 @@ pub fn output_events(hs: &mut Harness, k: u64, dt: f64) -> Vec<&'static str> {
         t: k as f64 * dt,
         dt,
     };
-    let inp = In {
-        signals: &hs.inputs,
-        connected: &hs.connected,
-    };
+    let inp = Inputs::new(&hs.inputs, &hs.connected);
     hs.block.output(
         &t,
         &inp,

@@ -66,13 +66,13 @@ impl Block for Derivative {
         self.first = true;
         Ok(())
     }
-    fn output(&mut self, t: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.vector(self.x);
         for (i, o) in out.vector(self.y).iter_mut().enumerate() {
             *o = self.value(i, x[i], t.dt);
         }
     }
-    fn update(&mut self, t: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, t: &Tick, inp: &Inputs, _: &mut Events) {
         let x = inp.vector(self.x);
         for (i, &xi) in x.iter().enumerate() {
             self.prev_y[i] = self.value(i, xi, t.dt);

@@ -116,7 +116,7 @@ impl Block for Integrator {
         self.first = true;
         Ok(())
     }
-    fn output(&mut self, t: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         match self.method {
             IntegratorMethod::Euler => out.set(self.y, &self.state),
             IntegratorMethod::Trapezoidal => {
@@ -127,7 +127,7 @@ impl Block for Integrator {
             }
         }
     }
-    fn update(&mut self, t: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, t: &Tick, inp: &Inputs, ev: &mut Events) {
         let u = inp.vector(self.x);
         let mut hit = false;
         for (i, &ui) in u.iter().enumerate().take(self.state.len()) {

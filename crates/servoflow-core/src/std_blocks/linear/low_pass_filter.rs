@@ -86,7 +86,7 @@ impl Block for LowPassFilter {
         };
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         match self.method {
             LowPassMethod::Zoh => out.set(self.y, &self.state),
             LowPassMethod::BackwardEuler => {
@@ -97,7 +97,7 @@ impl Block for LowPassFilter {
             }
         }
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         for (s, x) in self.state.iter_mut().zip(inp.vector(self.x)) {
             *s += self.w * (x - *s);
         }

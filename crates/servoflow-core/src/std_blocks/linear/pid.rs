@@ -118,13 +118,13 @@ impl Block for Pid {
         self.first = true;
         Ok(())
     }
-    fn output(&mut self, t: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let e = inp.vector(self.e);
         for (i, o) in out.vector(self.u).iter_mut().enumerate() {
             *o = self.law(i, e[i], t.dt).2;
         }
     }
-    fn update(&mut self, t: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, t: &Tick, inp: &Inputs, ev: &mut Events) {
         let e = inp.vector(self.e);
         let mut hit = false;
         for (i, &ei) in e.iter().enumerate() {

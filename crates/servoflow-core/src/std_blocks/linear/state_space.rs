@@ -131,13 +131,13 @@ impl Block for StateSpace {
         self.x.copy_from_slice(&self.x0);
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let u = inp.vector(self.u);
         for ((o, c), d) in out.vector(self.y).iter_mut().zip(&self.c).zip(&self.d) {
             *o = dot(c, &self.x) + dot(d, u);
         }
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         let u = inp.vector(self.u);
         for ((nx, a), b) in self.next.iter_mut().zip(&self.a).zip(&self.b) {
             *nx = dot(a, &self.x) + dot(b, u);

@@ -97,7 +97,7 @@ impl Block for TransferFunction {
     fn has_update(&self) -> bool {
         self.b.len() > 1
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let m = self.b.len() - 1;
         let b0 = self.b[0];
         for (e, (o, x)) in out
@@ -113,7 +113,7 @@ impl Block for TransferFunction {
             };
         }
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         let m = self.b.len() - 1;
         if m == 0 {
             return;

@@ -115,7 +115,7 @@ impl Block for TransportDelay {
     fn has_update(&self) -> bool {
         self.delay > 0.0
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         if self.n == 0 {
             out.set(self.y, inp.vector(self.x));
         } else {
@@ -123,7 +123,7 @@ impl Block for TransportDelay {
             out.set(self.y, &self.ring[s..s + self.len]);
         }
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         if self.n == 0 {
             return;
         }

@@ -58,7 +58,7 @@ impl Block for Norm {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.vector(self.x);
         let nan = x.iter().any(|v| v.is_nan());
         let inf = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));

@@ -105,7 +105,7 @@ impl Block for LookupTable {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let u = inp.vector(self.u);
         for (o, &ui) in out.vector(self.out).iter_mut().zip(u) {
             *o = self.eval(ui);

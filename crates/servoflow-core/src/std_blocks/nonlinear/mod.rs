@@ -68,7 +68,7 @@ impl<F: Fn(f64, f64, f64) -> f64 + Send> Block for Limited<F> {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let mut hit = false;
         for (i, (o, &x)) in out
             .vector(self.y)

@@ -77,13 +77,13 @@ impl Block for RateLimiter {
         self.first = true;
         Ok(())
     }
-    fn output(&mut self, t: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.vector(self.x);
         for (i, o) in out.vector(self.y).iter_mut().enumerate() {
             *o = self.value(i, x[i], t.dt).0;
         }
     }
-    fn update(&mut self, t: &Tick, inp: &dyn Inputs, ev: &mut Events) {
+    fn update(&mut self, t: &Tick, inp: &Inputs, ev: &mut Events) {
         let mut hit = false;
         for (i, &x) in inp.vector(self.x).iter().enumerate() {
             let (y, l) = self.value(i, x, t.dt);

@@ -76,7 +76,7 @@ impl Block for Relay {
         self.on = vec![false; setup.input_len(self.x).max(1)];
         Ok(())
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.vector(self.x);
         for (i, o) in out.vector(self.y).iter_mut().enumerate() {
             *o = if self.state(i, x[i]) {
@@ -86,7 +86,7 @@ impl Block for Relay {
             };
         }
     }
-    fn update(&mut self, _: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, inp: &Inputs, _: &mut Events) {
         for (i, &x) in inp.vector(self.x).iter().enumerate() {
             self.on[i] = self.state(i, x);
         }

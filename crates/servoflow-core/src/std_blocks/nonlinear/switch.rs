@@ -51,7 +51,7 @@ impl Block for Switch {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let src = if inp.scalar(self.control) >= self.threshold {
             self.a
         } else {

@@ -47,7 +47,7 @@ impl Block for Demux {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let x = inp.vector(self.x);
         let mut at = 0;
         for &h in &self.outs {

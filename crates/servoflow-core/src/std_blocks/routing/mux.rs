@@ -49,7 +49,7 @@ impl Block for Mux {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, _: &Tick, inp: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         let o = out.vector(self.y);
         let mut at = 0;
         for &h in &self.ins {

@@ -37,7 +37,7 @@ impl Block for Clock {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, t: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         out.set_scalar(self.y, t.t);
     }
 }

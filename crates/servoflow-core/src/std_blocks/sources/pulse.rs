@@ -59,7 +59,7 @@ impl Block for Pulse {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, t: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         let phi = (t.t - self.delay) / self.period + 1e-9;
         let on = phi >= 0.0 && phi - phi.floor() < self.width;
         let o = out.vector(self.y);

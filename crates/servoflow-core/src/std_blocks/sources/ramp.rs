@@ -56,7 +56,7 @@ impl Block for Ramp {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, t: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         let s = (t.t - self.start).max(0.0);
         for ((o, a), b) in out
             .vector(self.y)

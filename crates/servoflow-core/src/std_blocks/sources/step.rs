@@ -54,7 +54,7 @@ impl Block for Step {
     fn has_update(&self) -> bool {
         false
     }
-    fn output(&mut self, t: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, t: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         let v = if reached(t.t, self.time, t.dt) {
             &self.after
         } else {

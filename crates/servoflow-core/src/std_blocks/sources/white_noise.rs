@@ -82,10 +82,10 @@ impl Block for WhiteNoise {
         self.draw();
         Ok(())
     }
-    fn output(&mut self, _: &Tick, _: &dyn Inputs, out: &mut Outputs, _: &mut Events) {
+    fn output(&mut self, _: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
         out.set(self.y, &self.sample);
     }
-    fn update(&mut self, _: &Tick, _: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, _: &Tick, _: &Inputs, _: &mut Events) {
         self.draw();
     }
 }
