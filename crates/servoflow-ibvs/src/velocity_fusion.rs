@@ -22,6 +22,8 @@ use servoflow_core::{
 };
 
 use crate::foe::{self, FoeMethod};
+
+mod median;
 use crate::interaction::{ray, rotational_jacobian};
 
 servoflow_core::choice! {
@@ -344,9 +346,9 @@ impl VelocityFusion {
             ev.raise(self.io.few_tracks);
             return false;
         }
-        let mid = m / 2;
-        self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        if !(self.norms[mid] >= self.p.min_flow_px * self.p.min_flow_px) {
+        // The median of ‖d̄‖² (rank m/2 in total order) against min_flow², by counting (no sort).
+        let min_flow2 = self.p.min_flow_px * self.p.min_flow_px;
+        if !median::median_at_least(&self.norms[..m], m / 2, min_flow2) {
             ev.raise(self.io.small_flow);
             return false;
         }
