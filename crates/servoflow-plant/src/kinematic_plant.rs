@@ -95,6 +95,9 @@ pub struct KinematicPlant {
     target_collider: ColliderHandle,
     step_physics: bool,
     target_rotation0: Option<UnitQuaternion<f64>>,
+    /// The target's pose and velocity at the time `update` last placed it in the physics world
+    /// (t_k + dt): the next `output` reuses them when its t_k+1 is that very number (bit for bit).
+    next_target: Option<(f64, Pose, Vector3<f64>)>,
     ports: Ports,
     twist: In,
     camera_pose: Out,
@@ -262,6 +265,7 @@ impl KinematicPlant {
         Ok(KinematicPlant {
             step_physics: p.physics == Physics::Step,
             target_rotation0,
+            next_target: None,
             p,
             trajectory,
             camera: Pose::identity(),
@@ -312,13 +316,19 @@ impl Block for KinematicPlant {
             rotation: UnitQuaternion::identity(),
             translation: v3(&self.p.camera_position),
         };
-        let (target, _) = self.target_pose(0.0);
+        let (target, vel) = self.target_pose(0.0);
+        self.next_target = Some((0.0, target, vel));
         self.world.bodies[self.camera_body].set_position(to_rapier(&self.camera), true);
         self.world.bodies[self.target_body].set_position(to_rapier(&target), true);
         Ok(())
     }
     fn output(&mut self, tick: &Tick, _: &Inputs, out: &mut Outputs, _: &mut Events) {
-        let (target, vel) = self.target_pose(tick.t);
+        // The trajectory is a pure function of t: the pose `update` computed for this very t is
+        // the one this call would compute.
+        let (target, vel) = match &self.next_target {
+            Some((t, pose, vel)) if t.to_bits() == tick.t.to_bits() => (*pose, *vel),
+            _ => self.target_pose(tick.t),
+        };
         let pc = self.camera.to_local(&target.translation);
         let vc = self.camera.rotation.inverse_transform_vector(&vel);
         out.set(self.camera_pose, &self.camera.to_array());
@@ -340,8 +350,10 @@ impl Block for KinematicPlant {
             // A non-finite command is not applied: the camera holds its pose.
             ev.raise(self.nonfinite);
         }
-        let (target, _) = self.target_pose(tick.t + tick.dt);
+        let t_next = tick.t + tick.dt;
+        let (target, vel) = self.target_pose(t_next);
         let (cam_r, tgt_r) = (to_rapier(&self.camera), to_rapier(&target));
+        self.next_target = Some((t_next, target, vel));
         if self.step_physics {
             self.world.integration_parameters.dt = tick.dt as f32;
             self.world.bodies[self.camera_body].set_next_kinematic_position(cam_r);
