@@ -24,9 +24,33 @@ pub struct ResolvedMetric {
     pub k_to: u64,
 }
 
-/// Running statistics of one stream of samples.
+/// Which running statistics a metric's reductions read; the others are not kept (a tick pays only
+/// for the figures the run reports).
+#[derive(Clone, Copy, Debug, Default)]
+struct Needs {
+    /// min and max (`min`, `max`).
+    extremes: bool,
+    /// sum and sum of squares (`mean`, `rms`, `integral`).
+    sums: bool,
+    /// Welford's mean and M2 (`std`).
+    welford: bool,
+}
+
+impl Needs {
+    fn of(reduce: &[Reduction]) -> Self {
+        let any = |f: fn(&Reduction) -> bool| reduce.iter().any(f);
+        Needs {
+            extremes: any(|r| matches!(r, Reduction::Min | Reduction::Max)),
+            sums: any(|r| matches!(r, Reduction::Mean | Reduction::Rms | Reduction::Integral)),
+            welford: any(|r| matches!(r, Reduction::Std)),
+        }
+    }
+}
+
+/// Running statistics of one stream of samples (those its [`Needs`] ask for; `n` and `last` always).
 #[derive(Clone, Debug, Default)]
 struct Stat {
+    needs: Needs,
     n: u64,
     sum: f64,
     sumsq: f64,
@@ -38,29 +62,43 @@ struct Stat {
 }
 
 impl Stat {
+    fn new(needs: Needs) -> Self {
+        Stat {
+            needs,
+            ..Stat::default()
+        }
+    }
+
+    #[inline]
     fn push(&mut self, x: f64) {
-        if self.n == 0 {
-            self.max = x;
-            self.min = x;
+        if self.needs.extremes {
+            if self.n == 0 {
+                self.max = x;
+                self.min = x;
+            }
+            // NaN-propagating max/min, so a diverged run cannot look good.
+            self.max = if x.is_nan() || self.max.is_nan() {
+                f64::NAN
+            } else {
+                self.max.max(x)
+            };
+            self.min = if x.is_nan() || self.min.is_nan() {
+                f64::NAN
+            } else {
+                self.min.min(x)
+            };
         }
         self.n += 1;
-        self.sum += x;
-        self.sumsq += x * x;
-        // NaN-propagating max/min, so a diverged run cannot look good.
-        self.max = if x.is_nan() || self.max.is_nan() {
-            f64::NAN
-        } else {
-            self.max.max(x)
-        };
-        self.min = if x.is_nan() || self.min.is_nan() {
-            f64::NAN
-        } else {
-            self.min.min(x)
-        };
+        if self.needs.sums {
+            self.sum += x;
+            self.sumsq += x * x;
+        }
         self.last = x;
-        let delta = x - self.w_mean;
-        self.w_mean += delta / self.n as f64;
-        self.w_m2 += delta * (x - self.w_mean);
+        if self.needs.welford {
+            let delta = x - self.w_mean;
+            self.w_mean += delta / self.n as f64;
+            self.w_m2 += delta * (x - self.w_mean);
+        }
     }
 
     fn reduce(&self, r: Reduction, dt: f64) -> f64 {
@@ -200,6 +238,7 @@ impl MetricsAcc {
                 .filter_map(|(i, m)| {
                     let (b, p) = m.signal?;
                     let w = m.components.len();
+                    let needs = Needs::of(&m.spec.reduce);
                     Some(Acc {
                         metric: i,
                         signal: global(b, p),
@@ -215,8 +254,8 @@ impl MetricsAcc {
                         cur: vec![0.0; w],
                         prev: vec![0.0; w],
                         has_prev: false,
-                        norm: Stat::default(),
-                        per: vec![Stat::default(); if m.spec.per_component { w } else { 0 }],
+                        norm: Stat::new(needs),
+                        per: vec![Stat::new(needs); if m.spec.per_component { w } else { 0 }],
                     })
                 })
                 .collect();
@@ -225,6 +264,11 @@ impl MetricsAcc {
             accs,
             dt,
         }
+    }
+
+    /// Whether no metric has a source (then [`accumulate`](MetricsAcc::accumulate) does nothing).
+    pub fn is_empty(&self) -> bool {
+        self.accs.is_empty()
     }
 
     /// Adds tick `k` (after the tick's outputs and updates; `signals` indexed as in `new`).
