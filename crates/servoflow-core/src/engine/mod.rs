@@ -185,7 +185,9 @@ impl Simulation {
             self.data
                 .extend(self.loop_stats.iter().map(|s| s.last_iterations as f64));
         }
-        self.metrics.accumulate(st.k, &st.signals);
+        if !self.metrics.is_empty() {
+            self.metrics.accumulate(st.k, &st.signals);
+        }
         st.k += 1;
         Ok(())
     }

@@ -78,21 +78,15 @@ pub(super) struct State {
     pub profile: Option<Profile>,
 }
 
-/// Whether every element of every vector signal in `sigs` is finite: x − x is +0 for a finite x
-/// and NaN for ±inf or NaN, and a NaN survives the sum, so one subtraction and one addition per
-/// element, no branch.
+/// Whether every element of every vector signal in `sigs` is finite. A plain early-exit loop (one
+/// mask, one compare and one predicted branch per element): for the 1- to 7-vectors of most
+/// blocks it costs less than a branch-free sum, whose unrolled prologue dominates at that length.
 #[inline]
-#[allow(clippy::eq_op)] // x − x is the point: NaN exactly for a non-finite x
 fn all_finite(sigs: &[Signal]) -> bool {
-    let mut acc = 0.0f64;
-    for sig in sigs {
-        if let Signal::Vector(v) = sig {
-            for &x in v {
-                acc += x - x;
-            }
-        }
-    }
-    acc == 0.0
+    sigs.iter().all(|s| match s {
+        Signal::Vector(v) => v.iter().all(|x| x.is_finite()),
+        _ => true,
+    })
 }
 
 impl State {
