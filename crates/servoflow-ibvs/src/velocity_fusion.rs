@@ -22,6 +22,8 @@ use servoflow_core::{
 };
 
 use crate::foe::{self, FoeMethod};
+
+mod median;
 use crate::interaction::{ray, rotational_jacobian};
 
 servoflow_core::choice! {
@@ -238,7 +240,7 @@ impl VelocityFusion {
     /// Computes μ for this tick (or `None` to hold it), filling the pending d̄.
     fn estimate_mu(
         &mut self,
-        inp: &dyn Inputs,
+        inp: &Inputs,
         vperp: &Vector3<f64>,
         f: &Vector2<f64>,
         z: f64,
@@ -344,9 +346,9 @@ impl VelocityFusion {
             ev.raise(self.io.few_tracks);
             return false;
         }
-        let mid = m / 2;
-        self.norms[..m].select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        if !(self.norms[mid] >= self.p.min_flow_px * self.p.min_flow_px) {
+        // The median of ‖d̄‖² (rank m/2 in total order) against min_flow², by counting (no sort).
+        let min_flow2 = self.p.min_flow_px * self.p.min_flow_px;
+        if !median::median_at_least(&self.norms[..m], m / 2, min_flow2) {
             ev.raise(self.io.small_flow);
             return false;
         }
@@ -474,7 +476,7 @@ impl Block for VelocityFusion {
         self.mu_f = 0.0;
         Ok(())
     }
-    fn output(&mut self, tick: &Tick, inp: &dyn Inputs, out: &mut Outputs, ev: &mut Events) {
+    fn output(&mut self, tick: &Tick, inp: &Inputs, out: &mut Outputs, ev: &mut Events) {
         let v = inp.vector(self.io.dob_velocity);
         let vperp = Vector3::new(v[0], v[1], v[2]);
         let fv = inp.vector(self.io.feature);
@@ -518,7 +520,7 @@ impl Block for VelocityFusion {
         out.set_scalar(self.io.mu, mu_out);
         out.set(self.io.camera_velocity_filtered, self.vbar.as_slice());
     }
-    fn update(&mut self, tick: &Tick, inp: &dyn Inputs, _: &mut Events) {
+    fn update(&mut self, tick: &Tick, inp: &Inputs, _: &mut Events) {
         let nu = inp.vector(self.io.twist);
         let fl = inp.flow(self.io.flow);
         let n = self.pending_len;

@@ -28,31 +28,6 @@ pub(super) struct Latch {
     pub dst: usize,
 }
 
-/// The inputs of one block call: each input is one index into the signal storage, which is
-/// split around the block's own outputs (`lo` = `signals[..start]`, `hi` = `signals[end..]`).
-struct View<'a> {
-    lo: &'a [Signal],
-    hi: &'a [Signal],
-    end: usize,
-    srcs: &'a [usize],
-    connected: &'a [bool],
-}
-
-impl Inputs for View<'_> {
-    #[inline]
-    fn signal_at(&self, i: usize) -> &Signal {
-        // An input never reads its own block's outputs (same-block wires go through latches).
-        let g = self.srcs[i];
-        match self.lo.get(g) {
-            Some(s) => s,
-            None => &self.hi[g - self.end],
-        }
-    }
-    fn connected_at(&self, i: usize) -> bool {
-        self.connected[i]
-    }
-}
-
 /// What the hot loop needs of one block, in one place (one bounds check per call).
 pub(super) struct Slot {
     pub block: Box<dyn Block>,
@@ -103,21 +78,15 @@ pub(super) struct State {
     pub profile: Option<Profile>,
 }
 
-/// Whether every element of every vector signal in `sigs` is finite: x − x is +0 for a finite x
-/// and NaN for ±inf or NaN, and a NaN survives the sum, so one subtraction and one addition per
-/// element, no branch.
+/// Whether every element of every vector signal in `sigs` is finite. A plain early-exit loop (one
+/// mask, one compare and one predicted branch per element): for the 1- to 7-vectors of most
+/// blocks it costs less than a branch-free sum, whose unrolled prologue dominates at that length.
 #[inline]
-#[allow(clippy::eq_op)] // x − x is the point: NaN exactly for a non-finite x
 fn all_finite(sigs: &[Signal]) -> bool {
-    let mut acc = 0.0f64;
-    for sig in sigs {
-        if let Signal::Vector(v) = sig {
-            for &x in v {
-                acc += x - x;
-            }
-        }
-    }
-    acc == 0.0
+    sigs.iter().all(|s| match s {
+        Signal::Vector(v) => v.iter().all(|x| x.is_finite()),
+        _ => true,
+    })
 }
 
 impl State {
@@ -197,13 +166,8 @@ impl State {
         let (start, end) = (slot.start, slot.end);
         let (lo, rest) = signals.split_at_mut(start);
         let (mine, hi) = rest.split_at_mut(end - start);
-        let view = View {
-            lo,
-            hi,
-            end,
-            srcs: &slot.srcs,
-            connected: &slot.connected,
-        };
+        // An input never reads its own block's outputs (same-block wires go through latches).
+        let view = Inputs::around(lo, hi, end, &slot.srcs, &slot.connected);
         let flags = &mut event_flags[slot.e0..slot.e1];
         slot.block.output(
             tick,
@@ -265,13 +229,8 @@ impl State {
     #[inline(always)]
     fn call_update(slot: &mut Slot, signals: &[Signal], event_flags: &mut [bool], tick: &Tick) {
         let (lo, rest) = signals.split_at(slot.start);
-        let view = View {
-            lo,
-            hi: &rest[slot.end - slot.start..],
-            end: slot.end,
-            srcs: &slot.srcs,
-            connected: &slot.connected,
-        };
+        let hi = &rest[slot.end - slot.start..];
+        let view = Inputs::around(lo, hi, slot.end, &slot.srcs, &slot.connected);
         slot.block.update(
             tick,
             &view,
