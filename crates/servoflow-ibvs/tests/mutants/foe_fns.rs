@@ -236,3 +236,48 @@ fn direction_of_pixel_is_the_unit_ray() {
     let q = direction_of_pixel(&[300.0, -400.0], 1200.0);
     assert!((q - Vector3::new(3.0, -4.0, 12.0) / 13.0).norm() < 1e-15);
 }
+
+/// With no information (every direction zero, so every candidate costs the same) both searches
+/// keep their first candidate: the 2-D search the window's corner (−W/2, −H/2), the line search
+/// t = −t_max; both on the border. A later candidate replaces the best only if strictly cheaper.
+#[test]
+fn equal_costs_keep_the_first_candidate() {
+    // Points off every grid node, so that no candidate coincides with a point (which would
+    // drop that point's term).
+    let p: Vec<[f64; 2]> = (0..6)
+        .map(|i| [0.3 + 7.1 * i as f64, 0.7 - 5.3 * i as f64])
+        .collect();
+    let dirs = vec![[0.0; 2]; p.len()];
+    let r = matched_filter_2d(&p, &dirs, 320.0, 240.0, 16.0, 1.0);
+    assert_eq!(r.foe, [-320.0, -240.0]);
+    assert!(r.on_border);
+    let (fp, dp) = ([20.0, 10.0], [0.6, 0.8]);
+    let r = matched_filter_line(&p, &dirs, &fp, &dp, 400.0, 16.0, 1.0);
+    assert_eq!(r.foe, [fp[0] - 400.0 * 0.6, fp[1] - 400.0 * 0.8]);
+    assert!(r.on_border);
+}
+
+/// The fine search starts 2·s1 before the coarse minimum c (§6a): with s1 = 1.25 and s2 = 0.5 its
+/// nodes are c − 2.5 + 0.5 i, so an FOE half a fine step past a coarse node (55.5 = 55 + 0.5 on
+/// the coarse nodes −320 + 1.25 j, −52 = −52.5 + 0.5) is a fine node and is found exactly; a fine
+/// grid started elsewhere (c − 3.25, say) would miss it by 0.25 px. The same for the line search
+/// (t = 100.5 past the coarse node 100 of −400 + 1.25 j). Flows radial from the FOE on points
+/// around it (the cost is then isotropic about it, so the nearest coarse node is the minimum).
+#[test]
+fn the_fine_grid_starts_two_coarse_steps_before_the_coarse_minimum() {
+    let foe = [55.5, -52.0];
+    let (p, d) = radial(foe, 50.0, foe, 0.02);
+    let mut dirs = vec![[0.0; 2]; d.len()];
+    unit_directions(&d, &mut dirs);
+    let r = matched_filter_2d(&p, &dirs, 320.0, 240.0, 1.25, 0.5);
+    assert_eq!(r.foe, foe);
+    assert!(!r.on_border);
+    let (fp, dp) = ([20.0, 10.0], [0.6, 0.8]);
+    let t = 100.5;
+    let foe = [fp[0] + t * dp[0], fp[1] + t * dp[1]];
+    let (p, d) = radial(fp, 8.0, foe, 0.02);
+    unit_directions(&d, &mut dirs);
+    let r = matched_filter_line(&p, &dirs, &fp, &dp, 400.0, 1.25, 0.5);
+    assert_eq!(r.foe, foe);
+    assert!(!r.on_border);
+}

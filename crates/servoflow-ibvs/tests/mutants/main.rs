@@ -12,6 +12,7 @@ mod metrics;
 mod pinv;
 mod target_geometry;
 mod velocity_fusion;
+mod velocity_fusion_edges;
 
 /// Every block type of the crate is registered and passes the test kit's contract checks
 /// (declared feedthrough, determinism, NaN and infinite inputs, unknown keys refused).

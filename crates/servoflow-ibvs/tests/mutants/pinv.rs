@@ -73,3 +73,75 @@ fn the_rank_certificate_is_scale_free() {
     assert!(p.used_svd);
     assert_eq!(x, [1e-6, 0.0]);
 }
+
+#[test]
+fn the_rank_certificate_is_the_product_of_the_two_norms() {
+    // σ = 1e4 and 1e-3 (ratio 1e-7 < RCOND): ‖R‖_F² ≈ 1e8 and ‖R⁻¹‖_F² ≈ 1e6, so their product
+    // (1e14) fails the certificate while their sum (≈ 1e8) would pass it; the Jacobi route
+    // drops σ = 1e-3: x = [b₀/1e4, 0], not the full-rank [1e-4, 1e3].
+    let a = [1e4, 0.0, 0.0, 1e-3];
+    let mut p = Pinv::new(2, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 2, &[1.0, 1.0], &mut x);
+    assert!(p.used_svd);
+    assert_eq!(x, [1e-4, 0.0]);
+}
+
+#[test]
+fn an_inverse_of_r_that_overflows_into_nan_cannot_certify_the_rank() {
+    // Upper triangular with two diagonal entries of 1e-150 and a 1e10 coupling: R⁻¹'s entries
+    // overflow, (R⁻¹)₁₃ and (R⁻¹)₂₃ to ∞ of the same sign, so (R⁻¹)₀₃ = −(∞) + ∞ is NaN while
+    // ‖R‖_F² ≈ 1e20 stays finite. NaN · ‖R‖² compares false with anything, so only the test that
+    // both norms are finite sends A to the Jacobi route (the QR route would return a NaN x).
+    let a = [
+        1.0, 1.0, -1.0, 0.0, //
+        0.0, 1.0, -1.0, 0.0, //
+        0.0, 0.0, 1e-150, -1e10, //
+        0.0, 0.0, 0.0, 1e-150,
+    ];
+    let mut p = Pinv::new(4, 4);
+    let mut x = [0.0; 4];
+    p.solve(&a, 4, &[1.0; 4], &mut x);
+    assert!(p.used_svd);
+}
+
+#[test]
+fn fewer_rows_than_the_buffers_hold() {
+    // Buffers for 8 × 2, a 3 × 2 least squares in them (the DOB and the law solve with fewer
+    // rows when points are lost), after a larger solve left other values in the buffers.
+    let mut p = Pinv::new(8, 2);
+    let big: Vec<f64> = (0..16).map(|i| (i as f64 * 0.7).sin() + 2.0).collect();
+    let mut x = [0.0; 2];
+    p.solve(&big, 8, &[1.0; 8], &mut x);
+    let a = [1.0, 0.5, 1e-9, 1.0, 0.0, 1.0];
+    let b = [1.0, 2.0, 3.0];
+    p.solve(&a, 3, &b, &mut x);
+    let want = normal_equations(&a, 3, 2, &b);
+    for (g, w) in x.iter().zip(&want) {
+        assert!(
+            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{x:?} vs {want:?}"
+        );
+    }
+}
+
+#[test]
+#[should_panic(expected = "assertion failed")]
+fn more_rows_than_the_buffers_hold_is_refused() {
+    let mut p = Pinv::new(2, 2);
+    p.solve(&[1.0; 6], 3, &[1.0; 3], &mut [0.0; 2]);
+}
+
+#[test]
+#[should_panic(expected = "assertion failed")]
+fn a_matrix_slice_shorter_than_rows_times_cols_is_refused() {
+    let mut p = Pinv::new(3, 2);
+    p.solve(&[1.0; 5], 3, &[1.0; 3], &mut [0.0; 2]);
+}
+
+#[test]
+#[should_panic(expected = "assertion failed")]
+fn a_right_hand_side_shorter_than_rows_is_refused() {
+    let mut p = Pinv::new(3, 2);
+    p.solve(&[1.0; 6], 3, &[1.0; 2], &mut [0.0; 2]);
+}

@@ -16,14 +16,14 @@ use servoflow_ibvs::FoeMethod;
 
 use crate::common::{close, jf, output_events};
 
-const L: f64 = 800.0;
-const DT: f64 = 0.01;
+pub(crate) const L: f64 = 800.0;
+pub(crate) const DT: f64 = 0.01;
 
-fn fusion(p: Params) -> Harness {
+pub(crate) fn fusion(p: Params) -> Harness {
     Harness::new(Box::new(VelocityFusion::new(p).unwrap()), DT, 1).unwrap()
 }
 
-fn params(method: FoeMethod) -> Params {
+pub(crate) fn params(method: FoeMethod) -> Params {
     Params {
         focal_px: L,
         method,
@@ -32,21 +32,21 @@ fn params(method: FoeMethod) -> Params {
     }
 }
 
-fn unit(v: [f64; 3]) -> [f64; 3] {
+pub(crate) fn unit(v: [f64; 3]) -> [f64; 3] {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
     [v[0] / n, v[1] / n, v[2] / n]
 }
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn ray(f: [f64; 2]) -> [f64; 3] {
+pub(crate) fn ray(f: [f64; 2]) -> [f64; 3] {
     unit([f[0], f[1], L])
 }
 
 /// The mid-points of a 5 × 5 grid, `s` px apart, centred on f.
-fn grid(f: [f64; 2], s: f64) -> Vec<[f64; 2]> {
+pub(crate) fn grid(f: [f64; 2], s: f64) -> Vec<[f64; 2]> {
     let mut g = vec![];
     for i in -2..=2 {
         for j in -2..=2 {
@@ -58,7 +58,7 @@ fn grid(f: [f64; 2], s: f64) -> Vec<[f64; 2]> {
 
 /// Writes a flow set with mid-points `pbar` and translational flows `d` (per frame), plus the
 /// rotational flow Δt J_ω(p̄) ω; ids 0…, all valid, interval DT.
-fn set_flow(hs: &mut Harness, pbar: &[[f64; 2]], d: &[[f64; 2]], w: [f64; 3]) {
+pub(crate) fn set_flow(hs: &mut Harness, pbar: &[[f64; 2]], d: &[[f64; 2]], w: [f64; 3]) {
     let fl = hs.inputs[4].as_flow_mut().unwrap();
     for (i, (p, di)) in pbar.iter().zip(d).enumerate() {
         let j = jf(p[0], p[1], 1.0, L);
@@ -75,7 +75,7 @@ fn set_flow(hs: &mut Harness, pbar: &[[f64; 2]], d: &[[f64; 2]], w: [f64; 3]) {
     fl.interval = DT;
 }
 
-fn set_common(hs: &mut Harness, vperp: [f64; 3], f: [f64; 2], z: f64) {
+pub(crate) fn set_common(hs: &mut Harness, vperp: [f64; 3], f: [f64; 2], z: f64) {
     hs.inputs[0].as_vector_mut().copy_from_slice(&vperp);
     hs.inputs[1].as_vector_mut().copy_from_slice(&f);
     hs.inputs[2].as_vector_mut()[0] = z;
@@ -83,13 +83,13 @@ fn set_common(hs: &mut Harness, vperp: [f64; 3], f: [f64; 2], z: f64) {
     hs.inputs[5].as_vector_mut()[0] = 1.0;
 }
 
-fn affine(pbar: &[[f64; 2]], f: [f64; 2], a: [f64; 2], b: f64) -> Vec<[f64; 2]> {
+pub(crate) fn affine(pbar: &[[f64; 2]], f: [f64; 2], a: [f64; 2], b: f64) -> Vec<[f64; 2]> {
     pbar.iter()
         .map(|p| [a[0] + b * (p[0] - f[0]), a[1] + b * (p[1] - f[1])])
         .collect()
 }
 
-fn radial(pbar: &[[f64; 2]], foe: [f64; 2], vrz: f64, z: f64) -> Vec<[f64; 2]> {
+pub(crate) fn radial(pbar: &[[f64; 2]], foe: [f64; 2], vrz: f64, z: f64) -> Vec<[f64; 2]> {
     pbar.iter()
         .map(|p| {
             [
@@ -100,16 +100,16 @@ fn radial(pbar: &[[f64; 2]], foe: [f64; 2], vrz: f64, z: f64) -> Vec<[f64; 2]> {
         .collect()
 }
 
-fn mu_div(b: f64, z: f64, vbar_z: f64, vperp_z: f64, f: [f64; 2]) -> f64 {
+pub(crate) fn mu_div(b: f64, z: f64, vbar_z: f64, vperp_z: f64, f: [f64; 2]) -> f64 {
     (-z * b / DT + vbar_z - vperp_z) / ray(f)[2]
 }
 
-fn vp_of(vperp: [f64; 3], mu: f64, f: [f64; 2]) -> Vec<f64> {
+pub(crate) fn vp_of(vperp: [f64; 3], mu: f64, f: [f64; 2]) -> Vec<f64> {
     let n = ray(f);
     (0..3).map(|i| vperp[i] + mu * n[i]).collect()
 }
 
-fn mu_out(hs: &Harness) -> f64 {
+pub(crate) fn mu_out(hs: &Harness) -> f64 {
     hs.outputs[1].as_vector()[0]
 }
 
