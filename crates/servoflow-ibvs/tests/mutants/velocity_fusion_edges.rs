@@ -235,3 +235,28 @@ fn cancelling_flows_give_no_direction_outside_the_window() {
     assert_eq!(output_events(&mut hs, 0, DT), vec!["foe_outside_window"]);
     assert_eq!(mu_out(&hs), 0.0);
 }
+
+/// The n_z guard is strict (n_z < 1e-12 holds μ): with λ = 1 px and f_u = 1e12 px, ‖(f, λ)‖
+/// rounds to 1e12 exactly and n_z is the double nearest 1e-12, which is used: μ = (v̂_Rz −
+/// v̂_⊥,z)/n_z = −5e13 m/s, saturated at −v_z,max with its event.
+#[test]
+fn a_ray_exactly_at_the_n_z_limit_is_used() {
+    let mut hs = fusion(Params {
+        focal_px: 1.0,
+        width: 1e20,
+        ..params(FoeMethod::Divergence)
+    });
+    let f = [1e12, 0.0];
+    let norm = (f[0] * f[0] + f[1] * f[1] + 1.0f64).sqrt();
+    assert_eq!(1.0 / norm, 1e-12);
+    let pbar = grid(f, 8.0);
+    set_common(&mut hs, [0.0, 0.01, 0.0], f, 1.0);
+    set_flow(
+        &mut hs,
+        &pbar,
+        &affine(&pbar, f, [1000.0, 0.0], 0.5),
+        [0.0; 3],
+    );
+    assert_eq!(output_events(&mut hs, 0, DT), vec!["mu_saturated"]);
+    assert_eq!(mu_out(&hs), -0.5);
+}
