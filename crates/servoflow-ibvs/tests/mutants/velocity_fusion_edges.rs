@@ -260,3 +260,46 @@ fn a_ray_exactly_at_the_n_z_limit_is_used() {
     assert_eq!(output_events(&mut hs, 0, DT), vec!["mu_saturated"]);
     assert_eq!(mu_out(&hs), -0.5);
 }
+
+/// A lost tick commits nothing new, even when its flow set is shorter than the last one: a track
+/// beyond the new length keeps its filter (here track 24, whose flow overflowed on the tick before,
+/// so that it had no pending d̄ while still valid). On the next tick every track, 24 included, is
+/// filtered from d̄ = d(b₁): b̄ = b₁ + h Δt (b₃ − b₁) exactly.
+#[test]
+fn a_lost_tick_with_fewer_tracks_keeps_the_filters_beyond_them() {
+    let h = 7.0;
+    let mut hs = fusion(Params {
+        bandwidth: h,
+        ..params(FoeMethod::Divergence)
+    });
+    let (f, z) = ([-15.0, 30.0], 1.1);
+    let pbar = grid(f, 8.0);
+    let vperp = [0.01, 0.0, -0.02];
+    let (b1, b3) = (-0.004, 0.005);
+    set_common(&mut hs, vperp, f, z);
+    set_flow(&mut hs, &pbar, &affine(&pbar, f, [0.2, 0.1], b1), [0.0; 3]);
+    hs.step();
+    {
+        let fl = hs.inputs[4].as_flow_mut().unwrap();
+        (fl.prev[24][0], fl.cur[24][0]) = (-1e308, 1e308);
+    }
+    assert!(output_events(&mut hs, 1, DT).is_empty());
+    hs.update();
+    hs.inputs[5].as_vector_mut()[0] = 0.0;
+    {
+        let fl = hs.inputs[4].as_flow_mut().unwrap();
+        fl.len = 24;
+        fl.valid[24] = false;
+    }
+    output_events(&mut hs, 2, DT);
+    hs.update();
+    hs.inputs[5].as_vector_mut()[0] = 1.0;
+    set_flow(&mut hs, &pbar, &affine(&pbar, f, [-0.1, 0.3], b3), [0.0; 3]);
+    assert!(output_events(&mut hs, 3, DT).is_empty());
+    let want = mu_div(b1 + h * DT * (b3 - b1), z, 0.0, vperp[2], f);
+    assert!(
+        (mu_out(&hs) - want).abs() < 1e-9 * want.abs(),
+        "{} vs {want}",
+        mu_out(&hs)
+    );
+}
