@@ -383,3 +383,30 @@ fn patch_noise_is_gaussian_on_the_patch_only() {
         }
     }
 }
+
+/// A patch point's flow is valid only when it is visible in both frames: a 3 × 3 patch (4 cm)
+/// whose right column leaves the image at tick 1 (f_u = 800 · 0.405 = 324 ≥ 320) and comes back
+/// at tick 2 is invalid at both ticks in that column, valid elsewhere.
+#[test]
+fn patch_flow_needs_the_point_in_both_frames() {
+    let mut hs = camera(Params {
+        patch_points: 3,
+        patch_size: 0.04,
+        ..Default::default()
+    });
+    cam(&mut hs, [0.0; 3], 0.0);
+    for (k, x) in [(0u64, 0.37), (1, 0.385), (2, 0.37), (3, 0.37)] {
+        tgt(&mut hs, [x, 0.0, 1.0], 0.0);
+        tick(&mut hs, k, true);
+        let fl = hs.outputs[4].as_flow().unwrap();
+        for n in 0..9 {
+            let right = n % 3 == 2;
+            let want = match k {
+                0 => false,
+                1 | 2 => !right,
+                _ => true,
+            };
+            assert_eq!(fl.valid[n], want, "tick {k}, patch point {n}");
+        }
+    }
+}

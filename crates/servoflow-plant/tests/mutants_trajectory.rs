@@ -167,3 +167,21 @@ fn csv_reader() {
         "{e}"
     );
 }
+
+/// Comment lines and blank lines after the first data row are skipped as well (not taken for a
+/// bad row, nor for a header once rows have started); the line numbers of a later error still
+/// count them.
+#[test]
+fn csv_comments_and_blank_lines_between_rows() {
+    let text = "t,x,y,z\n0,0,0,1\n# between\n\n   \n1,1,0,1\n#  tail\n";
+    let tr = Trajectory::from_csv(&csv("mid.csv", text)).unwrap();
+    assert_eq!(
+        tr,
+        Trajectory::Waypoints {
+            t: vec![0.0, 1.0],
+            p: vec![v3(0.0, 0.0, 1.0), v3(1.0, 0.0, 1.0)]
+        }
+    );
+    let e = Trajectory::from_csv(&csv("late.csv", "0,0,0,1\n# c\n\n2,x,0,1\n")).unwrap_err();
+    assert!(e.ends_with("late.csv:4: not a number row t,x,y,z"), "{e}");
+}
