@@ -410,3 +410,71 @@ fn patch_flow_needs_the_point_in_both_frames() {
         }
     }
 }
+
+/// The noise stream: ChaCha8 seeded with the block's seed, N(0, σ) draws taken in order — each
+/// point's u then v (only when noise_px > 0), then each patch point's u then v (only when
+/// patch_noise_px > 0). So with one noise source switched off the other starts the stream, and
+/// each draw is added (not subtracted) to its coordinate. The reference draws are taken here
+/// from the same generator and distribution, in that order.
+#[test]
+fn noise_draws_follow_the_seeded_stream_in_order() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let draws = |seed: u64, sigma: f64, n: usize| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let d = Normal::new(0.0, sigma).unwrap();
+        (0..n).map(|_| d.sample(&mut rng)).collect::<Vec<f64>>()
+    };
+    // Feature noise only (no patch noise), two points: u₀, v₀, u₁, v₁ of tick 0, then tick 1.
+    let b = IdealCamera::new(Params {
+        noise_px: 0.7,
+        points: two_points(),
+        patch_points: 2,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut hs = Harness::new(Box::new(b), DT, 11).unwrap();
+    cam(&mut hs, [0.0; 3], 0.0);
+    tgt(&mut hs, [0.05, 0.0, 1.0], 0.0);
+    let want = draws(11, 0.7, 8);
+    for k in 0..2 {
+        tick(&mut hs, k, true);
+        let (f, t) = (hs.outputs[0].as_vector(), hs.outputs[1].as_vector());
+        for i in 0..4 {
+            let e = f[i] - t[i];
+            let w = want[4 * k as usize + i];
+            assert!((e - w).abs() < 1e-9, "tick {k}, entry {i}: {e} vs {w}");
+        }
+    }
+    // Patch noise only: the 2 × 2 patch points' u, v from the start of the stream.
+    let b = IdealCamera::new(Params {
+        patch_noise_px: 0.4,
+        patch_points: 2,
+        patch_size: 0.04,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut hs = Harness::new(Box::new(b), DT, 5).unwrap();
+    cam(&mut hs, [0.0; 3], 0.0);
+    tgt(&mut hs, [0.05, 0.0, 1.0], 0.0);
+    tick(&mut hs, 0, true);
+    let want = draws(5, 0.4, 8);
+    let fl = hs.outputs[4].as_flow().unwrap();
+    for j in 0..2 {
+        for i in 0..2 {
+            let n = 2 * j + i;
+            let exact = [
+                L * (0.05 + 0.04 * (i as f64 - 0.5)),
+                L * 0.04 * (j as f64 - 0.5),
+            ];
+            for a in 0..2 {
+                let e = fl.cur[n][a] - exact[a];
+                assert!(
+                    (e - want[2 * n + a]).abs() < 1e-9,
+                    "patch point {n} axis {a}: {e} vs {}",
+                    want[2 * n + a]
+                );
+            }
+        }
+    }
+}
