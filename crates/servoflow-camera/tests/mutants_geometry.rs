@@ -166,6 +166,9 @@ fn points_behind_or_at_the_camera_do_not_project() {
     let z = |d: f64| nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, d);
     assert_eq!(project(&z(0.0), 3.0, -4.0), None);
     assert_eq!(project(&z(1e-10), 3.0, -4.0), None);
+    // The floor itself is excluded (depth > 1e-9 m, strictly): q_z = 0·a + 0·b + d = d exactly.
+    assert_eq!(project(&z(1e-9), 3.0, -4.0), None);
+    assert!(project(&z(1e-9f64.next_up()), 3.0, -4.0).is_some());
     let f = project(&z(1e-8), 1e-8, 2e-8).unwrap();
     assert!((f[0] - 1.0).abs() < 1e-12 && (f[1] - 2.0).abs() < 1e-12);
     // A singular homography, and a ray parallel to the card (q_z = 0), do not unproject.
