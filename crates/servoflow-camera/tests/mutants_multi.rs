@@ -40,6 +40,29 @@ fn frame(h: &mut Harness, img: &[u8], k: u64) -> (Vec<f64>, Vec<f64>) {
     )
 }
 
+/// N dots in a `W` × `H` tracker with `initial` at the squares with these top-left pixels.
+fn tracker(tops: &[(usize, usize)]) -> Harness {
+    let initial = tops.iter().map(|&(x, y)| centre(x, y).to_vec()).collect();
+    let p = Params {
+        width: W as u64,
+        height: H as u64,
+        dots: tops.len() as u64,
+        initial,
+        ..Default::default()
+    };
+    Harness::new(Box::new(DotTracker::new(p).expect("valid params")), 0.01, 1).expect("allocates")
+}
+
+/// Asserts that `f` (centred px, 2N) holds the centres of the squares at `tops`, in order.
+fn assert_at(f: &[f64], tops: &[(usize, usize)]) {
+    let want: Vec<f64> = tops.iter().flat_map(|&(x, y)| centre(x, y)).collect();
+    assert_eq!(f.len(), want.len());
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?} vs {want:?}"
+    );
+}
+
 /// A blob is claimed by a tracked dot (so not offered to a lost one) only within twice that dot's
 /// coarse window, 2 (window_factor · R̂ + 2) = 2 (1.6 · 3.385 + 2) = 14.83 px. Dot 1, 20 px below
 /// dot 0 (outside dot 0's windows), vanishes for a frame and comes back at the same place: it is
@@ -67,10 +90,61 @@ fn a_blob_beyond_a_tracked_dots_claim_is_reacquired() {
     let both = image(&[a, b]);
     let (f, vis) = frame(&mut t, &both, 1);
     assert_eq!(vis, [1.0, 1.0]);
-    assert!(f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9), "{f:?}");
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?}"
+    );
     let (_, vis) = frame(&mut t, &image(&[a]), 2);
     assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
     let (f, vis) = frame(&mut t, &both, 3);
     assert_eq!(vis, [1.0, 1.0], "dot 1 back");
-    assert!(f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9), "{f:?}");
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?}"
+    );
+}
+
+/// With one or two dots tracked a lost dot's prediction moves by their mean translation: dots 0
+/// and 1 move by d = (10, 8) px a frame while dot 2 is gone, so its prediction is its last
+/// position + d, then + 2d, where it comes back (re-acquired: distance 0 ≤ reacquire_px = 40). A
+/// translation of the sum of the two motions times 2 (4d a frame) would put it 6·|d| away.
+#[test]
+fn a_lost_dot_follows_the_mean_translation_of_two_tracked_dots() {
+    let at = |k: usize| {
+        [
+            (20 + 10 * k, 20 + 8 * k),
+            (60 + 10 * k, 20 + 8 * k),
+            (40 + 10 * k, 60 + 8 * k),
+        ]
+    };
+    let mut t = tracker(&at(0));
+    let (f, vis) = frame(&mut t, &image(&at(0)), 1);
+    assert_eq!(vis, [1.0; 3]);
+    assert_at(&f, &at(0));
+    let (_, vis) = frame(&mut t, &image(&at(1)[..2]), 2);
+    assert_eq!(vis, [1.0, 1.0, 0.0], "dot 2 gone");
+    let (f, vis) = frame(&mut t, &image(&at(2)), 3);
+    assert_eq!(
+        vis, [1.0; 3],
+        "dot 2 back where the motion of the others puts it"
+    );
+    assert_at(&f, &at(2));
+}
+
+/// Every dot lost, then exactly N blobs: the predictions are first shifted by the mean offset
+/// from them to the blobs, so a card that moved by (45, 31) px (54.6 px, beyond reacquire_px =
+/// 40) while nothing was tracked gets its identities back.
+#[test]
+fn all_lost_then_n_blobs_shift_the_predictions_onto_them() {
+    let before = [(20, 20), (20, 50)];
+    let after = [(65, 51), (65, 81)];
+    let mut t = tracker(&before);
+    let (f, vis) = frame(&mut t, &image(&before), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &before);
+    let (_, vis) = frame(&mut t, &image(&[]), 2);
+    assert_eq!(vis, [0.0, 0.0], "both gone");
+    let (f, vis) = frame(&mut t, &image(&after), 3);
+    assert_eq!(vis, [1.0, 1.0], "both back, moved");
+    assert_at(&f, &after);
 }
