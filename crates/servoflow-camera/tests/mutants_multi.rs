@@ -148,3 +148,21 @@ fn all_lost_then_n_blobs_shift_the_predictions_onto_them() {
     assert_eq!(vis, [1.0, 1.0], "both back, moved");
     assert_at(&f, &after);
 }
+
+/// Greedy re-acquisition takes the closest (dot, blob) pair first; of pairs at the same distance
+/// the first found (blobs in reading order) is kept. Dot 1 is lost and two blobs come up
+/// exactly 20 px left and right of its prediction (the centroids of whole squares are exact):
+/// it takes the left one, the first in reading order.
+#[test]
+fn a_tie_in_distance_goes_to_the_first_blob_in_reading_order() {
+    let tops = [(20, 20), (58, 70)];
+    let mut t = tracker(&tops);
+    let (f, vis) = frame(&mut t, &image(&tops), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &tops);
+    let (_, vis) = frame(&mut t, &image(&tops[..1]), 2);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
+    let (f, vis) = frame(&mut t, &image(&[(20, 20), (38, 70), (78, 70)]), 3);
+    assert_eq!(vis, [1.0, 1.0], "dot 1 re-acquired");
+    assert_at(&f, &[(20, 20), (38, 70)]);
+}
