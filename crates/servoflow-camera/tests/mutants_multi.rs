@@ -7,7 +7,7 @@ use servoflow_core::testkit::Harness;
 
 const WHITE: u8 = 200;
 const W: usize = 128;
-const H: usize = 112;
+const H: usize = 128;
 
 /// A white canvas with black 6 × 6 squares at the given top-left pixels.
 fn image(tops: &[(usize, usize)]) -> Vec<u8> {
@@ -105,9 +105,10 @@ fn a_blob_beyond_a_tracked_dots_claim_is_reacquired() {
 }
 
 /// With one or two dots tracked a lost dot's prediction moves by their mean translation: dots 0
-/// and 1 move by d = (10, 8) px a frame while dot 2 is gone, so its prediction is its last
-/// position + d, then + 2d, where it comes back (re-acquired: distance 0 ≤ reacquire_px = 40). A
-/// translation of the sum of the two motions times 2 (4d a frame) would put it 6·|d| away.
+/// and 1 move by d = (10, 8) px a frame while dot 2 is gone for five frames, so its prediction is
+/// its last position + d, …, + 6d, where it comes back (re-acquired: distance 0 ≤ reacquire_px =
+/// 40). The sum of the two motions times 2 (4d a frame) would put it 18·|d| away; that sum modulo 2
+/// on one axis (0: the prediction left in place on it) 60 px (u) or 48 px (v) away.
 #[test]
 fn a_lost_dot_follows_the_mean_translation_of_two_tracked_dots() {
     let at = |k: usize| {
@@ -121,14 +122,16 @@ fn a_lost_dot_follows_the_mean_translation_of_two_tracked_dots() {
     let (f, vis) = frame(&mut t, &image(&at(0)), 1);
     assert_eq!(vis, [1.0; 3]);
     assert_at(&f, &at(0));
-    let (_, vis) = frame(&mut t, &image(&at(1)[..2]), 2);
-    assert_eq!(vis, [1.0, 1.0, 0.0], "dot 2 gone");
-    let (f, vis) = frame(&mut t, &image(&at(2)), 3);
+    for k in 1..6 {
+        let (_, vis) = frame(&mut t, &image(&at(k)[..2]), k as u64 + 1);
+        assert_eq!(vis, [1.0, 1.0, 0.0], "dot 2 gone, frame {}", k + 1);
+    }
+    let (f, vis) = frame(&mut t, &image(&at(6)), 7);
     assert_eq!(
         vis, [1.0; 3],
         "dot 2 back where the motion of the others puts it"
     );
-    assert_at(&f, &at(2));
+    assert_at(&f, &at(6));
 }
 
 /// Every dot lost, then exactly N blobs: the predictions are first shifted by the mean offset
