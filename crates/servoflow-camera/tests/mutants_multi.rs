@@ -1,0 +1,171 @@
+//! dot_tracker/multi.rs (N dots): which blobs the re-acquisition may give to a lost dot. Images
+//! are hand-drawn black 6 × 6 squares on white 200 (centroid: the square's centre, radius
+//! R̂ = √(36/π) = 3.385 px), driven through the block's `Block` interface in the test kit.
+
+use servoflow_camera::dot_tracker::{DotTracker, Params};
+use servoflow_core::testkit::Harness;
+
+const WHITE: u8 = 200;
+const W: usize = 128;
+const H: usize = 128;
+
+/// A white canvas with black 6 × 6 squares at the given top-left pixels.
+fn image(tops: &[(usize, usize)]) -> Vec<u8> {
+    let mut img = vec![WHITE; W * H];
+    for &(x0, y0) in tops {
+        for y in y0..y0 + 6 {
+            img[y * W + x0..y * W + x0 + 6].fill(0);
+        }
+    }
+    img
+}
+
+/// The centred coordinates (px) of the square whose top-left pixel is (x0, y0).
+fn centre(x0: usize, y0: usize) -> [f64; 2] {
+    [
+        x0 as f64 + 2.5 - 0.5 * W as f64,
+        y0 as f64 + 2.5 - 0.5 * H as f64,
+    ]
+}
+
+/// Feeds `img` as frame `k`; returns (feature, visible).
+fn frame(h: &mut Harness, img: &[u8], k: u64) -> (Vec<f64>, Vec<f64>) {
+    let im = h.inputs[0].as_image_mut().expect("an image input");
+    im.data.copy_from_slice(img);
+    im.frame = k;
+    h.step();
+    (
+        h.outputs[0].as_vector().to_vec(),
+        h.outputs[1].as_vector().to_vec(),
+    )
+}
+
+/// N dots in a `W` × `H` tracker with `initial` at the squares with these top-left pixels.
+fn tracker(tops: &[(usize, usize)]) -> Harness {
+    let initial = tops.iter().map(|&(x, y)| centre(x, y).to_vec()).collect();
+    let p = Params {
+        width: W as u64,
+        height: H as u64,
+        dots: tops.len() as u64,
+        initial,
+        ..Default::default()
+    };
+    Harness::new(Box::new(DotTracker::new(p).expect("valid params")), 0.01, 1).expect("allocates")
+}
+
+/// Asserts that `f` (centred px, 2N) holds the centres of the squares at `tops`, in order.
+fn assert_at(f: &[f64], tops: &[(usize, usize)]) {
+    let want: Vec<f64> = tops.iter().flat_map(|&(x, y)| centre(x, y)).collect();
+    assert_eq!(f.len(), want.len());
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?} vs {want:?}"
+    );
+}
+
+/// A blob is claimed by a tracked dot (so not offered to a lost one) only within twice that dot's
+/// coarse window, 2 (window_factor · R̂ + 2) = 2 (1.6 · 3.385 + 2) = 14.83 px. Dot 1, 20 px below
+/// dot 0 (outside dot 0's windows), vanishes for a frame and comes back at the same place: it is
+/// re-acquired there. A reach of 4 · window_factor · R̂ = 21.7 px would leave it to dot 0.
+#[test]
+fn a_blob_beyond_a_tracked_dots_claim_is_reacquired() {
+    let (a, b) = ((40, 40), (40, 60));
+    let initial = vec![centre(a.0, a.1).to_vec(), centre(b.0, b.1).to_vec()];
+    let mut t = Harness::new(
+        Box::new(
+            DotTracker::new(Params {
+                width: W as u64,
+                height: H as u64,
+                dots: 2,
+                initial,
+                ..Default::default()
+            })
+            .expect("valid params"),
+        ),
+        0.01,
+        1,
+    )
+    .expect("allocates");
+    let want = [centre(a.0, a.1), centre(b.0, b.1)].concat();
+    let both = image(&[a, b]);
+    let (f, vis) = frame(&mut t, &both, 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?}"
+    );
+    let (_, vis) = frame(&mut t, &image(&[a]), 2);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
+    let (f, vis) = frame(&mut t, &both, 3);
+    assert_eq!(vis, [1.0, 1.0], "dot 1 back");
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?}"
+    );
+}
+
+/// With one or two dots tracked a lost dot's prediction moves by their mean translation: dots 0
+/// and 1 move by d = (10, 8) px a frame while dot 2 is gone for five frames, so its prediction is
+/// its last position + d, …, + 6d, where it comes back (re-acquired: distance 0 ≤ reacquire_px =
+/// 40). The sum of the two motions times 2 (4d a frame) would put it 18·|d| away; that sum modulo 2
+/// on one axis (0: the prediction left in place on it) 60 px (u) or 48 px (v) away.
+#[test]
+fn a_lost_dot_follows_the_mean_translation_of_two_tracked_dots() {
+    let at = |k: usize| {
+        [
+            (20 + 10 * k, 20 + 8 * k),
+            (60 + 10 * k, 20 + 8 * k),
+            (40 + 10 * k, 60 + 8 * k),
+        ]
+    };
+    let mut t = tracker(&at(0));
+    let (f, vis) = frame(&mut t, &image(&at(0)), 1);
+    assert_eq!(vis, [1.0; 3]);
+    assert_at(&f, &at(0));
+    for k in 1..6 {
+        let (_, vis) = frame(&mut t, &image(&at(k)[..2]), k as u64 + 1);
+        assert_eq!(vis, [1.0, 1.0, 0.0], "dot 2 gone, frame {}", k + 1);
+    }
+    let (f, vis) = frame(&mut t, &image(&at(6)), 7);
+    assert_eq!(
+        vis, [1.0; 3],
+        "dot 2 back where the motion of the others puts it"
+    );
+    assert_at(&f, &at(6));
+}
+
+/// Every dot lost, then exactly N blobs: the predictions are first shifted by the mean offset
+/// from them to the blobs, so a card that moved by (45, 31) px (54.6 px, beyond reacquire_px =
+/// 40) while nothing was tracked gets its identities back.
+#[test]
+fn all_lost_then_n_blobs_shift_the_predictions_onto_them() {
+    let before = [(20, 20), (20, 50)];
+    let after = [(65, 51), (65, 81)];
+    let mut t = tracker(&before);
+    let (f, vis) = frame(&mut t, &image(&before), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &before);
+    let (_, vis) = frame(&mut t, &image(&[]), 2);
+    assert_eq!(vis, [0.0, 0.0], "both gone");
+    let (f, vis) = frame(&mut t, &image(&after), 3);
+    assert_eq!(vis, [1.0, 1.0], "both back, moved");
+    assert_at(&f, &after);
+}
+
+/// Greedy re-acquisition takes the closest (dot, blob) pair first; of pairs at the same distance
+/// the first found (blobs in reading order) is kept. Dot 1 is lost and two blobs come up
+/// exactly 20 px left and right of its prediction (the centroids of whole squares are exact):
+/// it takes the left one, the first in reading order.
+#[test]
+fn a_tie_in_distance_goes_to_the_first_blob_in_reading_order() {
+    let tops = [(20, 20), (58, 70)];
+    let mut t = tracker(&tops);
+    let (f, vis) = frame(&mut t, &image(&tops), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &tops);
+    let (_, vis) = frame(&mut t, &image(&tops[..1]), 2);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
+    let (f, vis) = frame(&mut t, &image(&[(20, 20), (38, 70), (78, 70)]), 3);
+    assert_eq!(vis, [1.0, 1.0], "dot 1 re-acquired");
+    assert_at(&f, &[(20, 20), (38, 70)]);
+}
