@@ -8,7 +8,11 @@ use servoflow::core::diag::Source;
 use servoflow::core::pipeline::load_with_distributions;
 use servoflow::core::LoadOptions;
 
-use crate::common::{root, run as servoflow};
+use crate::common::{root, Out};
+
+fn servoflow<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Out {
+    crate::common::run(args)
+}
 
 /// A fresh scratch folder for one test (removed first if a previous run left it).
 fn scratch(name: &str) -> PathBuf {
