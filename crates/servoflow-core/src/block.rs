@@ -334,30 +334,37 @@ pub struct Outputs<'a> {
 
 impl<'a> Outputs<'a> {
     /// Wraps a slice of output signals, in declaration order (used by the scheduler and the test kit).
+    #[inline]
     pub fn new(signals: &'a mut [Signal]) -> Self {
         Outputs { signals }
     }
     /// The value of output `h`, for writing.
+    #[inline]
     pub fn get<K: PortKind>(&mut self, h: Out<K>) -> K::Mut<'_> {
         K::write(&mut self.signals[h.0])
     }
     /// The vector of output `h` (length fixed at build).
+    #[inline]
     pub fn vector(&mut self, h: Out<Vector>) -> &mut [f64] {
         Vector::write(&mut self.signals[h.0])
     }
     /// Writes `values` into output `h` (lengths must match).
+    #[inline]
     pub fn set(&mut self, h: Out<Vector>, values: &[f64]) {
         self.vector(h).copy_from_slice(values)
     }
     /// Writes a scalar into output `h` (a length-1 port).
+    #[inline]
     pub fn set_scalar(&mut self, h: Out<Vector>, value: f64) {
         self.vector(h)[0] = value
     }
     /// The image of output `h`, for writing.
+    #[inline]
     pub fn image(&mut self, h: Out<ImageKind>) -> &mut Image {
         ImageKind::write(&mut self.signals[h.0])
     }
     /// The flow set of output `h`, for writing.
+    #[inline]
     pub fn flow(&mut self, h: Out<FlowKind>) -> &mut FlowSet {
         FlowKind::write(&mut self.signals[h.0])
     }
@@ -371,10 +378,12 @@ pub struct Events<'a> {
 
 impl<'a> Events<'a> {
     /// Wraps a slice of event flags, in declaration order (used by the scheduler and the test kit).
+    #[inline]
     pub fn new(flags: &'a mut [bool]) -> Self {
         Events { flags }
     }
     /// Marks event `e` as having happened in this tick.
+    #[inline]
     pub fn raise(&mut self, e: Event) {
         if let Some(f) = self.flags.get_mut(e.0) {
             *f = true;
