@@ -169,3 +169,18 @@ fn a_tie_in_distance_goes_to_the_first_blob_in_reading_order() {
     assert_eq!(vis, [1.0, 1.0], "dot 1 re-acquired");
     assert_at(&f, &[(20, 20), (38, 70)]);
 }
+
+/// Two tracked dots whose windows both land on one blob: the one that jumped further loses it
+/// (no identity is duplicated). Dots 18 px apart, then a single blob 7 px from dot 0 and 11 px
+/// from dot 1: dot 0 tracks it, dot 1 is lost.
+#[test]
+fn two_tracks_on_one_blob_keep_the_one_that_jumped_less() {
+    let tops = [(40, 40), (40, 58)];
+    let mut t = tracker(&tops);
+    let (f, vis) = frame(&mut t, &image(&tops), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &tops);
+    let (f, vis) = frame(&mut t, &image(&[(40, 47)]), 2);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 dropped");
+    assert_at(&f[..2], &[(40, 47)]);
+}
