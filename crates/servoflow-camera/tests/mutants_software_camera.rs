@@ -66,3 +66,68 @@ fn a_dots_white_disc_must_lie_on_the_card() {
         assert!(e.message.contains("white disc"), "{}", e.message);
     }
 }
+
+/// Two dots' white discs may not overlap: centres closer than 2·ring_radius (0.032 m) are
+/// refused, at and beyond it they are not.
+#[test]
+fn dots_closer_than_two_ring_radii_are_refused() {
+    let pair = |dx: f64| {
+        SoftwareCamera::new(Params {
+            points: vec![vec![0.0, 0.0, 0.0], vec![dx, 0.0, 0.0]],
+            ..Default::default()
+        })
+    };
+    for dx in [0.02, 0.031] {
+        let e = pair(dx).err().expect("refused");
+        assert!(
+            e.message.contains("closer than 2·ring_radius"),
+            "{}",
+            e.message
+        );
+    }
+    assert!(pair(0.035).is_ok());
+}
+
+/// The texture's cells have albedos in [0.40, 0.90] (smoothing and bilinear sampling stay inside
+/// that range): with the card 1 m in front of the camera (48 px a half side), every pixel of the
+/// textured ring between 20 and 40 px from the centre (off the white disc of 12.8 px) has a grey
+/// level in [0.40·255, 0.90·255] = [102, 229.5].
+#[test]
+fn texture_grey_levels_stay_in_the_cells_albedo_range() {
+    let cam = SoftwareCamera::new(Params::default()).unwrap();
+    let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
+    h.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    h.inputs[1]
+        .as_vector_mut()
+        .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    h.step();
+    let img = h.outputs[0].as_image().expect("an image");
+    let (mut n, mut lo, mut hi) = (0, 255u8, 0u8);
+    for r in 240 - 40..240 + 40 {
+        for c in 320 - 40..320 + 40 {
+            let (du, dv) = (c as i64 - 320, r as i64 - 240);
+            if du.abs().max(dv.abs()) < 20 {
+                continue;
+            }
+            let g = img.data[r * 640 + c];
+            lo = lo.min(g);
+            hi = hi.max(g);
+            n += 1;
+        }
+    }
+    assert!(n > 4000);
+    assert!(
+        (102..=230).contains(&lo) && (102..=230).contains(&hi),
+        "{lo}..{hi}"
+    );
+    assert!(hi > lo, "a texture, not a uniform grey");
+    // Cells of 1 cm (8 px) in both directions: the grey varies down a column and along a row
+    // of the textured ring (not stripes of one direction).
+    let column: Vec<u8> = (200..220).map(|r| img.data[r * 640 + 350]).collect();
+    let row: Vec<u8> = (290..310).map(|c| img.data[210 * 640 + c]).collect();
+    for (what, px) in [("column", column), ("row", row)] {
+        assert!(px.iter().any(|g| *g != px[0]), "{what}: {px:?}");
+    }
+}
