@@ -5,6 +5,7 @@
 //! helpers.
 
 mod common;
+mod dob_stacked;
 mod foe_fns;
 mod ibvs_law;
 mod interaction;
