@@ -201,11 +201,8 @@ fn a_ray_parallel_to_the_image_plane_holds_mu() {
         [0.0; 3],
     );
     let fl = hs.inputs[4].as_flow().unwrap();
-    for i in 0..25 {
-        assert_eq!(
-            fl.cur[i][0] - fl.prev[i][0],
-            1000.0 + 0.5 * (pbar[i][0] - f[0])
-        );
+    for (i, p) in pbar.iter().enumerate() {
+        assert_eq!(fl.cur[i][0] - fl.prev[i][0], 1000.0 + 0.5 * (p[0] - f[0]));
     }
     let ev = output_events(&mut hs, 0, DT);
     assert!(ev.is_empty(), "{ev:?}");
