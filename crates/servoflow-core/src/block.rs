@@ -197,7 +197,7 @@ impl Ports {
         self.deps.push(Deps::All);
         Out(self.outputs.len() - 1, PhantomData)
     }
-    /// Declares an event the block may raise (feature lost, clamp hit, guard tripped, ...).
+    /// Declares an event the block may raise (a measurement lost, a clamp hit, a guard tripped, ...).
     pub fn event(&mut self, name: &'static str) -> Event {
         self.events.push(name);
         Event(self.events.len() - 1)
