@@ -87,6 +87,18 @@ fn smallest_eigenvector_of_diagonal_matrices() {
     assert!(smallest_eigenvector(&Matrix3::from_element(f64::NAN)).is_none());
 }
 
+/// The rank guard is strict: a second eigenvalue at exactly 1e-18 of the largest is refused, one
+/// just above it is accepted (diag(1, λ2, 0): adj = diag(0, 0, λ2), so λ1 = 1 and λ2 come out of
+/// the closed form exactly).
+#[test]
+fn smallest_eigenvector_rank_guard_is_strict() {
+    let at = Matrix3::from_diagonal(&Vector3::new(1.0, 1e-18, 0.0));
+    assert!(smallest_eigenvector(&at).is_none());
+    let above = Matrix3::from_diagonal(&Vector3::new(1.0, 2e-18, 0.0));
+    let (q, ratio) = smallest_eigenvector(&above).expect("λ2 = 2e-18 λ1 passes the guard");
+    assert_eq!((q[2].abs(), ratio), (1.0, 0.0));
+}
+
 #[test]
 fn line_ls_closed_form_and_degenerate_case() {
     // Two rows by hand: μ = −Σ(m·n)(m·a)/Σ(m·n)².
