@@ -13,8 +13,9 @@
 //!    origin (`OPTFLOW_USE_INITIAL_FLOW`). A track is valid when LK's status is 1 and it stays
 //!    within 1.25·`roi_half_px` of the feature;
 //! 4. when fewer than `min_tracks` survive, `good_features_to_track` re-seeds up to `max_tracks`
-//!    features in the ROI (the square of half-size `roi_half_px` around the feature), each with a
-//!    new id; they become the previous points of the next frame.
+//!    features in the ROI (the square of half-size `roi_half_px` around the feature, clipped to the
+//!    crop; none when the clipped ROI is under 8 px on either axis), each with a new id; they
+//!    become the previous points of the next frame.
 //!
 //! The output pairs are (previous, current) positions of the same slots, centred px; `interval`
 //! is the time between the two frames (s), 0 when there is no previous frame. While the input

@@ -229,6 +229,20 @@ fn a_feature_on_the_image_edge_is_tracked_and_one_beyond_it_is_not() {
 }
 
 #[test]
+fn a_roi_clipped_to_eight_columns_is_seeded_and_one_of_seven_is_not() {
+    // roi_half_px = 4 near the left edge: the crop starts at column 0 and the ROI spans columns
+    // ⌊x − 4⌋ → 0 to ⌈x + 4⌉ + 1, 8 columns at x = 2.5 (seeded, tracked) and 7 at x = 1.5 (under
+    // the 8-pixel minimum of module doc item 4: no seeds, no tracks).
+    let p = || Params {
+        roi_half_px: 4.0,
+        ..params()
+    };
+    let cx = 0.5 * W as f64;
+    assert!(tracks(p(), [2.5 - cx, 0.0]), "8 columns");
+    assert!(!tracks(p(), [1.5 - cx, 0.0]), "7 columns");
+}
+
+#[test]
 fn a_crop_narrower_than_the_lk_window_plus_two_is_no_target() {
     // The crop's side is at most the image's; below win_px + 2 on either axis there is no target.
     let b = blobs();
