@@ -55,4 +55,12 @@ mod tests {
         let y = run_scalar(&mut h, &[-3.0, -1.0, 0.5, 2.0, 5.0]);
         assert_eq!(y, [-2.0, 0.0, 0.0, 0.0, 3.0]);
     }
+
+    #[test]
+    fn an_unbounded_zone_holds_the_infinities_at_zero() {
+        // ±inf on a bound of the zone lies inside it: 0, not inf − inf.
+        let mut h = harness(&super::block_type(), "lower = -inf\nupper = inf", 0.01, 1);
+        let y = run_scalar(&mut h, &[f64::NEG_INFINITY, -1e308, 1e308, f64::INFINITY]);
+        assert_eq!(y, [0.0; 4]);
+    }
 }
