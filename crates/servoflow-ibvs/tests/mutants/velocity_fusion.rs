@@ -113,6 +113,13 @@ pub(crate) fn mu_out(hs: &Harness) -> f64 {
     hs.outputs[1].as_vector()[0]
 }
 
+/// The μ output equals `want` to 1e-9 relative (the rounding of the fit's sums).
+#[track_caller]
+pub(crate) fn assert_mu(hs: &Harness, want: f64) {
+    let mu = mu_out(hs);
+    assert!((mu - want).abs() < 1e-9 * want.abs(), "{mu} vs {want}");
+}
+
 /// Divergence, two ticks: the first fit uses d; the twist applied in between sets v̄_c = h dt v and
 /// ω_prev; the second tick's flows carry that rotation (removed) and a new slope b₂, filtered with
 /// the DOB pole: b̄ = b₁ + h Δt (b₂ − b₁).
@@ -190,11 +197,7 @@ fn new_track_ids_are_not_filtered() {
     }
     hs.output();
     let want = mu_div(0.005, z, 0.0, vperp[2], f);
-    assert!(
-        (mu_out(&hs) - want).abs() < 1e-9 * want.abs(),
-        "{} vs {want}",
-        mu_out(&hs)
-    );
+    assert_mu(&hs, want);
 }
 
 /// A track marked invalid is forgotten: when it comes back (same id) it restarts from its flow.
@@ -224,11 +227,7 @@ fn an_invalid_track_restarts_its_filter() {
     set_flow(&mut hs, &pbar, &affine(&pbar, f, [0.0; 2], 0.004), [0.0; 3]);
     hs.output();
     let want = mu_div(0.004, z, 0.0, vperp[2], f);
-    assert!(
-        (mu_out(&hs) - want).abs() < 1e-9 * want.abs(),
-        "{} vs {want}",
-        mu_out(&hs)
-    );
+    assert_mu(&hs, want);
 }
 
 /// mu_bandwidth h_z: μ_out = μ_f + h_z dt (μ − μ_f), from μ_f = 0.

@@ -10,7 +10,7 @@ use servoflow_ibvs::velocity_fusion::Params;
 use servoflow_ibvs::FoeMethod;
 
 use super::velocity_fusion::{
-    affine, fusion, grid, mu_div, mu_out, params, ray, set_common, set_flow, DT, L,
+    affine, assert_mu, fusion, grid, mu_div, mu_out, params, ray, set_common, set_flow, DT, L,
 };
 use crate::common::{close, output_events};
 
@@ -34,11 +34,7 @@ fn a_track_whose_flow_overflows_in_one_component_is_dropped() {
     assert!(output_events(&mut hs, 0, DT).is_empty());
     let want = mu_div(b, z, 0.0, vperp[2], f);
     assert!(want.abs() > 0.1, "{want}");
-    assert!(
-        (mu_out(&hs) - want).abs() < 1e-9 * want.abs(),
-        "{} vs {want}",
-        mu_out(&hs)
-    );
+    assert_mu(&hs, want);
 }
 
 /// The border guard is strict (|f_u| > W/2 − margin, |f_v| > H/2 − margin): a feature exactly at
@@ -294,9 +290,5 @@ fn a_lost_tick_with_fewer_tracks_keeps_the_filters_beyond_them() {
     set_flow(&mut hs, &pbar, &affine(&pbar, f, [-0.1, 0.3], b3), [0.0; 3]);
     assert!(output_events(&mut hs, 3, DT).is_empty());
     let want = mu_div(b1 + h * DT * (b3 - b1), z, 0.0, vperp[2], f);
-    assert!(
-        (mu_out(&hs) - want).abs() < 1e-9 * want.abs(),
-        "{} vs {want}",
-        mu_out(&hs)
-    );
+    assert_mu(&hs, want);
 }
