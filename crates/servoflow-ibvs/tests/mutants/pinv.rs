@@ -15,6 +15,19 @@ fn normal_equations(a: &[f64], rows: usize, cols: usize, b: &[f64]) -> Vec<f64> 
     x.iter().copied().collect()
 }
 
+/// `x` is the least-squares solution of the 3×2 system `a x = b` (row-major), to 1e-12 of each
+/// component (at least absolute), against the normal equations.
+#[track_caller]
+fn assert_least_squares(x: &[f64; 2], a: &[f64; 6], b: &[f64; 3]) {
+    let want = normal_equations(a, 3, 2, b);
+    for (g, w) in x.iter().zip(&want) {
+        assert!(
+            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
+            "{x:?} vs {want:?}"
+        );
+    }
+}
+
 #[test]
 fn a_column_along_its_axis_is_reflected_away_from_it() {
     // Column 0 is e₀ up to 1e-9: with the reflection towards +‖a₀‖ its Householder vector would
@@ -25,13 +38,7 @@ fn a_column_along_its_axis_is_reflected_away_from_it() {
     let mut x = [0.0; 2];
     p.solve(&a, 3, &b, &mut x);
     assert!(!p.used_svd, "a well-conditioned A takes the QR route");
-    let want = normal_equations(&a, 3, 2, &b);
-    for (g, w) in x.iter().zip(&want) {
-        assert!(
-            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
-            "{x:?} vs {want:?}"
-        );
-    }
+    assert_least_squares(&x, &a, &b);
 }
 
 #[test]
@@ -116,13 +123,7 @@ fn fewer_rows_than_the_buffers_hold() {
     let a = [1.0, 0.5, 1e-9, 1.0, 0.0, 1.0];
     let b = [1.0, 2.0, 3.0];
     p.solve(&a, 3, &b, &mut x);
-    let want = normal_equations(&a, 3, 2, &b);
-    for (g, w) in x.iter().zip(&want) {
-        assert!(
-            (g - w).abs() <= 1e-12 * w.abs().max(1.0),
-            "{x:?} vs {want:?}"
-        );
-    }
+    assert_least_squares(&x, &a, &b);
 }
 
 #[test]

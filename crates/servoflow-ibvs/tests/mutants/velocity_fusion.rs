@@ -437,6 +437,17 @@ fn foe_at_the_target_is_rejected() {
     assert_eq!(mu_out(&hs), 0.0);
 }
 
+/// 25 unit flow directions with no common point (angles 3·sin(2.399963 i)): with the ±300 px
+/// grid of `incoherent_flow_is_ambiguous` their lines give s3/s2 ≈ 0.44.
+pub(crate) fn incoherent_directions() -> Vec<[f64; 2]> {
+    (0..25)
+        .map(|i| {
+            let a = (i as f64 * 2.399_963).sin() * 3.0;
+            [a.cos(), a.sin()]
+        })
+        .collect()
+}
+
 /// Flow directions with no common point: s3/s2 > 0.3 → `foe_ambiguous`, hold; a looser
 /// max_singular_ratio lets the same field through.
 #[test]
@@ -444,12 +455,7 @@ fn incoherent_flow_is_ambiguous() {
     let f = [0.0, 0.0];
     // Spread over ±300 px, so that the third column of M is O(1): s3/s2 = 0.44 for these lines.
     let pbar = grid(f, 150.0);
-    let d: Vec<[f64; 2]> = (0..25)
-        .map(|i| {
-            let a = (i as f64 * 2.399_963).sin() * 3.0;
-            [a.cos(), a.sin()]
-        })
-        .collect();
+    let d = incoherent_directions();
     let mut hs = fusion(params(FoeMethod::HomogeneousLs));
     set_common(&mut hs, [0.01, 0.0, 0.0], f, 1.0);
     set_flow(&mut hs, &pbar, &d, [0.0; 3]);

@@ -10,7 +10,8 @@ use servoflow_ibvs::velocity_fusion::Params;
 use servoflow_ibvs::FoeMethod;
 
 use super::velocity_fusion::{
-    affine, assert_mu, fusion, grid, mu_div, mu_out, params, ray, set_common, set_flow, DT, L,
+    affine, assert_mu, fusion, grid, incoherent_directions, mu_div, mu_out, params, ray,
+    set_common, set_flow, DT, L,
 };
 use crate::common::{close, output_events};
 
@@ -83,12 +84,7 @@ fn first_tick_points(hs: &Harness) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
 fn max_singular_ratio_equal_to_the_fit_s_ratio_passes() {
     let f = [0.0, 0.0];
     let pbar = grid(f, 150.0);
-    let d: Vec<[f64; 2]> = (0..25)
-        .map(|i| {
-            let a = (i as f64 * 2.399_963).sin() * 3.0;
-            [a.cos(), a.sin()]
-        })
-        .collect();
+    let d = incoherent_directions();
     let set = |hs: &mut Harness| {
         set_common(hs, [0.01, 0.0, 0.0], f, 1.0);
         set_flow(hs, &pbar, &d, [0.0; 3]);
