@@ -40,15 +40,21 @@ pub fn homogeneous_ls(
     if points.len() < 2 {
         return None;
     }
-    let mut mtm = Matrix3::zeros();
+    // Mᵀ M = Σ m mᵀ, symmetric: its six distinct entries (m_i·m_j = m_j·m_i exactly in f64).
+    let [mut xx, mut xy, mut xz, mut yy, mut yz, mut zz] = [0.0f64; 6];
     for (p, d) in points.iter().zip(flows) {
         let m = flow_line_row(p, d, lambda);
-        mtm += m * m.transpose();
+        xx += m.x * m.x;
+        xy += m.x * m.y;
+        xz += m.x * m.z;
+        yy += m.y * m.y;
+        yz += m.y * m.z;
+        zz += m.z * m.z;
     }
-    if !mtm.iter().all(|x| x.is_finite()) {
+    if ![xx, xy, xz, yy, yz, zz].iter().all(|x| x.is_finite()) {
         return None;
     }
-    smallest_eigenvector(&mtm)
+    smallest_eigenvector(&Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz))
 }
 
 /// The unit eigenvector of the smallest eigenvalue of a symmetric positive semi-definite 3×3

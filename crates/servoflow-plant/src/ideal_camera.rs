@@ -64,6 +64,10 @@ pub struct IdealCamera {
     p: Params,
     points: Vec<Vector3<f64>>,
     offsets: Vec<Vector3<f64>>,
+    /// The points and patch offsets rotated into the world's axes by the target's rotation
+    /// R·o (m): recomputed only when the target's orientation input changes (bit for bit), so
+    /// a translating target pays for the rotations once.
+    rotated: Rotated,
     ring: Vec<Frame>,
     frames: u64,
     measured_k: Option<u64>,
@@ -83,6 +87,45 @@ pub struct IdealCamera {
     lost_ev: Event,
     hidden_ev: Event,
     nonfinite_ev: Event,
+}
+
+/// The target's points and patch offsets turned by its rotation R (world axes, m), for the
+/// orientation `key` (the bits of the pose input's quaternion [qw, qx, qy, qz]).
+#[derive(Default)]
+struct Rotated {
+    key: Option<[u64; 4]>,
+    points: Vec<Vector3<f64>>,
+    offsets: Vec<Vector3<f64>>,
+}
+
+impl Rotated {
+    /// Recomputes R·o of every point and offset when the quaternion `q` differs from the last one.
+    /// The same function of the same bits, so reusing it changes no result.
+    fn refresh(
+        &mut self,
+        q: &[f64],
+        target: &Pose,
+        points: &[Vector3<f64>],
+        offsets: &[Vector3<f64>],
+    ) {
+        let key = [
+            q[0].to_bits(),
+            q[1].to_bits(),
+            q[2].to_bits(),
+            q[3].to_bits(),
+        ];
+        if self.key == Some(key) {
+            return;
+        }
+        let r = target.rotation.to_rotation_matrix().into_inner();
+        for (d, o) in self.points.iter_mut().zip(points) {
+            *d = r * o;
+        }
+        for (d, o) in self.offsets.iter_mut().zip(offsets) {
+            *d = r * o;
+        }
+        self.key = Some(key);
+    }
 }
 
 /// The block type `ideal_camera`.
@@ -204,6 +247,11 @@ impl IdealCamera {
             &both,
         );
         Ok(IdealCamera {
+            rotated: Rotated {
+                key: None,
+                points: points.clone(),
+                offsets: offsets.clone(),
+            },
             points,
             offsets,
             ring: Vec::new(),
@@ -239,13 +287,7 @@ impl IdealCamera {
 
 impl IdealCamera {
     /// Projects the points (with noise) and the patch into the latency ring's next slot.
-    fn measure(
-        &mut self,
-        finite: bool,
-        cam: &(Matrix3<f64>, Vector3<f64>),
-        target: &Pose,
-        target_r: &Matrix3<f64>,
-    ) {
+    fn measure(&mut self, finite: bool, cam: &(Matrix3<f64>, Vector3<f64>), target: &Pose) {
         let j = self.frames;
         let slot = (j % self.ring.len() as u64) as usize;
         let fr = &mut self.ring[slot];
@@ -254,8 +296,8 @@ impl IdealCamera {
             fr.patch_ok.iter_mut().for_each(|x| *x = false);
             return;
         }
-        for (i, o) in self.points.iter().enumerate() {
-            let (t, visible) = project(&self.p, cam, &(target.translation + target_r * o));
+        for (i, o) in self.rotated.points.iter().enumerate() {
+            let (t, visible) = project(&self.p, cam, &(target.translation + o));
             fr.visible[i] = visible;
             let f = if self.p.noise_px > 0.0 {
                 [
@@ -268,9 +310,10 @@ impl IdealCamera {
             fr.feature[2 * i..2 * i + 2].copy_from_slice(&f);
         }
         let slots = fr.patch.iter_mut().zip(fr.patch_ok.iter_mut());
-        for (o, (patch, patch_ok)) in self.offsets.iter().zip(slots) {
-            let (mut q, ok) = project(&self.p, cam, &(target.translation + target_r * o));
-            if self.p.patch_noise_px > 0.0 {
+        let patch_noise = self.p.patch_noise_px > 0.0;
+        for (o, (patch, patch_ok)) in self.rotated.offsets.iter().zip(slots) {
+            let (mut q, ok) = project(&self.p, cam, &(target.translation + o));
+            if patch_noise {
                 q[0] += self.patch_noise.sample(&mut self.rng);
                 q[1] += self.patch_noise.sample(&mut self.rng);
             }
@@ -293,11 +336,8 @@ fn project_depth(
 ) -> ([f64; 2], bool, f64) {
     let pc = cam.0 * (x - cam.1);
     let f = [p.focal_px * pc.x / pc.z, p.focal_px * pc.y / pc.z];
-    let inside = pc.z > 0.0
-        && f[0].abs() < 0.5 * p.width
-        && f[1].abs() < 0.5 * p.height
-        && f[0].is_finite()
-        && f[1].is_finite();
+    // `|f| < W/2` is false for a NaN or infinite f whatever W is: no separate finiteness test.
+    let inside = pc.z > 0.0 && f[0].abs() < 0.5 * p.width && f[1].abs() < 0.5 * p.height;
     (f, inside, pc.z)
 }
 
@@ -330,10 +370,11 @@ impl Block for IdealCamera {
         }
         let cam = Pose::from_slice(cv).inverse_matrix();
         let target = Pose::from_slice(tv);
-        let target_r = target.rotation.to_rotation_matrix().into_inner();
+        self.rotated
+            .refresh(&tv[3..7], &target, &self.points, &self.offsets);
         // The points' exact projections: `feature_true` and `depth`, this tick.
-        for (i, o) in self.points.iter().enumerate() {
-            let (t, _, z) = project_depth(&self.p, &cam, &(target.translation + target_r * o));
+        for (i, o) in self.rotated.points.iter().enumerate() {
+            let (t, _, z) = project_depth(&self.p, &cam, &(target.translation + o));
             let (t, z) = if finite {
                 (t, z)
             } else {
@@ -344,7 +385,7 @@ impl Block for IdealCamera {
         }
         if self.measured_k != Some(tick.k) {
             // First call in this tick: take a new measurement into the latency ring.
-            self.measure(finite, &cam, &target, &target_r);
+            self.measure(finite, &cam, &target);
             self.measured_k = Some(tick.k);
         }
         let fr = &self.ring[self.shown_slot(self.frames)];

@@ -24,6 +24,8 @@ pub struct ImageKind;
 #[derive(Clone, Copy, Debug)]
 pub struct FlowKind;
 
+#[cold]
+#[inline(never)]
 fn kind_bug(want: &str, got: &Signal) -> ! {
     // Unreachable for a built model: the wiring check only connects ports of the same kind and the
     // engine allocates every signal from the port's declared shape.
@@ -44,12 +46,14 @@ fn got_kind(s: &Signal) -> SignalKind {
 impl PortKind for Vector {
     type Ref<'a> = &'a [f64];
     type Mut<'a> = &'a mut [f64];
+    #[inline]
     fn read(s: &Signal) -> &[f64] {
         match s {
             Signal::Vector(v) => v,
             other => kind_bug("vector", other),
         }
     }
+    #[inline]
     fn write(s: &mut Signal) -> &mut [f64] {
         match s {
             Signal::Vector(v) => v,
@@ -61,12 +65,14 @@ impl PortKind for Vector {
 impl PortKind for ImageKind {
     type Ref<'a> = &'a Image;
     type Mut<'a> = &'a mut Image;
+    #[inline]
     fn read(s: &Signal) -> &Image {
         match s {
             Signal::Image(i) => i,
             other => kind_bug("image", other),
         }
     }
+    #[inline]
     fn write(s: &mut Signal) -> &mut Image {
         match s {
             Signal::Image(i) => i,
@@ -78,12 +84,14 @@ impl PortKind for ImageKind {
 impl PortKind for FlowKind {
     type Ref<'a> = &'a FlowSet;
     type Mut<'a> = &'a mut FlowSet;
+    #[inline]
     fn read(s: &Signal) -> &FlowSet {
         match s {
             Signal::Flow(f) => f,
             other => kind_bug("flow", other),
         }
     }
+    #[inline]
     fn write(s: &mut Signal) -> &mut FlowSet {
         match s {
             Signal::Flow(f) => f,

@@ -180,7 +180,7 @@ impl Simulation {
             self.data.push(st.t);
             let signals = &st.signals;
             for &g in &self.record {
-                self.data.extend_from_slice(signals[g].as_vector());
+                crate::signal::extend_short(&mut self.data, signals[g].as_vector());
             }
             self.data
                 .extend(self.loop_stats.iter().map(|s| s.last_iterations as f64));
