@@ -257,25 +257,15 @@ impl Signal {
 }
 
 /// Appends `v` to `data`. The short vectors of most ports (1, 2, 3 or 6 elements) are copied
-/// inline: for them a `memcpy` call costs more than the copy itself. The same values either way.
+/// inline: for them a `memcpy` call costs more than the copy itself. The arms differ in speed only
+/// (the same values either way).
 #[inline(always)]
 pub(crate) fn extend_short(data: &mut Vec<f64>, v: &[f64]) {
-    match *v {
-        [a] => data.push(a),
-        [a, b] => data.extend_from_slice(&[a, b]),
-        [a, b, c] => data.extend_from_slice(&[a, b, c]),
-        [a, b, c, d, e, f] => data.extend_from_slice(&[a, b, c, d, e, f]),
-        _ => data.extend_from_slice(v),
-    }
-}
-
-/// Copies `src` into `dst` (equal lengths), inline for 1 to 3 elements (as [`extend_short`]).
-#[inline(always)]
-pub(crate) fn copy_short(dst: &mut [f64], src: &[f64]) {
-    match (dst, src) {
-        ([x], [a]) => *x = *a,
-        ([x, y], [a, b]) => (*x, *y) = (*a, *b),
-        ([x, y, z], [a, b, c]) => (*x, *y, *z) = (*a, *b, *c),
-        (d, s) => d.copy_from_slice(s),
+    match v {
+        &[a] => data.push(a),
+        &[a, b] => data.extend_from_slice(&[a, b]),
+        &[a, b, c] => data.extend_from_slice(&[a, b, c]),
+        &[a, b, c, d, e, f] => data.extend_from_slice(&[a, b, c, d, e, f]),
+        longer => data.extend_from_slice(longer),
     }
 }

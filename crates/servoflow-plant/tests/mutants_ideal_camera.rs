@@ -98,6 +98,40 @@ fn projections_depths_and_visibility() {
     close(hs.outputs[3].as_vector(), &[z1, z2], 1e-12, "depth");
 }
 
+/// The target turning between ticks: each tick's points (and patch) are projected with that
+/// tick's orientation, and turning back gives the first tick's numbers bit for bit (the rotated
+/// points are cached per orientation; a stale cache would keep the previous tick's).
+#[test]
+fn a_turning_target_is_projected_with_each_ticks_orientation() {
+    let mut hs = camera(Params {
+        points: two_points(),
+        patch_points: 2,
+        patch_size: 0.04,
+        ..Default::default()
+    });
+    let (c, thy, t) = ([0.02, -0.01, -0.1], 0.1, [0.1, -0.05, 1.0]);
+    cam(&mut hs, c, thy);
+    let mut first = None;
+    for (k, thz) in [0.7, 0.2, -0.4, 0.7].into_iter().enumerate() {
+        tgt(&mut hs, t, thz);
+        tick(&mut hs, k as u64, true);
+        let (f1, _) = expect(c, thy, t, thz, [0.1, 0.0, 0.0]);
+        let (f2, _) = expect(c, thy, t, thz, [0.0, 0.2, 0.1]);
+        let want = [f1[0], f1[1], f2[0], f2[1]];
+        close(hs.outputs[1].as_vector(), &want, 1e-9, "feature_true");
+        close(hs.outputs[0].as_vector(), &want, 1e-9, "feature");
+        let patch = hs.outputs[4].as_flow().unwrap().cur[..4].to_vec();
+        let (p0, _) = expect(c, thy, t, thz, [-0.02, -0.02, 0.0]);
+        close(&patch[0], &p0, 1e-9, "patch corner");
+        let now = (hs.outputs[1].as_vector().to_vec(), patch);
+        match &first {
+            None => first = Some(now),
+            Some(f) if k == 3 => assert_eq!(f, &now, "back at the first orientation"),
+            Some(_) => {}
+        }
+    }
+}
+
 /// A point leaving the image: visible 0, `point_not_visible`, and with visibility = hold its last
 /// visible measurement and `feature_lost`; with ignore its projection and no `feature_lost`.
 #[test]

@@ -146,7 +146,7 @@ impl Acc {
         let r = self.reference.map(|i| signals[i].as_vector());
         let w = self.cur.len();
         match (self.run_start, r) {
-            (Some(c0), None) => crate::signal::copy_short(&mut self.cur, &s[c0..c0 + w]),
+            (Some(c0), None) => self.cur.copy_from_slice(&s[c0..c0 + w]),
             (Some(c0), Some(r)) => {
                 let (s, r) = (&s[c0..c0 + w], &r[c0..c0 + w]);
                 for ((o, x), y) in self.cur.iter_mut().zip(s).zip(r) {
