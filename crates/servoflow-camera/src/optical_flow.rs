@@ -44,8 +44,8 @@ servoflow_core::params! {
         height: u64 = 480, unit = "px", min = 16.0, max = MAX_IMAGE_SIDE as f64;
         /// maximum tracks (capacity of the flow output)
         max_tracks: u64 = 32, min = 1.0, max = MAX_POINTS as f64;
-        /// re-seed when fewer valid tracks survive
-        min_tracks: u64 = 12;
+        /// re-seed when fewer valid tracks survive (at least 1: with 0 no track would ever be seeded)
+        min_tracks: u64 = 12, min = 1.0;
         /// half-size of the square ROI around the feature
         roi_half_px: f64 = 30.0, unit = "px", min = 4.0, max = MAX_IMAGE_SIDE as f64;
         /// LK window side (odd)

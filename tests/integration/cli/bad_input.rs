@@ -267,6 +267,12 @@ const CATALOG: &[Case] = &[
         message: "more than the 1610612736 a pipeline may hold",
     },
     Case {
+        file: "tests/bad/lk_min_tracks_zero.toml",
+        args: &[],
+        line: 8,
+        message: "must be ≥ 1, got 0",
+    },
+    Case {
         file: "tests/bad/max_tracks_bomb.toml",
         args: &[],
         line: 8,
