@@ -325,3 +325,79 @@ fn line_numbers_agree_with_line_col_in_any_order() {
     let want: Vec<usize> = offsets.iter().map(|o| src.line_col(*o).0).collect();
     assert_eq!(line_numbers(text, &offsets), want);
 }
+
+#[test]
+fn a_wire_into_an_input_without_feedthrough_does_not_order_its_blocks() {
+    // `d` reads `s` only at the next tick (no feedthrough, as a unit delay): file order holds,
+    // d before s; `k` passes its input through, so it runs after `s` although declared first.
+    let mut f = Fixture::new(vec![
+        block("k", 1, 1, &[(0, 0)]),
+        block("d", 1, 1, &[]),
+        block("s", 0, 1, &[]),
+    ])
+    .wire(2, 0, 1, 0)
+    .wire(2, 0, 0, 0);
+    let p = f.plan().expect("no loop");
+    assert_eq!(
+        p.steps,
+        vec![Step::Block(1), Step::Block(2), Step::Block(0)]
+    );
+}
+
+#[test]
+fn a_fixed_point_spec_for_other_blocks_does_not_take_the_loop() {
+    // `bad` comes first and names blocks that form no loop: the loop is `sg`'s, and `bad` alone
+    // is reported.
+    let mut f = sum_gain_loop()
+        .spec("bad", &["src", "sum"], fixed_point())
+        .spec("sg", &["gain", "sum"], fixed_point());
+    let d = only_error(f.plan());
+    assert_eq!(d.line, 4, "{d:?}");
+    assert_eq!(
+        d.message,
+        "loop `bad` names blocks [src, sum], which do not form an algebraic loop; \
+         the loops of this pipeline are: [\"sum\", \"gain\"]"
+    );
+    // Without it, `sg` resolves the loop.
+    let mut f = sum_gain_loop().spec("sg", &["gain", "sum"], fixed_point());
+    assert_eq!(f.plan().expect("resolved").loops[0].name, "sg");
+}
+
+/// `a` and `b` in one loop (a.i0 → a.o0 → b.i0 → b.o0 → a.i0), `b` and `c` in another through
+/// b's second feedthrough pair (b.i1 → b.o1 → c.i0 → c.o0 → b.i1): two loops of ports that
+/// share the block `b`.
+fn two_loops_sharing_a_block() -> Fixture {
+    Fixture::new(vec![
+        block("a", 1, 1, &[(0, 0)]),
+        block("b", 2, 2, &[(0, 0), (1, 1)]),
+        block("c", 1, 1, &[(0, 0)]),
+    ])
+    .wire(0, 0, 1, 0)
+    .wire(1, 0, 0, 0)
+    .wire(1, 1, 2, 0)
+    .wire(2, 0, 1, 1)
+}
+
+#[test]
+fn a_delay_on_another_loop_through_a_shared_block_is_not_said_to_leave_this_one() {
+    // The delayed wire b.o0 -> a.i0 ends outside [b, c]: the loop of b and c is simply
+    // undeclared, not "remaining after the delay policy".
+    let mut f = two_loops_sharing_a_block().spec("ab", &["a", "b"], delay(Some(1), "b.o0 -> a.i0"));
+    let d = only_error(f.plan());
+    assert_eq!(d.line, 3, "at the first wire of the cycle: {d:?}");
+    assert!(
+        d.message.starts_with(
+            "algebraic loop between blocks `b`, `c`: b.o1 -> c.i0 (line 3) ; c.o0 -> b.i1 (line 4)"
+        ),
+        "{}",
+        d.message
+    );
+    // Both loops declared: it plans, a and b in order within the tick (the delay broke theirs).
+    let mut f = two_loops_sharing_a_block()
+        .spec("ab", &["a", "b"], delay(Some(1), "b.o0 -> a.i0"))
+        .spec("bc", &["b", "c"], fixed_point());
+    let p = f.plan().expect("both resolved");
+    assert_eq!(p.delay_loops, vec![("ab".to_string(), 1)]);
+    assert_eq!(p.loops.len(), 1);
+    assert_eq!(p.loops[0].blocks, vec![1, 2]);
+}
