@@ -401,3 +401,64 @@ fn a_delay_on_another_loop_through_a_shared_block_is_not_said_to_leave_this_one(
     assert_eq!(p.loops.len(), 1);
     assert_eq!(p.loops[0].blocks, vec![1, 2]);
 }
+
+/// A loop that is no simple cycle, built to spend the shortest-cycle search's edge budget: a
+/// fan-out `f` (1 input, n outputs), a block `x` whose n inputs all feed its n outputs (n² edges),
+/// a fan-in `y` (n inputs), then a sum `s` and a chain of `k` gains back to `f`: long cycles of
+/// k + 4 wires. A gain `r` wired `s.o0 -> r.i0`, `r.o0 -> s.i1` adds a cycle of 2 wires, whose
+/// ports the search tries after the chain's (they finish after them in the depth-first
+/// component search).
+fn budget_loop(n: usize, k: usize) -> Fixture {
+    let mut blocks = vec![
+        block("f", 1, n, &(0..n).map(|j| (0, j)).collect::<Vec<_>>()),
+        block(
+            "x",
+            n,
+            n,
+            &(0..n)
+                .flat_map(|i| (0..n).map(move |o| (i, o)))
+                .collect::<Vec<_>>(),
+        ),
+        block("y", n, 1, &(0..n).map(|j| (j, 0)).collect::<Vec<_>>()),
+        block("s", 2, 1, &[(0, 0), (1, 0)]),
+        block("r", 1, 1, &[(0, 0)]),
+    ];
+    for i in 0..k {
+        blocks.push(block(&format!("g{i}"), 1, 1, &[(0, 0)]));
+    }
+    let mut f = Fixture::new(blocks);
+    for j in 0..n {
+        f = f.wire(0, j, 1, j).wire(1, j, 2, j);
+    }
+    // y → s.i0; s → r → s.i1 (added before the chain's wire, so the chain is walked first).
+    f = f.wire(2, 0, 3, 0).wire(3, 0, 4, 0).wire(4, 0, 3, 1);
+    f = f.wire(3, 0, 5, 0);
+    for i in 1..k {
+        f = f.wire(4 + i, 0, 5 + i, 0);
+    }
+    f.wire(4 + k, 0, 0, 0)
+}
+
+/// The number of wires in the cycle an undeclared-loop error reports.
+fn reported_cycle_wires(d: &Diagnostic) -> usize {
+    let cycle = d.message.split(": ").nth(1).expect("a cycle");
+    cycle.split(". ").next().unwrap().matches(" (line ").count()
+}
+
+#[test]
+fn the_shortest_cycle_search_stops_trying_start_ports_once_its_budget_is_spent() {
+    // n = 100: each start on the long cycles walks x's 10 000 feedthrough edges. With 10 gains
+    // the search reaches the ports of s and r within the budget and reports the 2-wire cycle
+    // s → r → s; with 400 gains (800 chain ports tried first, 2 000 000 edge visits after
+    // about 200 of them) it stops with a long cycle: k + 4 wires.
+    let d = only_error(budget_loop(100, 10).plan());
+    assert_eq!(reported_cycle_wires(&d), 2, "{:.300}", d.message);
+    assert!(
+        d.message
+            .contains("s.o0 -> r.i0 (line 202) ; r.o0 -> s.i1 (line 203)"),
+        "{:.400}",
+        d.message
+    );
+    let d = only_error(budget_loop(100, 400).plan());
+    assert_eq!(reported_cycle_wires(&d), 404, "{:.300}", d.message);
+}
