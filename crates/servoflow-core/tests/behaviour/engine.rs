@@ -257,6 +257,13 @@ fn a_cycle_of_blocks_that_is_no_loop_of_ports_is_computed_exactly() {
     assert_eq!(column(&s, "g.out"), [0.0, 3.0, 6.0]);
     assert_eq!(column(&s, "h.out"), [-1.0, -4.0, -7.0]);
     assert!(s.loop_stats().is_empty());
+    // Each output by name, after the run: tc's second port (tc is the second block), its first,
+    // and g's.
+    let value = |b: &str, p: &str| s.output(b, p).map(|v| v.as_vector().to_vec());
+    assert_eq!(value("tc", "out1"), Some(vec![7.0]));
+    assert_eq!(value("tc", "out0"), Some(vec![2.0]));
+    assert_eq!(value("g", "out"), Some(vec![6.0]));
+    assert_eq!(value("h", "out"), Some(vec![-7.0]));
 }
 
 #[test]
