@@ -12,6 +12,7 @@ mod blocks_linear;
 mod blocks_nonlinear;
 mod engine;
 mod graph_plan;
+mod memory;
 mod metrics;
 mod model;
 mod output;
