@@ -20,5 +20,6 @@ mod params_diag;
 mod pipeline_file;
 mod pipeline_params;
 mod presets_runs;
+mod profiling;
 mod signals_ports;
 mod testkit;
