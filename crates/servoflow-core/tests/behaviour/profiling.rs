@@ -1,6 +1,7 @@
 //! Profiling (`Simulation::enable_profiling`): a profiled run computes the same values as an
 //! unprofiled one (multi-rate blocks, a wire delay, a fixed-point loop), and each block's sample
-//! holds the wall time of its `output` and of its `update` of that tick.
+//! holds the wall time of its `output` and of its `update` of that tick (at least the time they
+//! sleep, and together no more than the run's).
 
 use std::time::Duration;
 
@@ -54,7 +55,14 @@ fn a_profiled_run_computes_what_an_unprofiled_one_does() {
     let counts: Vec<(&str, usize)> = p.iter().map(|(n, s)| (*n, s.len())).collect();
     assert_eq!(
         counts,
-        [("c", 12), ("i", 6), ("d", 6), ("k", 4), ("s", 12), ("g", 12)]
+        [
+            ("c", 12),
+            ("i", 6),
+            ("d", 6),
+            ("k", 4),
+            ("s", 12),
+            ("g", 12)
+        ]
     );
 }
 
@@ -112,8 +120,20 @@ fn each_sample_holds_the_time_of_the_blocks_output_and_update() {
         .unwrap_or_else(|d| panic!("{d}"));
     let mut s = Simulation::new(m).unwrap();
     s.enable_profiling();
+    let t0 = std::time::Instant::now();
     s.run(&mut |_, _| {}).unwrap();
+    let wall = t0.elapsed();
     let p = s.profile().unwrap();
+    // The timed calls are disjoint stretches of the run: together no longer than it.
+    let timed: u128 = p
+        .iter()
+        .flat_map(|(_, s)| s.iter())
+        .map(|ns| u128::from(*ns))
+        .sum();
+    assert!(
+        timed <= wall.as_nanos(),
+        "{timed} ns timed in a run of {wall:?}"
+    );
     for (name, samples, floor) in [("o", p[0].1, OUTPUT_SLEEP), ("u", p[1].1, UPDATE_SLEEP)] {
         assert_eq!(samples.len(), 5, "{name}");
         // A sleep lasts at least its duration: every sample is at least that long.
