@@ -363,6 +363,27 @@ fn the_run_reports_progress_and_exposes_its_state() {
 }
 
 #[test]
+fn a_recording_of_exactly_the_limit_is_allocated() {
+    // 10⁷ ticks × 5 columns = 5·10⁷ values, the limit itself: allocated up front (not run, so
+    // its pages are never touched); one tick more is refused.
+    let text = |duration: f64| {
+        pipeline(
+            1e-3,
+            duration,
+            "[blocks.c]\ntype = \"constant\"\nvalue = [1, 2, 3, 4]\n",
+        )
+    };
+    let s = Simulation::new(common::model(&text(1e4))).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!((s.ticks(), s.columns().len()), (10_000_000, 5));
+    drop(s);
+    let e = Simulation::new(common::model(&text(10_000.001))).err().unwrap();
+    assert!(
+        e.contains("the recording of 10000001 ticks × 5 columns is more than the 50000000 values"),
+        "{e}"
+    );
+}
+
+#[test]
 fn a_recording_over_the_limit_is_refused_before_the_run() {
     // 10⁷ ticks × 6 columns > 5·10⁷ values.
     let m = common::model(&pipeline(
