@@ -462,3 +462,33 @@ fn the_shortest_cycle_search_stops_trying_start_ports_once_its_budget_is_spent()
     let d = only_error(budget_loop(100, 400).plan());
     assert_eq!(reported_cycle_wires(&d), 404, "{:.300}", d.message);
 }
+
+#[test]
+fn the_shortest_cycle_search_does_not_walk_past_the_best_cycles_depth() {
+    // `budget_loop` with the last two gains of the chain on a cycle of their own through a sum
+    // `m` (m.i1 ← g{k−1}, m.o0 → g{k−2}): the first start, m.i1, finds that cycle of 3 wires,
+    // after which each search stops at its depth, too shallow to reach x from the chain's other
+    // ports. So the 800 of them cost little, and the search reaches s and r within the budget
+    // and reports their 2-wire cycle. A search that walked on would spend the budget in x.
+    let (n, k) = (100, 400);
+    let mut f = budget_loop(n, k);
+    f.blocks.push(block("m", 2, 1, &[(0, 0), (1, 0)]));
+    let m = f.blocks.len() - 1;
+    // Re-route the chain g{k−3} → g{k−2} through m.i0 and close g{k−1} → m.i1.
+    let (a, b) = (4 + k - 2, 4 + k - 1);
+    let w = f
+        .wires
+        .iter()
+        .position(|w| w.from_block == a && w.to_block == b)
+        .expect("the chain wire");
+    f.wires[w].to_block = m;
+    f.labels[w] = format!("g{}.o0 -> m.i0", k - 3);
+    let mut f = f.wire(m, 0, b, 0).wire(4 + k, 0, m, 1);
+    let d = only_error(f.plan());
+    assert_eq!(reported_cycle_wires(&d), 2, "{:.400}", d.message);
+    assert!(
+        d.message.contains("s.o0 -> r.i0 (line 202) ; r.o0 -> s.i1 (line 203)"),
+        "{:.400}",
+        d.message
+    );
+}
