@@ -492,3 +492,22 @@ fn the_shortest_cycle_search_does_not_walk_past_the_best_cycles_depth() {
         d.message
     );
 }
+
+#[test]
+fn a_wire_leaving_the_loop_is_not_one_of_its_wires() {
+    // `h` reads the loop (sum.o0 -> h.i0): one end on the loop, the other outside. Delaying it
+    // cannot break the loop, and the loop's wires listed are the two with both ends on it.
+    let mut f = sum_gain_loop();
+    f.blocks.push(block("h", 1, 1, &[(0, 0)]));
+    let mut f = f
+        .wire(1, 0, 3, 0)
+        .spec("sg", &["sum", "gain"], delay(Some(3), "sum.o0 -> h.i0"));
+    let d = only_error(f.plan());
+    assert_eq!(d.line, 5, "at the spec: {d:?}");
+    assert_eq!(
+        d.message,
+        "loop `sg`: the wire `sum.o0 -> h.i0` (line 4) is not on the loop of [gain, sum], so \
+         delaying it cannot break the loop; set wire to one of the loop's wires: \
+         \"sum.o0 -> gain.i0\" (line 2), \"gain.o0 -> sum.i1\" (line 3)"
+    );
+}
