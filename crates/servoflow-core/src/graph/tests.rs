@@ -487,7 +487,8 @@ fn the_shortest_cycle_search_does_not_walk_past_the_best_cycles_depth() {
     let d = only_error(f.plan());
     assert_eq!(reported_cycle_wires(&d), 2, "{:.400}", d.message);
     assert!(
-        d.message.contains("s.o0 -> r.i0 (line 202) ; r.o0 -> s.i1 (line 203)"),
+        d.message
+            .contains("s.o0 -> r.i0 (line 202) ; r.o0 -> s.i1 (line 203)"),
         "{:.400}",
         d.message
     );

@@ -376,7 +376,9 @@ fn a_recording_of_exactly_the_limit_is_allocated() {
     let s = Simulation::new(common::model(&text(1e4))).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!((s.ticks(), s.columns().len()), (10_000_000, 5));
     drop(s);
-    let e = Simulation::new(common::model(&text(10_000.001))).err().unwrap();
+    let e = Simulation::new(common::model(&text(10_000.001)))
+        .err()
+        .unwrap();
     assert!(
         e.contains("the recording of 10000001 ticks × 5 columns is more than the 50000000 values"),
         "{e}"
