@@ -62,15 +62,17 @@ fn wire_delays_hold_vectors_for_their_ticks() {
 
 #[test]
 fn a_self_wire_reads_the_blocks_own_output_of_this_tick() {
-    // x_{k+1} = x_k + dt·x_k with dt = 0.5 from [1, 2]: ×1.5 a tick.
-    let s = ran(&pipeline(
-        0.5,
-        2.0,
-        "[blocks.i]\ntype = \"integrator\"\ninitial = [1, 2]\n\
-         [[wire]]\nfrom = \"i.out\"\nto = \"i.in\"\n",
-    ));
-    assert_eq!(column(&s, "i.out[0]"), [1.0, 1.5, 2.25, 3.375]);
-    assert_eq!(column(&s, "i.out[1]"), [2.0, 3.0, 4.5, 6.75]);
+    // x_{k+1} = x_k + dt·x_k with dt = 0.5 from [1, 2]: ×1.5 a tick. The integrator first, then
+    // after two blocks (its outputs elsewhere in the signal storage than at its start).
+    let body = "[blocks.i]\ntype = \"integrator\"\ninitial = [1, 2]\n\
+                [[wire]]\nfrom = \"i.out\"\nto = \"i.in\"\n";
+    let before =
+        "[blocks.c]\ntype = \"constant\"\nvalue = [7, 8, 9]\n[blocks.k]\ntype = \"clock\"\n";
+    for body in [body.to_string(), format!("{before}{body}")] {
+        let s = ran(&pipeline(0.5, 2.0, &body));
+        assert_eq!(column(&s, "i.out[0]"), [1.0, 1.5, 2.25, 3.375], "{body}");
+        assert_eq!(column(&s, "i.out[1]"), [2.0, 3.0, 4.5, 6.75], "{body}");
+    }
 }
 
 /// x = 1 + 0.5·x: `sum` (a = 1, b = g) and `gain` 0.5, with the given `[[loop]]` lines.
