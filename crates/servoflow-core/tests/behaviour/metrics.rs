@@ -236,6 +236,11 @@ fn good_values_at_the_edges_are_accepted() {
     assert_eq!(one("digits = 12\n").spec.digits, 12);
     let r = one("from = 1.0\nto = 1.0\nreduce = [\"final\"]\n");
     assert_eq!((r.count, r.values.clone()), (1, vec![5.0]));
+    // A window of tick 0 alone; a rate over one tick after the first (its previous tick exists).
+    let r = one("to = 0.1\nreduce = [\"final\"]\n");
+    assert_eq!((r.count, r.values.clone()), (1, vec![0.0]));
+    let r = one("from = 1.0\nto = 1.0\nrate = \"per_tick\"\nreduce = [\"final\"]\n");
+    assert_eq!(r.count, 1);
     let r = results("[metrics.m]\nsignal = \" r.out \"\nreduce = [\"max\"]\n").remove(0);
     assert_eq!(r.values, [8.75], "spaces around the port are trimmed");
 }
