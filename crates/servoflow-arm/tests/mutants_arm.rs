@@ -2,7 +2,9 @@
 //! "Mutation testing"): the default rest configuration, the wrap of IK angles into (−π, π], which
 //! DH tables the closed-form IK accepts, a non-zero twist on the last row, the strict threshold of
 //! the joint-space pseudo-inverse, the frozen-joint test of the `stop` policy, and the URDF
-//! end-effector default.
+//! end-effector default, the step clamp of the numeric IK.
+
+mod common;
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
@@ -192,4 +194,34 @@ fn urdf_end_effector_defaults_to_tool0_without_a_flange_link() {
         .expect("a URDF whose flange link is called tool0 loads");
     let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
     assert!(pose_gap(&with_flange.fme(&q), &with_tool0.fme(&q)) < 1e-15);
+}
+
+/// The numeric IK tries the rest configuration first, and its damped steps are clamped to 0.5 rad
+/// (a trust region), so from a rest within ±0.6 rad of a solution (every joint) it stays in that
+/// solution's basin: the first solution is the configuration the target was made from. Checked on
+/// 150 such configurations of the Viper 850's URDF (at ±0.8 rad 2 of 150 leave the basin even with
+/// the clamp; with undamped full steps 2 of these 150 end on another solution, e.g. the flipped
+/// wrist).
+#[test]
+fn numeric_ik_from_a_rest_near_a_solution_finds_that_solution_first() {
+    let dh = Arm::viper850().expect("the DH description");
+    let urdf = Arm {
+        rest: dh.rest,
+        ik_weights: dh.ik_weights,
+        ..Arm::viper850_urdf().expect("the URDF")
+    };
+    let wrapped = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
+    let mut state = 11u64;
+    for k in 0..150 {
+        let q = dh.rest + common::random_joints(&mut state, 0.6);
+        let target = dh.fme(&q);
+        let (all, method) = urdf.ik_flange_all(&target);
+        assert_eq!(method, IkMethod::Numeric);
+        let first = all.first().expect("the rest seed converges");
+        assert!(
+            (first - q).map(wrapped).amax() < 1e-7,
+            "configuration {k}: {q:?} gave {first:?} first"
+        );
+        assert!(pose_gap(&urdf.fme(first), &target) < 1e-9);
+    }
 }
