@@ -184,3 +184,102 @@ fn two_tracks_on_one_blob_keep_the_one_that_jumped_less() {
     assert_eq!(vis, [1.0, 0.0], "dot 1 dropped");
     assert_at(&f[..2], &[(40, 47)]);
 }
+
+/// A white `w` × `h` canvas with black rectangles `(x0, y0, width, height)` (top-left pixel, px).
+fn canvas(w: usize, h: usize, rects: &[(usize, usize, usize, usize)]) -> Vec<u8> {
+    let mut img = vec![WHITE; w * h];
+    for &(x0, y0, rw, rh) in rects {
+        for y in y0..y0 + rh {
+            img[y * w + x0..y * w + x0 + rw].fill(0);
+        }
+    }
+    img
+}
+
+/// The centred coordinates (px) of a rectangle's centre in a `w` × `h` image.
+fn rect_centre(w: usize, h: usize, r: (usize, usize, usize, usize)) -> [f64; 2] {
+    [
+        r.0 as f64 + 0.5 * (r.2 as f64 - 1.0) - 0.5 * w as f64,
+        r.1 as f64 + 0.5 * (r.3 as f64 - 1.0) - 0.5 * h as f64,
+    ]
+}
+
+/// A default tracker of the dots `rects` (initial guesses on their centres) in a `w` × `h` image.
+fn rect_tracker(w: usize, h: usize, rects: &[(usize, usize, usize, usize)]) -> Harness {
+    let p = Params {
+        width: w as u64,
+        height: h as u64,
+        dots: rects.len() as u64,
+        initial: rects
+            .iter()
+            .map(|&r| rect_centre(w, h, r).to_vec())
+            .collect(),
+        ..Default::default()
+    };
+    Harness::new(Box::new(DotTracker::new(p).expect("valid params")), 0.01, 1).expect("allocates")
+}
+
+/// Asserts that `f` (centred px) holds the centres of `rects`, in order.
+fn assert_rects(f: &[f64], w: usize, h: usize, rects: &[(usize, usize, usize, usize)]) {
+    let want: Vec<f64> = rects.iter().flat_map(|&r| rect_centre(w, h, r)).collect();
+    assert_eq!(f.len(), want.len());
+    assert!(
+        f.iter().zip(&want).all(|(x, y)| (x - y).abs() < 1e-9),
+        "{f:?} vs {want:?}"
+    );
+}
+
+/// The claim of a tracked dot scales with its radius: 2 (window_factor · R̂ + 2) px. A 50 × 50
+/// square (R̂ = √(2500/π) = 28.21 px) claims every blob within 2 (1.6 · 28.21 + 2) = 94.3 px of
+/// its centre. Dot 1, a 6 × 6 square 75 px right of it, vanishes for a frame and comes back at the
+/// same place: inside that claim, so it stays lost (the claim is the big dot's coarse window, whose
+/// dark centroid it shifts by 36 · 75 / 2536 = 1.06 px, too little to move the big dot's refined
+/// centroid). A claim of 2 (window_factor + R̂ + 2) = 63.6 px would give the blob back to dot 1.
+#[test]
+fn a_large_dot_claims_the_blobs_within_its_coarse_window() {
+    let (w, h) = (200, 200);
+    let (big, small) = ((30, 75, 50, 50), (127, 97, 6, 6));
+    let mut t = rect_tracker(w, h, &[big, small]);
+    let (f, vis) = frame(&mut t, &canvas(w, h, &[big, small]), 1);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_rects(&f, w, h, &[big, small]);
+    let (f, vis) = frame(&mut t, &canvas(w, h, &[big]), 2);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
+    assert_rects(&f[..2], w, h, &[big]);
+    let (f, vis) = frame(&mut t, &canvas(w, h, &[big, small]), 3);
+    assert_eq!(vis, [1.0, 0.0], "dot 1's blob is claimed by dot 0");
+    assert_rects(&f, w, h, &[big, small]);
+}
+
+/// Three tracked dots on one line to within 0.5 px over 320 px are (nearly) collinear for the
+/// affine fit of a lost dot's prediction: det S = L²ε²/3 ≤ 1e-6 (tr S)² ≈ 4e-6 L⁴ (ε = 0.5; for
+/// L = 160: 2133 ≤ 2621 px⁴, for L = 168: 2352 ≤ 3186), so the prediction takes their mean
+/// translation. While dot 3, 200 px along the line from its middle, is lost, the line stretches
+/// about its middle dot in two frames (the ends move ∓8 px a frame: mean translation 0, stretch
+/// 168/160 then 176/168). Two blobs come up, one where dot 3 was (the translation's prediction)
+/// and one at the twice-stretched place 20 px further (the affine fit's): it is re-acquired on the
+/// first. (An absolute bound, det ≤ 1e-6, would accept the fit and take the second.)
+#[test]
+fn nearly_collinear_tracked_dots_predict_with_their_mean_translation() {
+    let (w, h) = (440, 200);
+    let line = |s: usize| [(38 - s, 98, 6, 6), (198, 98, 6, 6), (358 + s, 98, 6, 7)];
+    let (was, stretched) = ((398, 98, 6, 6), (418, 98, 6, 6));
+    let mut dots = line(0).to_vec();
+    dots.push(was);
+    let mut t = rect_tracker(w, h, &dots);
+    let (f, vis) = frame(&mut t, &canvas(w, h, &dots), 1);
+    assert_eq!(vis, [1.0; 4]);
+    assert_rects(&f, w, h, &dots);
+    let (_, vis) = frame(&mut t, &canvas(w, h, &line(0)), 2);
+    assert_eq!(vis, [1.0, 1.0, 1.0, 0.0], "dot 3 gone");
+    let (f, vis) = frame(&mut t, &canvas(w, h, &line(8)), 3);
+    assert_eq!(vis, [1.0, 1.0, 1.0, 0.0], "dot 3 still gone");
+    assert_rects(&f[..6], w, h, &line(8));
+    let mut back = line(16).to_vec();
+    back.extend([was, stretched]);
+    let (f, vis) = frame(&mut t, &canvas(w, h, &back), 4);
+    assert_eq!(vis, [1.0; 4], "dot 3 re-acquired");
+    let mut want = line(16).to_vec();
+    want.push(was);
+    assert_rects(&f, w, h, &want);
+}
