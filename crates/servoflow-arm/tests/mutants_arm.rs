@@ -225,3 +225,61 @@ fn numeric_ik_from_a_rest_near_a_solution_finds_that_solution_first() {
         assert!(pose_gap(&urdf.fme(first), &target) < 1e-9);
     }
 }
+
+/// The standard DH matrix `Rz(θ) Tz(d) Tx(a) Rx(α)`, written out.
+fn dh_matrix(a: f64, d: f64, alpha: f64, theta: f64) -> nalgebra::Matrix4<f64> {
+    let (st, ct, sa, ca) = (theta.sin(), theta.cos(), alpha.sin(), alpha.cos());
+    nalgebra::Matrix4::new(
+        ct,
+        -st * ca,
+        st * sa,
+        a * ct,
+        st,
+        ct * ca,
+        -ct * sa,
+        a * st,
+        0.0,
+        sa,
+        ca,
+        d,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
+    )
+}
+
+/// θ = q + θ₀ for offsets that are not a half turn (with θ₀ = ±π, q − θ₀ gives the same
+/// rotation): the forward kinematics against the product of the DH matrices written out, the
+/// flange's own θ₀ included, and the closed-form IK recovering the configuration.
+#[test]
+fn dh_offsets_off_a_half_turn_enter_fk_and_the_closed_form() {
+    let mut rows = viper_rows();
+    let offsets = [0.3, -0.4, 0.7, 0.2, -0.6, 0.5];
+    for (r, o) in rows.iter_mut().zip(offsets) {
+        r.theta_offset = o;
+    }
+    let mut fl = flange();
+    fl.theta_offset = 0.25;
+    let a = Arm::from_dh(
+        "offsets",
+        &rows,
+        fl,
+        Isometry3::identity(),
+        open_limits(),
+        Joints::repeat(1.0),
+    )
+    .expect("a valid table");
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    let mut want = nalgebra::Matrix4::identity();
+    for (i, r) in rows.iter().enumerate() {
+        want *= dh_matrix(r.a, r.d, r.alpha, q[i] + r.theta_offset);
+    }
+    want *= dh_matrix(fl.a, fl.d, fl.alpha, fl.theta_offset);
+    let got = a.fme(&q).to_homogeneous();
+    assert!((got - want).abs().max() < 1e-12, "{got} vs {want}");
+    let t = rows[2].transform(0.1).to_homogeneous();
+    let w = dh_matrix(rows[2].a, rows[2].d, rows[2].alpha, 0.1 + 0.7);
+    assert!((t - w).abs().max() < 1e-15, "DhRow::transform: {t} vs {w}");
+    assert_ik_recovers(&a, &q, IkMethod::Analytic);
+}
