@@ -283,3 +283,41 @@ fn nearly_collinear_tracked_dots_predict_with_their_mean_translation() {
     want.push(was);
     assert_rects(&f, w, h, &want);
 }
+
+/// With three or more tracked dots a lost dot's prediction moves by their least-squares affine
+/// motion, which is exact when the motion is affine. The card moves by p' = c + A (p − c),
+/// A = [[1.05, 0.1], [−0.05, 1.05]] about c = (100.5, 100.5) px: the tracked dots at offsets
+/// (−60, −40), (60, −20), (−20, 40) move by (−7, 1), (1, −4), (3, 3) px (no term of the fit is
+/// zero: the sources' Σ dx dy is 266.7 px²), and dot 3 (offset (40, 40)), lost the frame before,
+/// comes back 6 px right of where it was, at A's image of it. With
+/// `reacquire_px` = 1e-6 it is re-acquired only if its prediction is that point to 1e-6 px
+/// (the fit's rounding is ~1e-12 px here).
+#[test]
+fn a_lost_dot_follows_the_affine_motion_of_three_tracked_dots_exactly() {
+    let (w, h) = (200, 200);
+    // Top-left pixels of 6 × 6 squares centred on c + offset (c = 100.5: top-left 98 + offset).
+    let sq = |dx: i64, dy: i64| ((98 + dx) as usize, (98 + dy) as usize, 6, 6);
+    let before = [sq(-60, -40), sq(60, -20), sq(-20, 40), sq(40, 40)];
+    let after = [sq(-67, -39), sq(61, -24), sq(-17, 43), sq(46, 40)];
+    let p = Params {
+        width: w as u64,
+        height: h as u64,
+        dots: 4,
+        initial: before
+            .iter()
+            .map(|&r| rect_centre(w, h, r).to_vec())
+            .collect(),
+        reacquire_px: 1e-6,
+        ..Default::default()
+    };
+    let mut t = Harness::new(Box::new(DotTracker::new(p).expect("valid params")), 0.01, 1)
+        .expect("allocates");
+    let (f, vis) = frame(&mut t, &canvas(w, h, &before), 1);
+    assert_eq!(vis, [1.0; 4]);
+    assert_rects(&f, w, h, &before);
+    let (_, vis) = frame(&mut t, &canvas(w, h, &before[..3]), 2);
+    assert_eq!(vis, [1.0, 1.0, 1.0, 0.0], "dot 3 gone");
+    let (f, vis) = frame(&mut t, &canvas(w, h, &after), 3);
+    assert_eq!(vis, [1.0; 4], "dot 3 re-acquired at its affine prediction");
+    assert_rects(&f, w, h, &after);
+}
