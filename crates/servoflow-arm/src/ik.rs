@@ -113,8 +113,14 @@ fn analytic(rows: &[DhRow; DOF], flange: DhRow, f_m_e: &Isometry3<f64>) -> Vec<J
                     )
                 } else {
                     // Wrist singular (θ5 = 0 or π): only θ4 ± θ6 is defined; keep θ4 = 0.
-                    let sum = m[(1, 0)].atan2(m[(0, 0)]);
-                    (0.0, if m[(2, 2)] > 0.0 { sum } else { -sum })
+                    // θ5 = 0: m = Rz(θ4 + θ6); θ5 = π: m = Ry(π) Rz(θ6 − θ4), whose first column
+                    // is (−cos, sin, 0) of θ6 − θ4.
+                    let c = if m[(2, 2)] > 0.0 {
+                        m[(0, 0)]
+                    } else {
+                        -m[(0, 0)]
+                    };
+                    (0.0, m[(1, 0)].atan2(c))
                 };
                 let th = [th1, th2, th3, th4, -b, th6];
                 out.push(Joints::from_fn(|i, _| wrap(th[i] - rows[i].theta_offset)));
