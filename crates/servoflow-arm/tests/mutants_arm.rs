@@ -283,3 +283,32 @@ fn dh_offsets_off_a_half_turn_enter_fk_and_the_closed_form() {
     assert!((t - w).abs().max() < 1e-15, "DhRow::transform: {t} vs {w}");
     assert_ik_recovers(&a, &q, IkMethod::Analytic);
 }
+
+/// At the wrist singularity (θ₅ = 0 or π: axes 4 and 6 aligned) only θ₄ ± θ₆ is defined; the
+/// closed form keeps θ₄ = 0, so a configuration with q₄ = 0 is among the solutions, and every
+/// solution gives the pose.
+#[test]
+fn the_closed_form_at_the_wrist_singularity_keeps_theta4_at_zero() {
+    let a = arm(&viper_rows(), open_limits());
+    for q5 in [0.0, PI] {
+        let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.0, q5, 0.5]);
+        assert_ik_recovers(&a, &q, IkMethod::Analytic);
+    }
+}
+
+/// A zero upper-arm length a₂ is outside the closed form (it divides by 2 a₂ l₃): such a table is
+/// solved numerically, and what it finds gives the pose.
+#[test]
+fn a_zero_upper_arm_is_solved_numerically() {
+    let mut rows = viper_rows();
+    rows[1].a = 0.0;
+    let a = arm(&rows, open_limits());
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    let target = a.fme(&q);
+    let (all, m) = a.ik_flange_all(&target);
+    assert_eq!(m, IkMethod::Numeric);
+    assert!(!all.is_empty());
+    for s in &all {
+        assert!(pose_gap(&a.fme(s), &target) < 1e-9, "{s:?} misses the pose");
+    }
+}
