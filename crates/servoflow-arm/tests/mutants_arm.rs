@@ -312,3 +312,18 @@ fn a_zero_upper_arm_is_solved_numerically() {
         assert!(pose_gap(&a.fme(s), &target) < 1e-9, "{s:?} misses the pose");
     }
 }
+
+/// A configuration in the arm's x–z plane (q₁ = q₄ = q₆ = 0): the wrist's closed form gives
+/// θ₆ = atan2(0, −1) = π exactly on some branches, which stays π, the top of (−π, π] (a wrap
+/// sending π to −π fails the range check of `assert_ik_recovers`).
+#[test]
+fn a_half_turn_is_wrapped_to_plus_pi() {
+    let a = arm(&viper_rows(), open_limits());
+    let q = Joints::from_column_slice(&[0.0, -1.9, 2.6, 0.0, 0.8, 0.0]);
+    assert_ik_recovers(&a, &q, IkMethod::Analytic);
+    let (all, _) = a.ik_flange_all(&a.fme(&q));
+    assert!(
+        all.iter().any(|s| s.iter().any(|x| *x == PI)),
+        "a joint at π exactly: {all:?}"
+    );
+}
