@@ -1,0 +1,272 @@
+//! dot_tracker/multi.rs (N dots), continued: the loss causes raised per dot, a tie between two
+//! tracks on one blob, predictions checked to 1e-6 px (`reacquire_px` = 1e-6), the first
+//! acquisition and the all-lost shift's conditions, and the collinearity test of a diagonal line.
+//! Images are black rectangles on white 200, driven through the block's `Block` interface with
+//! the events counted per tick.
+
+use servoflow_camera::dot_tracker::{DotTracker, Params};
+use servoflow_core::{Block, Events, Inputs, Outputs, Setup, Signal, Tick};
+
+const WHITE: u8 = 200;
+
+/// A rectangle: top-left pixel (x0, y0), width, height (px).
+type Rect = (usize, usize, usize, usize);
+
+/// The tracker block with its signals and per-event counts.
+struct Rig {
+    block: DotTracker,
+    inputs: Vec<Signal>,
+    outputs: Vec<Signal>,
+    counts: Vec<u64>,
+    w: usize,
+    h: usize,
+    k: u64,
+}
+
+impl Rig {
+    /// N dots in a `w` × `h` image, initial guesses at `guess` (image px), `gate` = reacquire_px.
+    fn new(w: usize, h: usize, guess: &[[f64; 2]], gate: f64) -> Rig {
+        let p = Params {
+            width: w as u64,
+            height: h as u64,
+            dots: guess.len() as u64,
+            initial: guess
+                .iter()
+                .map(|g| vec![g[0] - 0.5 * w as f64, g[1] - 0.5 * h as f64])
+                .collect(),
+            reacquire_px: gate,
+            ..Default::default()
+        };
+        let mut block = DotTracker::new(p).expect("valid params");
+        let ins: Vec<_> = block.ports().inputs().iter().map(|p| p.shape).collect();
+        let outs: Vec<_> = block.ports().outputs().iter().map(|p| p.shape).collect();
+        block
+            .allocate(&Setup {
+                dt: 0.01,
+                seed: 1,
+                input_shapes: ins.clone(),
+                output_shapes: outs.clone(),
+                connected: vec![true; ins.len()],
+                name: "tracker".into(),
+            })
+            .expect("allocates");
+        let counts = vec![0; block.ports().events().len()];
+        Rig {
+            block,
+            inputs: ins.iter().map(|s| s.allocate()).collect(),
+            outputs: outs.iter().map(|s| s.allocate()).collect(),
+            counts,
+            w,
+            h,
+            k: 0,
+        }
+    }
+
+    /// Feeds a frame of black `rects`; returns (centroids in image px, visible).
+    fn frame(&mut self, rects: &[Rect]) -> (Vec<[f64; 2]>, Vec<f64>) {
+        self.k += 1;
+        let im = self.inputs[0].as_image_mut().expect("an image input");
+        im.data.fill(WHITE);
+        for &(x0, y0, rw, rh) in rects {
+            for y in y0..y0 + rh {
+                im.data[y * self.w + x0..y * self.w + x0 + rw].fill(0);
+            }
+        }
+        im.frame = self.k;
+        let t = Tick {
+            k: self.k,
+            t: self.k as f64 * 0.01,
+            dt: 0.01,
+        };
+        let mut flags = vec![false; self.counts.len()];
+        let connected = vec![true; self.inputs.len()];
+        let view = Inputs::new(&self.inputs, &connected);
+        self.block.output(
+            &t,
+            &view,
+            &mut Outputs::new(&mut self.outputs),
+            &mut Events::new(&mut flags),
+        );
+        self.block.update(&t, &view, &mut Events::new(&mut flags));
+        for (c, f) in self.counts.iter_mut().zip(flags) {
+            *c += f as u64;
+        }
+        let f = self.outputs[0].as_vector();
+        let pos = (0..f.len() / 2)
+            .map(|i| {
+                [
+                    f[2 * i] + 0.5 * self.w as f64,
+                    f[2 * i + 1] + 0.5 * self.h as f64,
+                ]
+            })
+            .collect();
+        (pos, self.outputs[1].as_vector().to_vec())
+    }
+
+    fn count(&self, name: &str) -> u64 {
+        let i = self.block.ports().events().iter().position(|e| *e == name);
+        self.counts[i.unwrap_or_else(|| panic!("no event {name}"))]
+    }
+}
+
+/// The centre (image px, pixel-centre coordinates) of a rectangle.
+fn centre(r: Rect) -> [f64; 2] {
+    [
+        r.0 as f64 + 0.5 * (r.2 as f64 - 1.0),
+        r.1 as f64 + 0.5 * (r.3 as f64 - 1.0),
+    ]
+}
+
+fn sq(x0: usize, y0: usize) -> Rect {
+    (x0, y0, 6, 6)
+}
+
+/// Asserts that `got` holds the centres of `want`, in order.
+fn assert_at(got: &[[f64; 2]], want: &[Rect]) {
+    assert_eq!(got.len(), want.len());
+    for (g, r) in got.iter().zip(want) {
+        let c = centre(*r);
+        assert!(
+            (g[0] - c[0]).abs() < 1e-9 && (g[1] - c[1]).abs() < 1e-9,
+            "{got:?} vs {want:?}"
+        );
+    }
+}
+
+fn guesses(rects: &[Rect]) -> Vec<[f64; 2]> {
+    rects.iter().map(|&r| centre(r)).collect()
+}
+
+#[test]
+fn each_tracked_dot_raises_its_own_loss_cause() {
+    let dots = [sq(2, 40), sq(60, 40)];
+    let mut rig = Rig::new(128, 128, &guesses(&dots), 40.0);
+    let (_, vis) = rig.frame(&dots);
+    assert_eq!(vis, [1.0, 1.0]);
+    // Dot 1 shrinks to 2 × 2 px (area 4 < min_area_px = 6): too small.
+    let (_, vis) = rig.frame(&[dots[0], (62, 42, 2, 2)]);
+    assert_eq!(vis, [1.0, 0.0]);
+    assert_eq!(rig.count("dot_too_small"), 1);
+    assert_eq!(rig.count("dot_not_found"), 0);
+    assert_eq!(rig.count("dot_at_border"), 0);
+    // Dot 0 moves 2 px left onto the image's first column: at the border.
+    let (_, vis) = rig.frame(&[sq(0, 40)]);
+    assert_eq!(vis, [0.0, 0.0]);
+    assert_eq!(rig.count("dot_at_border"), 1);
+    assert_eq!(rig.count("dot_not_found"), 0);
+    assert_eq!(rig.count("dot_too_small"), 1);
+    assert_eq!(rig.count("dot_lost"), 2);
+}
+
+/// Two tracks that jump the same 9 px onto one blob: the second loses it (`dot_merged`).
+#[test]
+fn two_tracks_jumping_equally_onto_one_blob_keep_the_first() {
+    let dots = [sq(40, 40), sq(40, 58)];
+    let mut rig = Rig::new(128, 128, &guesses(&dots), 40.0);
+    let (f, vis) = rig.frame(&dots);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &dots);
+    let (f, vis) = rig.frame(&[sq(40, 49)]);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 dropped");
+    assert_at(&f[..1], &[sq(40, 49)]);
+    assert_eq!(rig.count("dot_merged"), 1);
+}
+
+/// As `a_lost_dot_follows_the_mean_translation_of_two_tracked_dots`, with `reacquire_px` =
+/// 1e-6: the prediction is the last position plus the mean translation of the frames in which
+/// the lost dot was not tracked, exactly (whole-pixel motions), from the frame it was lost in.
+#[test]
+fn the_mean_translation_prediction_is_exact() {
+    let at = |k: usize| {
+        [
+            sq(20 + 10 * k, 20 + 8 * k),
+            sq(60 + 10 * k, 20 + 8 * k),
+            sq(40 + 10 * k, 60 + 8 * k),
+        ]
+    };
+    let mut rig = Rig::new(128, 128, &guesses(&at(0)), 1e-6);
+    let (_, vis) = rig.frame(&at(0));
+    assert_eq!(vis, [1.0; 3]);
+    for k in 1..6 {
+        let (_, vis) = rig.frame(&at(k)[..2]);
+        assert_eq!(vis, [1.0, 1.0, 0.0], "frame {}", k + 1);
+    }
+    let (f, vis) = rig.frame(&at(6));
+    assert_eq!(vis, [1.0; 3], "re-acquired on its exact prediction");
+    assert_at(&f, &at(6));
+    assert_eq!(rig.count("dot_reacquired"), 1);
+}
+
+/// As `all_lost_then_n_blobs_shift_the_predictions_onto_them`, with `reacquire_px` = 1e-6: the
+/// shift is the mean offset from the predictions to the blobs, exactly.
+#[test]
+fn the_all_lost_shift_is_exact() {
+    let before = [sq(20, 20), sq(20, 50)];
+    let after = [sq(65, 51), sq(65, 81)];
+    let mut rig = Rig::new(128, 128, &guesses(&before), 1e-6);
+    rig.frame(&before);
+    let (_, vis) = rig.frame(&[]);
+    assert_eq!(vis, [0.0, 0.0]);
+    let (f, vis) = rig.frame(&after);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &after);
+}
+
+/// All lost, then more blobs than dots: no shift, so dots whose blobs moved beyond
+/// `reacquire_px` (54.6 and 45 px here) stay lost, and an extra blob 60 px away is not taken.
+#[test]
+fn all_lost_then_more_blobs_than_dots_shifts_nothing() {
+    let before = [sq(20, 20), sq(20, 50)];
+    let mut rig = Rig::new(128, 128, &guesses(&before), 40.0);
+    rig.frame(&before);
+    rig.frame(&[]);
+    let (_, vis) = rig.frame(&[sq(65, 51), sq(65, 81), sq(20, 110)]);
+    assert_eq!(vis, [0.0, 0.0]);
+}
+
+/// The first acquisition is greedy nearest-neighbour on the raw guesses (no shift onto the blobs,
+/// which the all-lost rule applies only to later frames): guesses 30 px below two blobs 20 px
+/// apart give dot 0 the lower blob (10 px from its guess), then dot 1 the upper one.
+#[test]
+fn the_first_acquisition_takes_the_nearest_blob_to_each_raw_guess() {
+    let blobs = [sq(40, 30), sq(40, 50)];
+    let g = guesses(&blobs)
+        .iter()
+        .map(|c| [c[0], c[1] + 30.0])
+        .collect::<Vec<_>>();
+    let mut rig = Rig::new(128, 128, &g, 40.0);
+    let (f, vis) = rig.frame(&blobs);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &[blobs[1], blobs[0]]);
+}
+
+/// As `nearly_collinear_tracked_dots_predict_with_their_mean_translation`, on a diagonal line,
+/// where the two diagonal terms of S are nearly equal: the collinearity bound is
+/// 1e-6 (s_uu + s_vv)², with det S = L²ε²/3 = 833 ≤ 1608 px⁴ (L = 100 px along each axis,
+/// ε = 0.5 px) and 919 ≤ 1954 (L = 105). The line stretches by 5 % about its middle dot in two
+/// frames while dot 3 (140 px along each axis from the middle) is lost; a blob where it was and one
+/// at the stretched place (14 px further on each axis) come up: it takes the first. (A bound on
+/// (s_uu − s_vv)² would accept the fit and take the second.)
+#[test]
+fn nearly_collinear_dots_on_a_diagonal_predict_with_their_mean_translation() {
+    let line = |s: usize| [sq(18 - s, 18 - s), sq(118, 118), (218 + s, 218 + s, 6, 7)];
+    let (was, stretched) = (sq(258, 258), sq(272, 272));
+    let mut dots = line(0).to_vec();
+    dots.push(was);
+    let mut rig = Rig::new(300, 300, &guesses(&dots), 40.0);
+    let (f, vis) = rig.frame(&dots);
+    assert_eq!(vis, [1.0; 4]);
+    assert_at(&f, &dots);
+    let (_, vis) = rig.frame(&line(0));
+    assert_eq!(vis, [1.0, 1.0, 1.0, 0.0]);
+    let (f, vis) = rig.frame(&line(5));
+    assert_eq!(vis, [1.0, 1.0, 1.0, 0.0]);
+    assert_at(&f[..3], &line(5));
+    let mut back = line(10).to_vec();
+    back.extend([was, stretched]);
+    let (f, vis) = rig.frame(&back);
+    assert_eq!(vis, [1.0; 4], "dot 3 re-acquired");
+    let mut want = line(10).to_vec();
+    want.push(was);
+    assert_at(&f, &want);
+}
