@@ -327,3 +327,17 @@ fn a_half_turn_is_wrapped_to_plus_pi() {
         "a joint at π exactly: {all:?}"
     );
 }
+
+/// The pattern's lengths and twists are compared to within 1e-9 (strictly): d₂ = 1e-9 m is off
+/// the pattern, 0.5e-9 m on it.
+#[test]
+fn the_wrist_pattern_tolerance_is_strict() {
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    let mut rows = viper_rows();
+    rows[1].d = 1e-9;
+    let a = arm(&rows, open_limits());
+    assert_eq!(a.ik_flange_all(&a.fme(&q)).1, IkMethod::Numeric);
+    rows[1].d = 0.5e-9;
+    let a = arm(&rows, open_limits());
+    assert_eq!(a.ik_flange_all(&a.fme(&q)).1, IkMethod::Analytic);
+}
