@@ -116,6 +116,10 @@ fn a_twist_on_the_last_row_keeps_the_closed_form_exact() {
     let a = arm(&rows, open_limits());
     let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
     assert_ik_recovers(&a, &q, IkMethod::Analytic);
+    // With d₆ ≠ 0 too: the wrist centre is p₆ − d₆ z₅, z₅ = R06 Rx(α₆)ᵀ ẑ.
+    rows[5].d = 0.05;
+    let a = arm(&rows, open_limits());
+    assert_ik_recovers(&a, &q, IkMethod::Analytic);
 }
 
 #[test]
