@@ -345,3 +345,88 @@ fn the_wrist_pattern_tolerance_is_strict() {
     let a = arm(&rows, open_limits());
     assert_eq!(a.ik_flange_all(&a.fme(&q)).1, IkMethod::Analytic);
 }
+
+/// The limit check of `ik_flange`: a joint outside its range is tried 2π lower and 2π higher
+/// (ranges wider than (−π, π]), and solutions no shift brings inside are dropped.
+#[test]
+fn ik_solutions_are_shifted_by_two_pi_into_wide_ranges_or_dropped() {
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.4, 0.8, 0.2]);
+    let free = arm(&viper_rows(), open_limits());
+    let (all, _) = free.ik_flange_all(&free.fme(&q));
+    assert_eq!(all.len(), 8);
+    // Joint 1 in [−350°, 10°] and joint 4 in [−150°, 210°] (full turns): q₁ = 17.2° is only
+    // inside 2π lower, q₄ = −157.1° and −159.9° only 2π higher.
+    let mut lim = open_limits();
+    lim.min[0] = (-350.0f64).to_radians();
+    lim.max[0] = 10.0f64.to_radians();
+    lim.min[3] = (-150.0f64).to_radians();
+    lim.max[3] = 210.0f64.to_radians();
+    let wide = arm(&viper_rows(), lim);
+    let sol = wide
+        .ik_flange(&wide.fme(&q))
+        .expect("solutions in the limits");
+    assert_eq!(sol.valid.len(), 8, "every solution fits, some shifted");
+    let mut shifted = (0, 0);
+    for v in &sol.valid {
+        assert!(lim.contains(v), "{v:?} outside the limits");
+        assert!(pose_gap(&wide.fme(v), &wide.fme(&q)) < 1e-9);
+        shifted.0 += (v[0] < -PI) as usize;
+        shifted.1 += (v[3] > PI) as usize;
+    }
+    assert_eq!(shifted, (4, 2), "the shifted solutions");
+    // Joint 1 in [0, 1] rad: the solutions with q₁ = 0.3 remain, the flipped shoulders do not.
+    let mut lim = open_limits();
+    lim.min[0] = 0.0;
+    lim.max[0] = 1.0;
+    let narrow = arm(&viper_rows(), lim);
+    let sol = narrow
+        .ik_flange(&narrow.fme(&q))
+        .expect("solutions in the limits");
+    assert_eq!(sol.valid.len(), 4);
+    assert!(sol.valid.iter().all(|v| (v[0] - 0.3).abs() < 1e-9));
+    // Ranges that hold no solution: an error, not a panic.
+    let mut lim = open_limits();
+    lim.min[0] = 1.0;
+    lim.max[0] = 1.1;
+    let none = arm(&viper_rows(), lim);
+    let e = none.ik_flange(&none.fme(&q)).unwrap_err().to_string();
+    assert!(
+        e.contains("8 solutions, none within the joint limits"),
+        "{e}"
+    );
+}
+
+/// At the wrist singularity both wrist branches give the same joints: `valid` keeps one.
+#[test]
+fn duplicate_solutions_are_kept_once() {
+    let a = arm(&viper_rows(), open_limits());
+    let q = Joints::from_column_slice(&[0.3, -0.9, 0.6, 0.0, 0.0, 0.5]);
+    let sol = a.ik_flange(&a.fme(&q)).expect("solutions");
+    assert!(sol.valid.len() < sol.all.len(), "{:?}", sol.all);
+    for (i, u) in sol.valid.iter().enumerate() {
+        for v in &sol.valid[..i] {
+            assert!((u - v).amax() > 1e-9, "{u:?} twice");
+        }
+    }
+}
+
+/// The elbow straight (γ = 0) and folded (γ = π): the law of cosines gives k = ±1 up to rounding,
+/// which the closed form accepts within 1e-12.
+#[test]
+fn a_straight_or_folded_elbow_is_solved() {
+    let a = arm(&viper_rows(), open_limits());
+    let rows = viper_rows();
+    let beta = rows[3].d.atan2(rows[2].a);
+    for gamma in [0.0, PI] {
+        // θ₃ = γ − β, q₃ = θ₃ − θ₀ with θ₀ = −π.
+        let q3 = gamma - beta + PI;
+        let q3 = if q3 > PI { q3 - 2.0 * PI } else { q3 };
+        let q = Joints::from_column_slice(&[0.3, -0.9, q3, 0.4, 0.8, 0.2]);
+        let target = a.fme(&q);
+        let (all, _) = a.ik_flange_all(&target);
+        let found = all
+            .iter()
+            .any(|s| s.iter().zip(q.iter()).all(|(x, y)| (x - y).abs() < 1e-6));
+        assert!(found, "γ = {gamma}: {q:?} not among {all:?}");
+    }
+}
