@@ -430,3 +430,29 @@ fn a_straight_or_folded_elbow_is_solved() {
         assert!(found, "γ = {gamma}: {q:?} not among {all:?}");
     }
 }
+
+/// The numeric IK's 64 grid seeds lie in the joint ranges (clipped to (−π, π]) and are spread
+/// over them. With ranges of ±1 rad around a solution and the rest next to it, the rest seed finds
+/// that solution and the grid seeds others besides (wrist flips, 3.14 rad away in some joint).
+/// With ranges of ±0.3 rad every seed is within 0.6 rad of the solution in every joint, where the
+/// clamped damped steps stay in its basin (as in
+/// `numeric_ik_from_a_rest_near_a_solution_finds_that_solution_first`): it is the only one found.
+#[test]
+fn the_numeric_seeds_cover_the_joint_ranges() {
+    let dh = Arm::viper850().expect("the DH description");
+    let mut urdf = Arm::viper850_urdf().expect("the URDF");
+    let q = Joints::from_column_slice(&[1.5, -1.2, 0.9, 1.2, 1.0, 0.8]);
+    let target = dh.fme(&q);
+    urdf.rest = q + Joints::repeat(0.05);
+    for (r, several) in [(1.0, true), (0.3, false)] {
+        urdf.limits.min = q - Joints::repeat(r);
+        urdf.limits.max = q + Joints::repeat(r);
+        let (all, method) = urdf.ik_flange_all(&target);
+        assert_eq!(method, IkMethod::Numeric);
+        assert!((all[0] - q).amax() < 1e-9, "the rest seed's solution first");
+        assert_eq!(all.len() >= 2, several, "±{r} rad: {all:?}");
+        for s in &all {
+            assert!(pose_gap(&urdf.fme(s), &target) < 1e-9);
+        }
+    }
+}
