@@ -441,18 +441,23 @@ fn a_straight_or_folded_elbow_is_solved() {
 fn the_numeric_seeds_cover_the_joint_ranges() {
     let dh = Arm::viper850().expect("the DH description");
     let mut urdf = Arm::viper850_urdf().expect("the URDF");
-    let q = Joints::from_column_slice(&[1.5, -1.2, 0.9, 1.2, 1.0, 0.8]);
-    let target = dh.fme(&q);
-    urdf.rest = q + Joints::repeat(0.05);
-    for (r, several) in [(1.0, true), (0.3, false)] {
-        urdf.limits.min = q - Joints::repeat(r);
-        urdf.limits.max = q + Joints::repeat(r);
-        let (all, method) = urdf.ik_flange_all(&target);
-        assert_eq!(method, IkMethod::Numeric);
-        assert!((all[0] - q).amax() < 1e-9, "the rest seed's solution first");
-        assert_eq!(all.len() >= 2, several, "±{r} rad: {all:?}");
-        for s in &all {
-            assert!(pose_gap(&urdf.fme(s), &target) < 1e-9);
+    for q in [
+        [0.3, -0.9, 0.6, 0.4, 0.8, 0.2],
+        [1.5, -1.2, 0.9, 1.2, 1.0, 0.8],
+    ] {
+        let q = Joints::from_column_slice(&q);
+        let target = dh.fme(&q);
+        urdf.rest = q + Joints::repeat(0.05);
+        for (r, several) in [(1.0, true), (0.3, false)] {
+            urdf.limits.min = q - Joints::repeat(r);
+            urdf.limits.max = q + Joints::repeat(r);
+            let (all, method) = urdf.ik_flange_all(&target);
+            assert_eq!(method, IkMethod::Numeric);
+            assert!((all[0] - q).amax() < 1e-9, "the rest seed's solution first");
+            assert_eq!(all.len() >= 2, several, "{q:?} ±{r} rad: {all:?}");
+            for s in &all {
+                assert!(pose_gap(&urdf.fme(s), &target) < 1e-9);
+            }
         }
     }
 }
