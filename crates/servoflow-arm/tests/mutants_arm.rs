@@ -203,9 +203,9 @@ fn urdf_end_effector_defaults_to_tool0_without_a_flange_link() {
 /// The numeric IK tries the rest configuration first, and its damped steps are clamped to 0.5 rad
 /// (a trust region), so from a rest within ±0.6 rad of a solution (every joint) it stays in that
 /// solution's basin: the first solution is the configuration the target was made from. Checked on
-/// 150 such configurations of the Viper 850's URDF (at ±0.8 rad 2 of 150 leave the basin even with
-/// the clamp; with undamped full steps 2 of these 150 end on another solution, e.g. the flipped
-/// wrist).
+/// 600 such configurations of the Viper 850's URDF (at ±0.7 rad 3 of 600 leave the basin even with
+/// the clamp). Other step rules end on another solution (e.g. the flipped wrist) for some of them:
+/// undamped full steps for 2, steps of dq/2 for 1, steps of n·dq/2 for 2.
 #[test]
 fn numeric_ik_from_a_rest_near_a_solution_finds_that_solution_first() {
     let dh = Arm::viper850().expect("the DH description");
@@ -216,7 +216,7 @@ fn numeric_ik_from_a_rest_near_a_solution_finds_that_solution_first() {
     };
     let wrapped = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
     let mut state = 11u64;
-    for k in 0..150 {
+    for k in 0..600 {
         let q = dh.rest + common::random_joints(&mut state, 0.6);
         let target = dh.fme(&q);
         let (all, method) = urdf.ik_flange_all(&target);
