@@ -3,9 +3,10 @@
 //! their limits (the furthest wins, lower limits first on a tie), the `stop` policy's unscaled
 //! step out of a freeze, and an undamped resolved rate through an exactly singular Jacobian.
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 use servoflow_arm::{
-    resolved_rate, DampingPolicy, JointLimits, JointStepper, Joints, LimitPolicy, StepEvent,
+    resolved_rate, DampingPolicy, JointIbvs, JointLimits, JointStepper, Joints, LimitPolicy,
+    StepEvent,
 };
 
 fn limits() -> JointLimits {
@@ -128,5 +129,23 @@ fn an_undamped_rate_through_a_singular_jacobian_drops_the_null_direction() {
     assert_eq!(rep.manipulability, 0.0);
     assert_eq!(rep.damping, 0.0);
     let want = Joints::new(0.5, 1.0, 1.0, 1.0, 2.0, 0.0);
+    assert!((qdot - want).amax() < 1e-12, "{qdot:?}");
+}
+
+/// The joint-space pseudo-inverse keeps a singular value 1e-4 of the largest (above the relative
+/// threshold 1e-6: its eigenvalue 1e-8 of JᵀJ is above 1e-12) and drops one at 1e-7.
+#[test]
+fn the_joint_space_pseudo_inverse_cuts_relative_to_the_largest_singular_value() {
+    let ke = DVector::from_vec(vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
+    let mut ibvs = JointIbvs::new(6);
+    let small =
+        |s: f64| DMatrix::from_diagonal(&DVector::from_vec(vec![1.0, 1.0, 1.0, 1.0, 1.0, s]));
+    let (qdot, rank) = ibvs.rate(&small(1e-4), &Matrix6::identity(), &ke);
+    assert_eq!(rank, 6);
+    let want = Joints::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.6e4);
+    assert!((qdot - want).amax() < 1e-9 * 0.6e4, "{qdot:?}");
+    let (qdot, rank) = ibvs.rate(&small(1e-7), &Matrix6::identity(), &ke);
+    assert_eq!(rank, 5);
+    let want = Joints::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.0);
     assert!((qdot - want).amax() < 1e-12, "{qdot:?}");
 }
