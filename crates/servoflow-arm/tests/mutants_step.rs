@@ -149,3 +149,27 @@ fn the_joint_space_pseudo_inverse_cuts_relative_to_the_largest_singular_value() 
     let want = Joints::new(0.1, 0.2, 0.3, 0.4, 0.5, 0.0);
     assert!((qdot - want).amax() < 1e-12, "{qdot:?}");
 }
+
+/// A step that lands exactly on a limit is no crossing (no event, no freeze) under
+/// `stop_at_limit` and `clamp`; a frozen joint pulled back slowly (q̇ = 0.01 rad/s, 0.4 mrad a
+/// step) is free again.
+#[test]
+fn a_step_landing_exactly_on_a_limit_crosses_nothing() {
+    for policy in [LimitPolicy::StopAtLimit, LimitPolicy::Clamp] {
+        let mut st = JointStepper::new(limits(), Joints::repeat(10.0), policy);
+        // dt = 1/16 s and 8 rad/s: exactly 0.5 rad, from −0.5 onto −1 (joint 1) and 0 (joint 2).
+        let mut q = Joints::new(-0.5, -0.5, 0.0, 0.0, 0.0, 0.0);
+        let rep = st.step(&mut q, &Joints::new(-8.0, 8.0, 0.0, 0.0, 0.0, 0.0), 0.0625);
+        assert_eq!(rep.event, None, "{policy:?}");
+        assert_eq!(st.frozen_on(), None, "{policy:?}");
+        assert_eq!((q[0], q[1]), (-1.0, 0.0));
+    }
+    let mut st = JointStepper::new(limits(), Joints::repeat(10.0), LimitPolicy::StopAtLimit);
+    let mut q = Joints::new(0.0, -0.01, 0.0, 0.0, 0.0, 0.0);
+    st.step(&mut q, &Joints::new(0.0, 0.5, 0.0, 0.0, 0.0, 0.0), 0.04);
+    assert_eq!(st.frozen_on(), Some(1));
+    let rep = st.step(&mut q, &Joints::new(0.0, -0.01, 0.0, 0.0, 0.0, 0.0), 0.04);
+    assert_eq!(rep.event, None);
+    assert_eq!(st.frozen_on(), None);
+    assert!((q[1] - -0.0004).abs() < 1e-15, "{}", q[1]);
+}
