@@ -249,6 +249,10 @@ fn a_large_dot_claims_the_blobs_within_its_coarse_window() {
     let (f, vis) = frame(&mut t, &canvas(w, h, &[big, small]), 3);
     assert_eq!(vis, [1.0, 0.0], "dot 1's blob is claimed by dot 0");
     assert_rects(&f, w, h, &[big, small]);
+    // 90 px away: still within the 94.3 px claim (a claim of 2 (1.6 · 28.21 − 2) = 86.3 px
+    // would not hold it).
+    let (_, vis) = frame(&mut t, &canvas(w, h, &[big, (142, 97, 6, 6)]), 4);
+    assert_eq!(vis, [1.0, 0.0], "a blob 90 px away is claimed too");
 }
 
 /// Three tracked dots on one line to within 0.5 px over 320 px are (nearly) collinear for the

@@ -270,3 +270,89 @@ fn nearly_collinear_dots_on_a_diagonal_predict_with_their_mean_translation() {
     want.push(was);
     assert_at(&f, &want);
 }
+
+/// A 50 × 50 dot (R̂ = 28.2 px) with a 6 × 6 dot 55 px from its centre: the large dot's window is
+/// the disc ρ = window_factor·R̂ + 2 = 47.1 px, which holds the whole square (its corners are
+/// 34.6 px out) and nothing of the small dot (52.5 px), so both centroids are exact, at the
+/// acquisition and while tracking. A window of window_factor + R̂ + 2 = 31.8 px would cut the
+/// corners, double to 63.6 px and take in the small dot.
+#[test]
+fn a_large_dots_window_holds_it_and_not_its_neighbour() {
+    let dots = [(30, 75, 50, 50), sq(107, 97)];
+    let mut rig = Rig::new(200, 200, &guesses(&dots), 40.0);
+    for k in 0..3 {
+        let (f, vis) = rig.frame(&dots);
+        assert_eq!(vis, [1.0, 1.0], "frame {k}");
+        assert_at(&f, &dots);
+    }
+}
+
+/// A dot that jumps 13 px between frames is still found: its dark centroid is searched within
+/// 2ρ = 14.8 px of its last centroid (the square spans 10.5 to 15.5 px out, the search's pixel
+/// columns reach 15.5), not ρ + 2 = 9.4 px (which sees none of it).
+#[test]
+fn a_dot_jumping_thirteen_pixels_is_still_tracked() {
+    let dots = [sq(30, 30), sq(30, 80)];
+    let mut rig = Rig::new(128, 128, &guesses(&dots), 40.0);
+    rig.frame(&dots);
+    let moved = [sq(43, 30), sq(30, 80)];
+    let (f, vis) = rig.frame(&moved);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &moved);
+    // Tracked, not lost and found again by the blob search in the same frame.
+    assert_eq!(rig.count("dot_not_found"), 0);
+    assert_eq!(rig.count("dot_reacquired"), 0);
+}
+
+/// Only two tracked dots can merge: a tracked dot that moves onto the last position of a lost
+/// one (2 px from it) keeps its track, and the lost dot stays lost (the blob is claimed).
+#[test]
+fn a_tracked_dot_passing_a_lost_dots_last_position_keeps_its_track() {
+    let dots = [sq(40, 40), sq(40, 52)];
+    let mut rig = Rig::new(128, 128, &guesses(&dots), 40.0);
+    let (_, vis) = rig.frame(&dots);
+    assert_eq!(vis, [1.0, 1.0]);
+    // Dot 1's window finds dot 0 (12 px away) when dot 1 vanishes: merged, dot 1 dropped.
+    let (_, vis) = rig.frame(&dots[..1]);
+    assert_eq!(vis, [1.0, 0.0], "dot 1 gone");
+    let merged = rig.count("dot_merged");
+    let (f, vis) = rig.frame(&[sq(40, 50)]);
+    assert_eq!(vis, [1.0, 0.0]);
+    assert_at(&f[..1], &[sq(40, 50)]);
+    assert_eq!(rig.count("dot_merged"), merged, "no merge with a lost dot");
+}
+
+/// The window of a 50 × 50 dot is the disc ρ = window_factor·R̂ + 2 = 47.1 px (R̂ from the
+/// area): a one-pixel speck 45.5 px from its centre is inside it and counts in the centroid (the
+/// mean of the 2501 dark pixels, every one weighing W − 0 = 200), at the acquisition and while
+/// tracking; one 53.5 px out does not (the centroid is the square's centre). A window of
+/// window_factor·R̂ − 2 = 43.1 px would leave out the first speck; one of window_factor + R̂ + 2
+/// = 31.8 px would cut the square's corners, double to 63.6 px and take in the second.
+#[test]
+fn a_speck_inside_a_large_dots_window_counts_and_one_outside_does_not() {
+    let big = (30, 75, 50, 50);
+    let far = sq(150, 20);
+    for (speck, inside) in [(100, true), (108, false)] {
+        let mut rig = Rig::new(200, 200, &guesses(&[big, far]), 40.0);
+        let img = [big, far, (speck, 99, 1, 1)];
+        let c = centre(big);
+        let want = if inside {
+            [
+                (2500.0 * c[0] + speck as f64) / 2501.0,
+                (2500.0 * c[1] + 99.0) / 2501.0,
+            ]
+        } else {
+            c
+        };
+        for k in 0..2 {
+            let (f, vis) = rig.frame(&img);
+            assert_eq!(vis, [1.0, 1.0]);
+            assert!(
+                (f[0][0] - want[0]).abs() < 1e-9 && (f[0][1] - want[1]).abs() < 1e-9,
+                "speck at x = {speck}, frame {k}: {:?} vs {want:?}",
+                f[0]
+            );
+            assert_at(&f[1..], &[far]);
+        }
+    }
+}
