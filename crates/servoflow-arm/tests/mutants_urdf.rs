@@ -71,7 +71,7 @@ fn small_joints() -> Vec<J> {
         },
         J {
             xyz: [0.1, 0.0, 0.0],
-            rpy: [-1.5707963267948966, 0.0, 0.0],
+            rpy: [-std::f64::consts::FRAC_PI_2, 0.0, 0.0],
             axis: [0.0, 1.0, 0.0],
             limit: [-1.0, 1.0, 0.0],
             ..joint("j2", "revolute", "l1", "l2")
