@@ -356,3 +356,17 @@ fn a_speck_inside_a_large_dots_window_counts_and_one_outside_does_not() {
         }
     }
 }
+
+/// The first window of an acquisition is window_factor·r + 3 px with r = √(area/π) from the blob
+/// search: 39.1 px for a 40 × 40 dot (r = 22.6), which holds it (corners 27.6 px out) and none of
+/// a 6 × 6 dot 52 px away. Both are acquired exactly. A first window of window_factor + r + 3 =
+/// 27.2 px would cut the corners, double to 54.4 px and meet the small dot on its rim (a border).
+#[test]
+fn a_large_dots_first_window_holds_it_without_its_neighbour() {
+    let dots = [(40, 60, 40, 40), sq(109, 77)];
+    let mut rig = Rig::new(200, 200, &guesses(&dots), 40.0);
+    let (f, vis) = rig.frame(&dots);
+    assert_eq!(vis, [1.0, 1.0]);
+    assert_at(&f, &dots);
+    assert_eq!(rig.count("dot_at_border"), 0);
+}
