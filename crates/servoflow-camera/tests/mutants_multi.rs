@@ -265,8 +265,37 @@ fn a_large_dot_claims_the_blobs_within_its_coarse_window() {
 /// first. (An absolute bound, det ≤ 1e-6, would accept the fit and take the second.)
 #[test]
 fn nearly_collinear_tracked_dots_predict_with_their_mean_translation() {
+    assert_eq!(
+        stretch_a_line((6, 7), 98),
+        0,
+        "the translation's prediction"
+    );
+}
+
+/// As above with the end dot 1 px off the line (ε = 1: det S = 8533 > 2621 px⁴, then 9408 >
+/// 3186): the sources are not collinear for the fit, whose prediction is exact for this stretch,
+/// so dot 3 is re-acquired at the stretched place. (A bound of 1e-6 tr S + tr S ≈ 51200 px⁴
+/// would reject the fit.)
+#[test]
+fn dots_one_pixel_off_a_line_predict_with_the_affine_fit() {
+    assert_eq!(
+        stretch_a_line((6, 6), 99),
+        20,
+        "the affine fit's prediction"
+    );
+}
+
+/// The line of the two tests above: its end dot a `size` rectangle with top row `top`; returns
+/// how far (px, along the line) from its last position dot 3 is re-acquired (0 or 20).
+fn stretch_a_line(size: (usize, usize), top: usize) -> usize {
     let (w, h) = (440, 200);
-    let line = |s: usize| [(38 - s, 98, 6, 6), (198, 98, 6, 6), (358 + s, 98, 6, 7)];
+    let line = |s: usize| {
+        [
+            (38 - s, 98, 6, 6),
+            (198, 98, 6, 6),
+            (358 + s, top, size.0, size.1),
+        ]
+    };
     let (was, stretched) = ((398, 98, 6, 6), (418, 98, 6, 6));
     let mut dots = line(0).to_vec();
     dots.push(was);
@@ -283,9 +312,16 @@ fn nearly_collinear_tracked_dots_predict_with_their_mean_translation() {
     back.extend([was, stretched]);
     let (f, vis) = frame(&mut t, &canvas(w, h, &back), 4);
     assert_eq!(vis, [1.0; 4], "dot 3 re-acquired");
-    let mut want = line(16).to_vec();
-    want.push(was);
-    assert_rects(&f, w, h, &want);
+    assert_rects(&f[..6], w, h, &line(16));
+    let at = |r| {
+        let c = rect_centre(w, h, r);
+        (f[6] - c[0]).abs() < 1e-9 && (f[7] - c[1]).abs() < 1e-9
+    };
+    match (at(was), at(stretched)) {
+        (true, false) => 0,
+        (false, true) => 20,
+        _ => panic!("dot 3 at {:?}", &f[6..]),
+    }
 }
 
 /// With three or more tracked dots a lost dot's prediction moves by their least-squares affine
