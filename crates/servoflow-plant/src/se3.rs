@@ -68,6 +68,31 @@ fn skew(w: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -w.z, w.y, w.z, 0.0, -w.x, -w.y, w.x, 0.0)
 }
 
+/// a(θ) = (1 − cos θ)/θ² = ½ (sin(θ/2)/(θ/2))² (no cancellation; ½ at θ = 0).
+fn exp_coefficient_a(th: f64) -> f64 {
+    if th > 0.0 {
+        let s = (0.5 * th).sin() / (0.5 * th);
+        0.5 * s * s
+    } else {
+        0.5
+    }
+}
+
+/// b(θ) = (θ − sin θ)/θ³: below θ = 0.5 its series Σ (−θ²)^k/(2k + 3)! to k = 5 (the first term
+/// left out, θ¹²/15!, is below 2e-16), above it the direct form (its cancellation costs about
+/// 6ε/θ² ≤ 6e-15 relative).
+fn exp_coefficient_b(th: f64) -> f64 {
+    if th < 0.5 {
+        let t2 = th * th;
+        1.0 / 6.0
+            - t2 * (1.0 / 120.0
+                - t2 * (1.0 / 5040.0
+                    - t2 * (1.0 / 362_880.0 - t2 * (1.0 / 39_916_800.0 - t2 / 6_227_020_800.0))))
+    } else {
+        (th - th.sin()) / (th * th * th)
+    }
+}
+
 /// exp(dt [ν]^) for a body twist ν = (v, ω) (m/s, rad/s): the exact motion over dt of a body
 /// moving with constant body-frame twist.
 pub fn exp_twist(v: &Vector3<f64>, w: &Vector3<f64>, dt: f64) -> Pose {
@@ -75,15 +100,9 @@ pub fn exp_twist(v: &Vector3<f64>, w: &Vector3<f64>, dt: f64) -> Pose {
     let th = phi.norm();
     let rotation = UnitQuaternion::from_scaled_axis(phi);
     let k = skew(&phi);
-    // V = I + (1 − cos θ)/θ² K + (θ − sin θ)/θ³ K², with series for small θ.
-    let (a, b) = if th < 1e-6 {
-        (0.5 - th * th / 24.0, 1.0 / 6.0 - th * th / 120.0)
-    } else {
-        (
-            (1.0 - th.cos()) / (th * th),
-            (th - th.sin()) / (th * th * th),
-        )
-    };
+    // V = I + a K + b K², a = (1 − cos θ)/θ², b = (θ − sin θ)/θ³, both without the cancellation
+    // of their direct forms (which costs ~ε/θ² relative: 2e-4 in a at θ = 1e-6).
+    let (a, b) = (exp_coefficient_a(th), exp_coefficient_b(th));
     let vmat = Matrix3::identity() + a * k + b * k * k;
     Pose {
         rotation,

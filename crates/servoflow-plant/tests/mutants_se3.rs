@@ -59,6 +59,57 @@ fn exp_twist_is_the_screw_motion_about_z() {
     );
 }
 
+/// Σ_k (−θ²)^k / (2k + m)! to 30 terms: a(θ) for m = 2, b(θ) for m = 3 (an independent
+/// evaluation of the coefficients, accurate to a few ulp for θ ≤ 3).
+fn series(th: f64, m: u32) -> f64 {
+    let (mut term, mut sum) = (1.0, 0.0);
+    for j in 1..=m {
+        term /= j as f64;
+    }
+    for k in 0..30u32 {
+        sum += term;
+        let (n1, n2) = ((2 * k + m + 1) as f64, (2 * k + m + 2) as f64);
+        term *= -th * th / (n1 * n2);
+    }
+    sum
+}
+
+/// The translation's components that only the a and the b term feed, to a few ulp, on both sides
+/// of each branch of the coefficients: v = (v_x, 0, 0), φ = ω dt = (p, 0, q) give
+/// t = v_x dt (1 + b(p² − θ²), a q, b p q). The direct forms lose ~ε/θ² relative here (2e-4 in a
+/// at θ = 1e-6), which the screw-motion test's 1e-13 of ‖t‖ cannot see.
+#[test]
+fn exp_twist_components_hold_the_coefficients_to_a_few_ulp() {
+    for th in [
+        1e-9, 1e-7, 2e-6, 3e-5, 5e-4, 9.9e-3, 0.05, 0.3, 0.499, 0.5, 0.501, 0.9, 2.5,
+    ] {
+        let (dir_x, dir_z) = (0.6, 0.8);
+        let dt = 0.01;
+        let w = Vector3::new(dir_x * th / dt, 0.0, dir_z * th / dt);
+        let vx = 0.7;
+        let t = exp_twist(&Vector3::new(vx, 0.0, 0.0), &w, dt).translation;
+        let (p, q) = (w.x * dt, w.z * dt);
+        let (a, b) = (series(th, 2), series(th, 3));
+        let s = vx * dt;
+        let rel = |got: f64, want: f64| ((got - want) / want).abs();
+        assert!(
+            rel(t.y, s * a * q) <= 4e-15,
+            "θ {th}: t_y {} vs {}",
+            t.y,
+            s * a * q
+        );
+        assert!(
+            rel(t.z, s * b * p * q) <= 1.2e-14,
+            "θ {th}: t_z {} vs {}",
+            t.z,
+            s * b * p * q
+        );
+    }
+    // θ = 0: a = ½, b = ⅙ (the limits), the translation v dt.
+    let t = exp_twist(&Vector3::new(0.7, -0.2, 0.1), &Vector3::zeros(), 0.01).translation;
+    assert_eq!([t.x, t.y, t.z], [0.7 * 0.01, -0.2 * 0.01, 0.1 * 0.01]);
+}
+
 #[test]
 fn pose_algebra_by_hand() {
     let rz = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
