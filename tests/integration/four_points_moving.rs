@@ -13,10 +13,10 @@
 //! Tolerance convention (equations.md §11): |a − b| ≤ tol · max(|b|, RMS of that column).
 //! Both sides evaluate the same formulas in a different order (SVD pseudo-inverses from different
 //! libraries, another SE(3) exponential), so they differ by rounding only; the measured worst
-//! deviations are printed by each test (run with `--nocapture`): 5.5e-11 relative and 3.2e-10 px
-//! (`five_ideal`, `sat4_ideal`), 3.5e-12 for every case without `ideal`. The largest part is the
-//! SE(3) exponential at small ‖ω‖dt: servoflow-plant's closed form (1 − cos θ)/θ² loses digits
-//! for 1e-6 ≤ θ ≪ 1 where the reference uses its series (below 1e-3).
+//! deviations are printed by each test (run with `--nocapture`): 4.4e-13 relative (`five_ideal`)
+//! and 2.4e-12 px (`sat4_ideal`), 1.5e-13 for every case without `ideal`. (Before servoflow-plant's
+//! SE(3) exponential computed its coefficients without cancellation, 2869440, its direct form
+//! (1 − cos θ)/θ² lost digits at small ‖ω‖dt and the worst was 5.5e-11 and 3.2e-10 px.)
 
 use servoflow::core::Simulation;
 
@@ -28,9 +28,9 @@ const FIVE: &str =
     "[[-0.1, -0.1, 0.0], [0.1, -0.1, 0.0], [0.1, 0.1, 0.0], [-0.1, 0.1, 0.0], [0.03, 0.02, -0.12]]";
 
 /// Bound for `ideal` and `classical*` (relative, convention above). The acceptance is 0.01 px
-/// (also asserted); the rounding-only difference (worst 5.5e-11) supports this much tighter bound.
+/// (also asserted); the rounding-only difference (worst 4.4e-13) supports this much tighter bound.
 const TOL_PLAIN: f64 = 1e-9;
-/// Bound for the estimator variants (acceptance: 1 %; worst measured 3.5e-12): the observers and
+/// Bound for the estimator variants (acceptance: 1 %; worst measured 1.5e-13): the observers and
 /// the DOB are contracting, so rounding does not grow and the same bound holds.
 const TOL_ESTIMATORS: f64 = 1e-9;
 
