@@ -5,22 +5,19 @@
 //! the events counted per tick.
 
 use servoflow_camera::dot_tracker::{DotTracker, Params};
-use servoflow_core::{Block, Events, Inputs, Outputs, Setup, Signal, Tick};
+use servoflow_core::testkit::Harness;
 
 const WHITE: u8 = 200;
 
 /// A rectangle: top-left pixel (x0, y0), width, height (px).
 type Rect = (usize, usize, usize, usize);
 
-/// The tracker block with its signals and per-event counts.
+/// The tracker block in the test kit's harness (which counts its events per tick), and the image size.
 struct Rig {
-    block: DotTracker,
-    inputs: Vec<Signal>,
-    outputs: Vec<Signal>,
-    counts: Vec<u64>,
+    hs: Harness,
     w: usize,
     h: usize,
-    k: u64,
+    frame: u64,
 }
 
 impl Rig {
@@ -37,61 +34,24 @@ impl Rig {
             reacquire_px: gate,
             ..Default::default()
         };
-        let mut block = DotTracker::new(p).expect("valid params");
-        let ins: Vec<_> = block.ports().inputs().iter().map(|p| p.shape).collect();
-        let outs: Vec<_> = block.ports().outputs().iter().map(|p| p.shape).collect();
-        block
-            .allocate(&Setup {
-                dt: 0.01,
-                seed: 1,
-                input_shapes: ins.clone(),
-                output_shapes: outs.clone(),
-                connected: vec![true; ins.len()],
-                name: "tracker".into(),
-            })
-            .expect("allocates");
-        let counts = vec![0; block.ports().events().len()];
-        Rig {
-            block,
-            inputs: ins.iter().map(|s| s.allocate()).collect(),
-            outputs: outs.iter().map(|s| s.allocate()).collect(),
-            counts,
-            w,
-            h,
-            k: 0,
-        }
+        let block = DotTracker::new(p).expect("valid params");
+        let hs = Harness::new(Box::new(block), 0.01, 1).expect("allocates");
+        Rig { hs, w, h, frame: 0 }
     }
 
     /// Feeds a frame of black `rects`; returns (centroids in image px, visible).
     fn frame(&mut self, rects: &[Rect]) -> (Vec<[f64; 2]>, Vec<f64>) {
-        self.k += 1;
-        let im = self.inputs[0].as_image_mut().expect("an image input");
+        self.frame += 1;
+        let im = self.hs.inputs[0].as_image_mut().expect("an image input");
         im.data.fill(WHITE);
         for &(x0, y0, rw, rh) in rects {
             for y in y0..y0 + rh {
                 im.data[y * self.w + x0..y * self.w + x0 + rw].fill(0);
             }
         }
-        im.frame = self.k;
-        let t = Tick {
-            k: self.k,
-            t: self.k as f64 * 0.01,
-            dt: 0.01,
-        };
-        let mut flags = vec![false; self.counts.len()];
-        let connected = vec![true; self.inputs.len()];
-        let view = Inputs::new(&self.inputs, &connected);
-        self.block.output(
-            &t,
-            &view,
-            &mut Outputs::new(&mut self.outputs),
-            &mut Events::new(&mut flags),
-        );
-        self.block.update(&t, &view, &mut Events::new(&mut flags));
-        for (c, f) in self.counts.iter_mut().zip(flags) {
-            *c += f as u64;
-        }
-        let f = self.outputs[0].as_vector();
+        im.frame = self.frame;
+        self.hs.step();
+        let f = self.hs.outputs[0].as_vector();
         let pos = (0..f.len() / 2)
             .map(|i| {
                 [
@@ -100,12 +60,13 @@ impl Rig {
                 ]
             })
             .collect();
-        (pos, self.outputs[1].as_vector().to_vec())
+        (pos, self.hs.outputs[1].as_vector().to_vec())
     }
 
     fn count(&self, name: &str) -> u64 {
-        let i = self.block.ports().events().iter().position(|e| *e == name);
-        self.counts[i.unwrap_or_else(|| panic!("no event {name}"))]
+        self.hs
+            .event_count(name)
+            .unwrap_or_else(|| panic!("no event {name}"))
     }
 }
 

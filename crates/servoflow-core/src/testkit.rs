@@ -42,6 +42,9 @@ pub struct Harness {
     /// Which inputs count as wired.
     pub connected: Vec<bool>,
     flags: Vec<bool>,
+    /// Per declared event, in how many ticks it was raised (counted at each `update`, as the
+    /// engine counts them at the end of a tick).
+    counts: Vec<u64>,
     dt: f64,
     k: u64,
 }
@@ -88,12 +91,14 @@ impl Harness {
         };
         block.allocate(&setup)?;
         let flags = vec![false; block.events().len()];
+        let counts = vec![0; flags.len()];
         Ok(Harness {
             block,
             inputs: ins.iter().map(Shape::allocate).collect(),
             outputs: outs.iter().map(Shape::allocate).collect(),
             connected,
             flags,
+            counts,
             dt,
             k: 0,
         })
@@ -125,7 +130,18 @@ impl Harness {
         let inp = Inputs::new(&self.inputs, &self.connected);
         self.block
             .update(&t, &inp, &mut Events::new(&mut self.flags));
+        for (c, f) in self.counts.iter_mut().zip(self.flags.iter_mut()) {
+            *c += *f as u64;
+            *f = false;
+        }
         self.k += 1;
+    }
+
+    /// In how many ticks so far the block raised its event `name` (`None` if it declares none
+    /// of that name).
+    pub fn event_count(&self, name: &str) -> Option<u64> {
+        let i = self.block.events().iter().position(|e| *e == name)?;
+        Some(self.counts[i])
     }
 
     /// One full tick: output then update.

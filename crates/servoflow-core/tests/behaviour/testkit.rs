@@ -228,3 +228,23 @@ fn the_harness_steps_time_and_fills_inputs_near_their_base() {
     );
     assert!(matches!(h.outputs[0], Signal::Vector(ref v) if v.len() == 4));
 }
+
+/// The harness counts in how many ticks each event was raised (flags cleared after each tick).
+#[test]
+fn the_harness_counts_events_per_tick() {
+    let b = registry()
+        .get("rate_limiter")
+        .unwrap()
+        .build_default()
+        .unwrap();
+    let mut h = Harness::with_len(b, 0.25, 1, 1).unwrap();
+    let mut counts = vec![];
+    for x in [0.0, 10.0, 0.25, 0.25] {
+        h.inputs[0].as_vector_mut()[0] = x;
+        h.step();
+        counts.push(h.event_count("limited"));
+    }
+    // y: 0 (y_0 = x_0), 0.25 (limited), 0.25, 0.25.
+    assert_eq!(counts, [Some(0), Some(1), Some(1), Some(1)]);
+    assert_eq!(h.event_count("no_such_event"), None);
+}
