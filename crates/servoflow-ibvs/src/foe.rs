@@ -184,22 +184,23 @@ pub fn matched_filter_2d(
     s1: f64,
     s2: f64,
 ) -> SearchResult {
-    let grid = |x0: f64, x1: f64, y0: f64, y1: f64, s: f64| -> ([f64; 2], bool) {
+    // The first node of least cost, in row-major order of (x, y).
+    let grid = |x0: f64, x1: f64, y0: f64, y1: f64, s: f64| -> [f64; 2] {
         let nx = ((x1 - x0) / s).floor() as i64;
         let ny = ((y1 - y0) / s).floor() as i64;
-        let mut best = (f64::INFINITY, [x0, y0], false);
+        let mut best = (f64::INFINITY, [x0, y0]);
         for i in 0..=nx {
             for j in 0..=ny {
                 let q = [x0 + i as f64 * s, y0 + j as f64 * s];
                 let c = matched_filter_cost(points, dirs, &q);
                 if c < best.0 {
-                    best = (c, q, i == 0 || j == 0 || i == nx || j == ny);
+                    best = (c, q);
                 }
             }
         }
-        (best.1, best.2)
+        best.1
     };
-    let (c, _) = grid(-half_w, half_w, -half_h, half_h, s1);
+    let c = grid(-half_w, half_w, -half_h, half_h, s1);
     let (x0, x1) = (
         (c[0] - 2.0 * s1).max(-half_w),
         (c[0] + 2.0 * s1).min(half_w),
@@ -208,7 +209,7 @@ pub fn matched_filter_2d(
         (c[1] - 2.0 * s1).max(-half_h),
         (c[1] + 2.0 * s1).min(half_h),
     );
-    let (f, _) = grid(x0, x1, y0, y1, s2);
+    let f = grid(x0, x1, y0, y1, s2);
     let eps = 0.5 * s2;
     let on_border = f[0] <= -half_w + eps
         || f[0] >= half_w - eps

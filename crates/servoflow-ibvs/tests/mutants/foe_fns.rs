@@ -293,3 +293,51 @@ fn the_fine_grid_starts_two_coarse_steps_before_the_coarse_minimum() {
     assert_eq!(r.foe, foe);
     assert!(!r.on_border);
 }
+
+/// `n` copies of each point, in order.
+fn stacked(at: &[([f64; 2], usize)]) -> Vec<[f64; 2]> {
+    at.iter()
+        .flat_map(|(p, n)| std::iter::repeat_n(*p, *n))
+        .collect()
+}
+
+/// With zero flows every term of the cost is 1 except where the candidate is the point (its term
+/// is skipped), so C(q) = N − (points at q): stacked points put the coarse and the fine minimum
+/// exactly where the test wants them. Two points on the coarse node (0, 0) and three on a node of
+/// the fine grid only (s1 = 16, s2 = 1): the fine grid reaches it 20 px away on each side of
+/// each axis (20 ≤ 2·s1 = 32) and not 33 px away (the coarse node stays).
+#[test]
+fn the_fine_window_spans_two_coarse_steps_on_each_side() {
+    let search = |p: &[[f64; 2]], s2: f64| {
+        let dirs = vec![[0.0; 2]; p.len()];
+        matched_filter_2d(p, &dirs, 320.0, 240.0, 16.0, s2)
+    };
+    for off in [[20.0, 0.0], [-20.0, 0.0], [0.0, 20.0], [0.0, -20.0]] {
+        let r = search(&stacked(&[([0.0, 0.0], 2), (off, 3)]), 1.0);
+        assert_eq!(r.foe, off);
+        assert!(!r.on_border);
+        let far = [off[0] * 33.0 / 20.0, off[1] * 33.0 / 20.0];
+        let r = search(&stacked(&[([0.0, 0.0], 2), (far, 3)]), 1.0);
+        assert_eq!(r.foe, [0.0, 0.0], "{far:?}");
+    }
+    // The border band is half a fine step wide: with s2 = 0.5 a minimum one fine step inside
+    // each edge (the coarse node on the edge holding two points) is not on the border, one on
+    // the edge is.
+    for (edge, inside) in [
+        ([-320.0, 0.0], [-319.5, 0.0]),
+        ([320.0, 0.0], [319.5, 0.0]),
+        ([0.0, -240.0], [0.0, -239.5]),
+        ([0.0, 240.0], [0.0, 239.5]),
+    ] {
+        let r = search(&stacked(&[(edge, 2), (inside, 3)]), 0.5);
+        assert_eq!(r.foe, inside);
+        assert!(!r.on_border, "{inside:?}");
+        let r = search(&stacked(&[(inside, 2), (edge, 3)]), 0.5);
+        assert_eq!(r.foe, edge);
+        assert!(r.on_border, "{edge:?}");
+    }
+    // Well inside (−200 between the coarse nodes −208 and −192): not on the border.
+    let r = search(&stacked(&[([-208.0, 0.0], 2), ([-200.0, 0.0], 3)]), 1.0);
+    assert_eq!(r.foe, [-200.0, 0.0]);
+    assert!(!r.on_border);
+}
