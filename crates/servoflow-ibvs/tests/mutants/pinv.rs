@@ -146,3 +146,34 @@ fn a_right_hand_side_shorter_than_rows_is_refused() {
     let mut p = Pinv::new(3, 2);
     p.solve(&[1.0; 6], 3, &[1.0; 2], &mut [0.0; 2]);
 }
+
+/// The certificate reads ‖R‖_F from every entry of R: a dense A = U diag(1e4, 1e-3) Vᵀ (U, V
+/// rotations by 30° and −50°, so no entry of R is zero) has ‖R‖_F² ≈ 1e8 and ‖R⁻¹‖_F² ≈ 1e6, and
+/// fails the certificate (√1e14 · 1e-6 = 10 ≥ 1); counting R's three entries instead of their
+/// squares (√(3·1e6) · 1e-6 < 1) would pass it and solve the full-rank system. The Jacobi route
+/// keeps σ₁ only: x = (u₁ᵀb / 1e4) v₁.
+#[test]
+fn a_dense_ill_conditioned_matrix_fails_the_certificate() {
+    let rot = |deg: f64| {
+        let (s, c) = deg.to_radians().sin_cos();
+        [[c, -s], [s, c]]
+    };
+    let (u, v) = (rot(30.0), rot(-50.0));
+    let sigma = [1e4, 1e-3];
+    let mut a = [0.0; 4];
+    for i in 0..2 {
+        for j in 0..2 {
+            a[i * 2 + j] = (0..2).map(|k| u[i][k] * sigma[k] * v[j][k]).sum();
+        }
+    }
+    let b = [1.0, 2.0];
+    let mut p = Pinv::new(2, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 2, &b, &mut x);
+    assert!(p.used_svd);
+    let u1b = u[0][0] * b[0] + u[1][0] * b[1];
+    let want = [u1b / 1e4 * v[0][0], u1b / 1e4 * v[1][0]];
+    for (g, w) in x.iter().zip(&want) {
+        assert!((g - w).abs() <= 1e-12 * w.abs(), "{x:?} vs {want:?}");
+    }
+}
