@@ -177,3 +177,19 @@ fn a_dense_ill_conditioned_matrix_fails_the_certificate() {
         assert!((g - w).abs() <= 1e-12 * w.abs(), "{x:?} vs {want:?}");
     }
 }
+
+/// The Jacobi rotations' skip test is relative to the columns' norms: on a rank-1 A = 1e-9·[1 1; 1 1]
+/// (γ = α = β = 2e-18) the columns must still be rotated onto each other, giving A⁺ = Aᵀ/‖A‖_F²
+/// and x = A⁺[1, 1] = [5e8, 5e8]; an absolute threshold would keep both columns as singular
+/// vectors and give [1e9, 1e9].
+#[test]
+fn a_tiny_rank_one_matrix_is_still_rotated() {
+    let a = [1e-9, 1e-9, 1e-9, 1e-9];
+    let mut p = Pinv::new(2, 2);
+    let mut x = [0.0; 2];
+    p.solve(&a, 2, &[1.0, 1.0], &mut x);
+    assert!(p.used_svd);
+    for g in x {
+        assert!((g - 5e8).abs() <= 1e-12 * 5e8, "{x:?}");
+    }
+}
