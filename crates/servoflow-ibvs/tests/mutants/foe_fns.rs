@@ -336,8 +336,15 @@ fn the_fine_window_spans_two_coarse_steps_on_each_side() {
         assert_eq!(r.foe, edge);
         assert!(r.on_border, "{edge:?}");
     }
-    // Well inside (−200 between the coarse nodes −208 and −192): not on the border.
-    let r = search(&stacked(&[([-208.0, 0.0], 2), ([-200.0, 0.0], 3)]), 1.0);
-    assert_eq!(r.foe, [-200.0, 0.0]);
-    assert!(!r.on_border);
+    // Well inside (±200 between the coarse nodes ±208 and ±192 on each axis): not on the border.
+    for (node, inside) in [
+        ([-208.0, 0.0], [-200.0, 0.0]),
+        ([208.0, 0.0], [200.0, 0.0]),
+        ([0.0, -208.0], [0.0, -200.0]),
+        ([0.0, 208.0], [0.0, 200.0]),
+    ] {
+        let r = search(&stacked(&[(node, 2), (inside, 3)]), 1.0);
+        assert_eq!(r.foe, inside);
+        assert!(!r.on_border, "{inside:?}");
+    }
 }
