@@ -5,7 +5,7 @@
 #   e.g. scripts/mutants.sh servoflow-ibvs crates/servoflow-ibvs/src/disturbance_observer.rs
 #
 # Each mutant is tested with the crate's OWN tests only (`cargo test -p CRATE`: its unit tests and
-# its tests/*.rs, without doc tests), as docs/testing.md reports them. Environment:
+# its tests/*.rs, without doc tests), as docs/mutation-testing.md reports them. Environment:
 #   MUTANTS_JOBS     parallel jobs (default 1: the machine is shared)
 #   MUTANTS_TIMEOUT  seconds per test run of one mutant (default 60)
 #   MUTANTS_OUT      output folder (default target/mutants/CRATE); mutants.out/ lands inside it

@@ -1,5 +1,5 @@
-//! Tests written for the survivors of a cargo-mutants sample of servoflow-arm (docs/testing.md,
-//! "Mutation testing"): the default rest configuration, the wrap of IK angles into (−π, π], which
+//! Tests written for the survivors of a cargo-mutants sample of servoflow-arm (docs/mutation-testing.md):
+//! the default rest configuration, the wrap of IK angles into (−π, π], which
 //! DH tables the closed-form IK accepts, a non-zero twist on the last row, the strict threshold of
 //! the joint-space pseudo-inverse, the frozen-joint test of the `stop` policy, and the URDF
 //! end-effector default, the step clamp of the numeric IK.

@@ -1,5 +1,5 @@
 //! Tests written for the survivors of a cargo-mutants pass over servoflow-arm's
-//! `description.rs` (docs/testing.md, "Mutation testing"): the inclusive joint-limit test, every
+//! `description.rs` (docs/mutation-testing.md): the inclusive joint-limit test, every
 //! check of an assembled arm (limits, speed limits, IK weights) with the joint it names, the
 //! defaults of a DH description without `[joints]`, `[camera_mount]`, the robot's name, and the
 //! rest configuration of ranges that hold 0 or are unbounded.

@@ -1,5 +1,5 @@
 //! Tests written for a cargo-mutants pass over servoflow-arm's `step.rs` and `rate.rs`
-//! (docs/testing.md, "Mutation testing"): the lower limits under every policy, two joints past
+//! (docs/mutation-testing.md): the lower limits under every policy, two joints past
 //! their limits (the furthest wins, lower limits first on a tie), the `stop` policy's unscaled
 //! step out of a freeze, and an undamped resolved rate through an exactly singular Jacobian.
 

@@ -1,5 +1,5 @@
-//! Tests written for a cargo-mutants pass over servoflow-arm's `urdf.rs` (docs/testing.md,
-//! "Mutation testing"): a small URDF written here with fixed joints before, inside and after the
+//! Tests written for a cargo-mutants pass over servoflow-arm's `urdf.rs` (docs/mutation-testing.md):
+//! a small URDF written here with fixed joints before, inside and after the
 //! movable ones, a continuous joint, axes off z, a zero velocity limit, a camera two fixed joints
 //! below the flange; and every error of the chain extraction with its message.
 

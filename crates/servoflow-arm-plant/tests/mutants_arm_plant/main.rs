@@ -4,7 +4,7 @@
 //! the ground truth in the camera frame, Euler steps `q_{k+1} = q_k + dt q̇`, the whole-vector
 //! speed scale, the camera Jacobian against finite differences of the forward kinematics, and
 //! every event at its threshold. Written to kill the mutants of `arm_plant.rs` and `robot.rs`
-//! (docs/testing.md, "Mutation testing").
+//! (docs/mutation-testing.md).
 
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector3, Vector6};
 use servoflow_arm::Arm;

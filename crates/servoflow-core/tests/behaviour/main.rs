@@ -1,4 +1,4 @@
-//! Behaviour tests written against the survivors of mutation testing (issue 17, docs/testing.md
+//! Behaviour tests written against the survivors of mutation testing (issue 17, docs/mutation-testing.md
 //! "servoflow-core"): the standard blocks against closed forms, the engine's scheduling, loops
 //! and recording through small pipelines, the metric reductions against hand-computed numbers,
 //! and the parameter schemas. One test binary (each mutant relinks every binary of the crate), named

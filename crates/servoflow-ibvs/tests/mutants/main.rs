@@ -1,5 +1,5 @@
-//! Tests written against the survivors of `cargo mutants -p servoflow-ibvs` (docs/testing.md,
-//! "Mutation testing"): each drives a block through its `Block` interface or calls a public
+//! Tests written against the survivors of `cargo mutants -p servoflow-ibvs` (docs/mutation-testing.md):
+//! each drives a block through its `Block` interface or calls a public
 //! function, and compares with a closed form or an independent computation written here
 //! (nalgebra's SVD pseudo-inverse, finite differences of a projection), never with the crate's own
 //! helpers.
