@@ -511,7 +511,11 @@ mod tests {
             flow_buffer_bytes(&small),
             2 * (64 + 26) * (48 + 26) * 5 + 64 * 48 * 28 + 38
         );
-        assert!(OpticalFlow::new(small).is_ok());
+        let block = OpticalFlow::new(small.clone()).expect("valid params");
+        // The block reports the same budget to the engine's memory check.
+        assert_eq!(Block::buffer_bytes(&block), flow_buffer_bytes(&small));
+        let block = OpticalFlow::new(p.clone()).expect("valid params");
+        assert_eq!(Block::buffer_bytes(&block), 165_050 + 107_632 + 1_216);
     }
 
     #[test]

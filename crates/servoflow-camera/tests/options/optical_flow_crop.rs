@@ -237,9 +237,20 @@ fn a_roi_clipped_to_eight_columns_is_seeded_and_one_of_seven_is_not() {
         roi_half_px: 4.0,
         ..params()
     };
-    let cx = 0.5 * W as f64;
+    let (cx, cy) = (0.5 * W as f64, 0.5 * H as f64);
     assert!(tracks(p(), [2.5 - cx, 0.0]), "8 columns");
     assert!(!tracks(p(), [1.5 - cx, 0.0]), "7 columns");
+    // The same for rows at the top edge (⌊y − 4⌋ → 0 to ⌈y + 4⌉ + 1), at image column 40 (the
+    // field's centre column has no corner in its top rows).
+    let u = 40.0 - cx;
+    assert!(tracks(p(), [u, 2.5 - cy]), "8 rows");
+    assert!(!tracks(p(), [u, 1.5 - cy]), "7 rows");
+    // At the right and bottom edges the crop ends at the image and the ROI at the crop's side:
+    // ⌊x − 4⌋ to W, 8 columns at x = W − 3.5 and 7 at x = W − 2.5 (the same for rows).
+    assert!(tracks(p(), [cx - 3.5, 0.0]), "8 columns at the right edge");
+    assert!(!tracks(p(), [cx - 2.5, 0.0]), "7 columns at the right edge");
+    assert!(tracks(p(), [u, cy - 3.5]), "8 rows at the bottom edge");
+    assert!(!tracks(p(), [u, cy - 2.5]), "7 rows at the bottom edge");
 }
 
 #[test]
