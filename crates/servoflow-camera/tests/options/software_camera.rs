@@ -521,3 +521,22 @@ fn drop_frames_hold_the_previous_frame_within_half_a_period() {
         last = Some(shot);
     }
 }
+
+/// Each frame clears the box the previous one drew: a card cut by the image's top edge (its box
+/// from row 0, columns 272 to 368), then centred, then cut by the top edge again, gives on each
+/// frame the image a new camera gives of that pose alone.
+#[test]
+fn each_frame_clears_the_previous_frames_box() {
+    let (top, centre) = ([0.0, -0.28, 1.0], [0.0, 0.0, 1.0]);
+    let mut h = camera(Params::default());
+    for (k, t) in [top, centre, top, centre].into_iter().enumerate() {
+        let shot = tick(&mut h, t);
+        let fresh = shoot(Params::default(), t);
+        assert!(shot.data == fresh.data, "frame {}: {t:?}", k + 1);
+    }
+    // The top-edge pose draws on row 0 (so the next frame clears from row 0) and not everywhere.
+    let shot = shoot(Params::default(), top);
+    let bg = shot.data[0];
+    assert!(shot.data[..640].iter().any(|&g| g != bg));
+    assert!(shot.data[..272].iter().all(|&g| g == bg));
+}
