@@ -10,6 +10,7 @@ mod common;
 mod blocks_basic;
 mod blocks_linear;
 mod blocks_nonlinear;
+mod distributions;
 mod engine;
 mod graph_plan;
 mod memory;
