@@ -173,3 +173,58 @@ fn reference_and_variant_mistakes_name_what_exists() {
         "[params] must be a table of named values",
     );
 }
+
+/// A variant's `[[wire]]` into an input that is already wired replaces that input's wire (and
+/// no other): g reads z instead of c, h keeps reading c.
+#[test]
+fn a_variant_wire_replaces_the_wire_into_its_input_only() {
+    let text = "[run]\ndt = 0.5\nduration = 1.0\n\
+        [blocks.c]\ntype = \"constant\"\nvalue = [1, 2]\n\
+        [blocks.g]\ntype = \"gain\"\nk = 2.0\n[blocks.h]\ntype = \"gain\"\nk = 3.0\n\
+        [[wire]]\nfrom = \"c.out\"\nto = \"g.in\"\n[[wire]]\nfrom = \"c.out\"\nto = \"h.in\"\n\
+        [variants.swap.blocks.z]\ntype = \"constant\"\nvalue = [5, 6]\n\
+        [[variants.swap.wire]]\nfrom = \"z.out\"\nto = \"g.in\"\n";
+    let opts = LoadOptions {
+        variant: Some("swap".into()),
+        ..Default::default()
+    };
+    let m = ok(text, &opts);
+    assert_eq!(m.def.wires.len(), 2, "{:?}", m.def.wires);
+    let s = run(m);
+    assert_eq!(column(&s, "g.out[1]"), [12.0, 12.0]);
+    assert_eq!(column(&s, "h.out[1]"), [6.0, 6.0]);
+}
+
+/// `$name` references are substituted inside arrays (and nested arrays) too.
+#[test]
+fn references_inside_arrays_are_substituted() {
+    let text = "[params]\na = 4.0\n[run]\ndt = 0.5\nduration = 1.0\n\
+        [blocks.c]\ntype = \"constant\"\nvalue = [\"$a\", 2.0]\n";
+    let s = run(ok(text, &LoadOptions::default()));
+    assert_eq!(column(&s, "c.out[0]"), [4.0, 4.0]);
+    assert_eq!(column(&s, "c.out[1]"), [2.0, 2.0]);
+}
+
+/// Names that would break a folder or a CSV header are refused, each with its reason; other
+/// punctuation, spaces and Unicode letters are fine.
+#[test]
+fn names_with_a_path_separator_a_csv_delimiter_or_a_control_character_are_refused() {
+    use servoflow_core::pipeline::name_problem;
+    for (name, why) in [
+        ("", "is empty"),
+        (".", "is `.` or `..`"),
+        ("..", "is `.` or `..`"),
+        ("a/b", "holds a path separator"),
+        ("a\\b", "holds a path separator"),
+        ("a,b", "holds `,` or `\"`"),
+        ("a\"b", "holds `,` or `\"`"),
+        ("a\nb", "holds a newline or another control character"),
+        ("a\tb", "holds a newline or another control character"),
+    ] {
+        let got = name_problem(name).unwrap_or_else(|| panic!("{name:?} accepted"));
+        assert!(got.starts_with(why), "{name:?}: {got}");
+    }
+    for name in ["a b", "x.y", "...", "ü-ß", "g1_(2)", "a:b"] {
+        assert_eq!(name_problem(name), None, "{name:?}");
+    }
+}
