@@ -266,7 +266,7 @@ pub fn load_with_distributions(
     if let Some(v) = variant {
         params::apply_variant_params(&mut cx, &mut params, v);
     }
-    let seed = params::run_seed(&root, &params, opts.seed);
+    let seed = params::run_seed(&root, &params, &opts.sets, opts.seed);
     let extra_pair = extra.zip(extra_root.as_ref());
     distributions::apply_all(&mut cx, &root, extra_pair, &mut params, seed);
     params::apply_sets(&mut cx, &mut params, &opts.sets, &params_span);

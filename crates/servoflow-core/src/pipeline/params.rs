@@ -143,17 +143,29 @@ pub(super) fn substitute(cx: &mut Ctx, node: &mut Node, params: &[(Key, Node)]) 
     }
 }
 
-/// The run seed before `[run]` is parsed: `--seed`, else `[run] seed` (a literal or a `$param`).
-pub(super) fn run_seed(root: &Node, params: &[(Key, Node)], over: Option<u64>) -> u64 {
+/// The run seed before `[run]` is parsed: `--seed`, else `[run] seed` (a literal or a `$param`,
+/// whose last `--set` wins as it does for the run itself).
+pub(super) fn run_seed(
+    root: &Node,
+    params: &[(Key, Node)],
+    sets: &[(String, String)],
+    over: Option<u64>,
+) -> u64 {
     if let Some(s) = over {
         return s;
     }
     let node = root.get("run").and_then(|r| r.get("seed"));
     let value = match node.map(|n| &n.value) {
-        Some(Value::Str(s)) if s.starts_with('$') => params
-            .iter()
-            .find(|(k, _)| k.name == s[1..])
-            .map(|(_, v)| v.value.clone()),
+        Some(Value::Str(s)) if s.starts_with('$') => {
+            let name = &s[1..];
+            match sets.iter().rev().find(|(n, _)| n == name) {
+                Some((_, text)) => Some(doc::parse_cli_value(text)),
+                None => params
+                    .iter()
+                    .find(|(k, _)| k.name == name)
+                    .map(|(_, v)| v.value.clone()),
+            }
+        }
         other => other.cloned(),
     };
     match value {

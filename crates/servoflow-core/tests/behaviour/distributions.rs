@@ -301,3 +301,31 @@ fn each_mistake_is_reported_at_its_value() {
         "{e:?}"
     );
 }
+
+/// Without `--seed` the draws use `[run] seed`, a literal or a `$param` (after `--set`), and seed 0
+/// when the file sets none; `--seed` overrides both.
+#[test]
+fn the_draws_use_the_run_seed_of_the_file() {
+    let draw = |run_seed: &str, params: &str, opts: &LoadOptions| -> f64 {
+        let t = format!(
+            "[params]\nx = 0.0\n{params}\n[run]\ndt = 0.1\nduration = 1.0\n{run_seed}\n\
+             [blocks.c]\ntype = \"constant\"\nvalue = [1.0]\n\
+             [distributions]\nx = {{ uniform = [0.0, 1.0] }}\n"
+        );
+        let d = load(&Source::new("t.toml", &t), opts).unwrap_or_else(|e| panic!("{e:?}"));
+        floats(&param(&d, "x"))[0]
+    };
+    let want = |seed: u64| Stream::new(seed, "x").unit();
+    let none = LoadOptions::default();
+    assert_eq!(draw("seed = 7", "", &none), want(7));
+    assert_eq!(draw("seed = \"$s\"", "s = 12", &none), want(12));
+    assert_eq!(draw("", "", &none), want(0));
+    assert_eq!(draw("seed = 0", "", &none), want(0));
+    let set = LoadOptions {
+        sets: vec![("s".into(), "13".into())],
+        ..Default::default()
+    };
+    assert_eq!(draw("seed = \"$s\"", "s = 12", &set), want(13));
+    assert_eq!(draw("seed = \"$s\"", "s = 12", &seeded(4)), want(4));
+    assert_ne!(want(7), want(12));
+}

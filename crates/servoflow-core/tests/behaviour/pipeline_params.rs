@@ -91,6 +91,14 @@ fn sets_and_seed_override_the_file() {
         &errs(P, &set(&[("v", "[1, nan]")])),
         "--set v=[1, nan]: the number NaN is not finite",
     );
+    // A number too large for TOML arrives as text, and is refused as a number all the same.
+    has(
+        &errs(P, &set(&[("k", "1e400")])),
+        "--set k=1e400: the number inf is not finite",
+    );
+    // A later --set of the same name wins.
+    let m = ok(P, &set(&[("k", "3.0"), ("k", "4.0")]));
+    assert_eq!(column(&run(m), "g.out[0]"), [4.0, 4.0]);
 }
 
 #[test]
