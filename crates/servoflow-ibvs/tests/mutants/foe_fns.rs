@@ -218,6 +218,13 @@ fn divergence_fit_slope_and_degenerate_cases() {
     let fl: Vec<[f64; 2]> = pts.iter().map(|p| [-(p[1] - 1.0), p[0] - 2.0]).collect();
     assert!(divergence_fit(&pts, &fl, &fp).unwrap().abs() < 1e-14);
     assert!(divergence_fit(&pts[..1], &fl[..1], &fp).is_none());
+    // Two points are enough: the slope of the pair.
+    let two: Vec<[f64; 2]> = pts[..2]
+        .iter()
+        .map(|p| [a[0] + b * (p[0] - fp[0]), a[1] + b * (p[1] - fp[1])])
+        .collect();
+    let got = divergence_fit(&pts[..2], &two, &fp).expect("two points spread");
+    assert!((got - b).abs() < 1e-14, "{got}");
     assert!(divergence_fit(&[[1.0, 1.0]; 3], &[[0.0, 1.0], [1.0, 0.0], [2.0, 2.0]], &fp).is_none());
     let mut bad = fl.clone();
     bad[0][0] = f64::NAN;
