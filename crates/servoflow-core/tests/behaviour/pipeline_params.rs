@@ -236,3 +236,94 @@ fn names_with_a_path_separator_a_csv_delimiter_or_a_control_character_are_refuse
         assert_eq!(name_problem(name), None, "{name:?}");
     }
 }
+
+/// x = 1 + 0.5·x under a delay, two metrics and a recorded list naming blocks that only some
+/// variants have; the variants replace the loop's policy, patch and add metrics, and remove the
+/// gain (its wires, its loop and its metric go with it).
+const LOOPED: &str = "[run]\ndt = 1.0\nduration = 2.0\n\
+    [record]\nsignals = [\"s.out\", \"g.out\", \"z.out\"]\n\
+    [blocks.one]\ntype = \"constant\"\nvalue = 1.0\n\
+    [blocks.s]\ntype = \"sum\"\n[blocks.g]\ntype = \"gain\"\nk = 0.5\n\
+    [blocks.spare]\ntype = \"constant\"\nvalue = 0.0\n\
+    [[wire]]\nfrom = \"one.out\"\nto = \"s.a\"\n\
+    [[wire]]\nfrom = \"s.out\"\nto = \"g.in\"\n\
+    [[wire]]\nfrom = \"g.out\"\nto = \"s.b\"\n\
+    [[loop]]\nblocks = [\"g\", \"s\"]\npolicy = \"delay\"\nwire = \"g.out -> s.b\"\n\
+    [metrics.m]\nsignal = \"g.out\"\n[metrics.n]\nsignal = \"one.out\"\n\
+    [[variants.fp.loop]]\nblocks = [\"s\", \"g\"]\npolicy = \"fixed_point\"\n\
+    [variants.met.metrics.m]\nsignal = \"s.out\"\n[variants.met.metrics.k]\nsignal = \"s.out\"\n\
+    [variants.met.blocks.z]\ntype = \"constant\"\nvalue = 3.0\n\
+    [variants.cut]\nremove_blocks = [\"g\"]\n\
+    [[variants.cut.wire]]\nfrom = \"one.out\"\nto = \"s.b\"\n\
+    [variants.spare]\nremove_blocks = [\"spare\"]\n";
+
+#[test]
+fn variants_replace_the_loop_of_the_same_blocks_patch_metrics_and_drop_what_touches_a_removed_block(
+) {
+    let with = |v: Option<&str>| {
+        ok(
+            LOOPED,
+            &LoadOptions {
+                variant: v.map(str::to_string),
+                ..Default::default()
+            },
+        )
+    };
+    let metrics = |m: &servoflow_core::Model| -> Vec<(String, String)> {
+        m.def
+            .metric_defs
+            .iter()
+            .map(|d| (d.spec.name.clone(), d.signal.0.clone()))
+            .collect()
+    };
+    let base = with(None);
+    assert_eq!(base.def.loops.len(), 1);
+    assert!(matches!(
+        base.def.loops[0].policy,
+        servoflow_core::graph::LoopPolicy::Delay { .. }
+    ));
+    assert_eq!(
+        metrics(&base),
+        [("m".into(), "g.out".into()), ("n".into(), "one.out".into())]
+    );
+    // z exists only in `met`: the base records s and g and skips z.
+    let s = run(base);
+    assert_eq!(s.columns(), ["t", "s.out", "g.out"]);
+    assert_eq!(column(&s, "s.out"), [1.0, 1.5]);
+
+    let fp = with(Some("fp"));
+    assert_eq!(
+        fp.def.loops.len(),
+        1,
+        "the variant's loop replaces the base's"
+    );
+    assert!(matches!(
+        fp.def.loops[0].policy,
+        servoflow_core::graph::LoopPolicy::FixedPoint { .. }
+    ));
+    assert!((column(&run(fp), "s.out")[0] - 2.0).abs() < 1e-6);
+
+    let met = with(Some("met"));
+    assert_eq!(
+        metrics(&met),
+        [
+            ("m".into(), "s.out".into()),
+            ("n".into(), "one.out".into()),
+            ("k".into(), "s.out".into())
+        ]
+    );
+    assert_eq!(run(met).columns(), ["t", "s.out", "g.out", "z.out"]);
+
+    let cut = with(Some("cut"));
+    assert!(cut.def.loops.is_empty(), "the loop naming g goes with it");
+    assert_eq!(metrics(&cut), [("n".into(), "one.out".into())]);
+    let wires: Vec<String> = cut.def.wires.iter().map(|w| w.label()).collect();
+    assert_eq!(wires, ["one.out -> s.a", "one.out -> s.b"]);
+    let s = run(cut);
+    assert_eq!(s.columns(), ["t", "s.out"]);
+    assert_eq!(column(&s, "s.out"), [2.0, 2.0]);
+    // Removing a block outside the loop keeps the loop and the metrics.
+    let spare = with(Some("spare"));
+    assert_eq!(spare.def.loops.len(), 1);
+    assert_eq!(metrics(&spare).len(), 2);
+}
