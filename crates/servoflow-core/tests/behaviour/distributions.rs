@@ -25,15 +25,14 @@ fn text(params: &str, dists: &str) -> String {
 }
 
 fn def(params: &str, dists: &str, seed: u64) -> PipelineDef {
-    load(&Source::new("t.toml", &text(params, dists)), &seeded(seed))
+    load(&Source::new("t.toml", text(params, dists)), &seeded(seed))
         .unwrap_or_else(|e| panic!("{e:?}"))
 }
 
 /// Each error as `LINE:COL: message`.
 fn errs(params: &str, dists: &str) -> Vec<String> {
-    load(&Source::new("t.toml", &text(params, dists)), &seeded(1))
-        .err()
-        .expect("rejected")
+    load(&Source::new("t.toml", text(params, dists)), &seeded(1))
+        .expect_err("rejected")
         .0
         .into_iter()
         .map(|d| format!("{}:{}: {}", d.line, d.col, d.message))
@@ -155,7 +154,7 @@ fn a_draw_depends_on_the_seed_and_the_params_name_only() {
 fn a_distributions_file_replaces_the_pipelines_entries_of_the_same_name() {
     let src = Source::new(
         "t.toml",
-        &text(
+        text(
             "a = 0.0\nb = 0.0",
             "a = { uniform = [0.0, 1.0] }\nb = { uniform = [5.0, 6.0] }",
         ),
@@ -172,8 +171,7 @@ fn a_distributions_file_replaces_the_pipelines_entries_of_the_same_name() {
     // The file's errors carry its own name and positions.
     let bad = |body: &str| -> Vec<String> {
         load_with_distributions(&src, &seeded(9), Some(&Source::new("d.toml", body)))
-            .err()
-            .expect("rejected")
+            .expect_err("rejected")
             .0
             .into_iter()
             .map(|d| format!("{}:{}:{}: {}", d.file, d.line, d.col, d.message))
@@ -288,14 +286,10 @@ fn each_mistake_is_reported_at_its_value() {
     assert_eq!(floats(&param(&d, "gain")), [2.5]);
     assert_eq!(floats(&param(&d, "k")), [4.0]);
     let e = load(
-        &Source::new(
-            "t.toml",
-            &format!("distributions = 1\n[params]\n{p}\n{RUN}"),
-        ),
+        &Source::new("t.toml", format!("distributions = 1\n[params]\n{p}\n{RUN}")),
         &seeded(1),
     )
-    .err()
-    .expect("rejected");
+    .expect_err("rejected");
     assert!(
         e.0[0].message.contains("[distributions] must be a table"),
         "{e:?}"
