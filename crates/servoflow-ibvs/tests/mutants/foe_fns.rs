@@ -97,6 +97,12 @@ fn smallest_eigenvector_rank_guard_is_strict() {
     let above = Matrix3::from_diagonal(&Vector3::new(1.0, 2e-18, 0.0));
     let (q, ratio) = smallest_eigenvector(&above).expect("λ2 = 2e-18 λ1 passes the guard");
     assert_eq!((q[2].abs(), ratio), (1.0, 0.0));
+    // The guard is relative to λ1: with λ1 = 1e6, λ2 = 1e-13 is below 1e-18·λ1 = 1e-12 (refused)
+    // and 1e-11 above it (kept).
+    let low = Matrix3::from_diagonal(&Vector3::new(1e6, 1e-13, 0.0));
+    assert!(smallest_eigenvector(&low).is_none());
+    let high = Matrix3::from_diagonal(&Vector3::new(1e6, 1e-11, 0.0));
+    assert!(smallest_eigenvector(&high).is_some());
 }
 
 #[test]
@@ -353,5 +359,36 @@ fn the_fine_window_spans_two_coarse_steps_on_each_side() {
         let r = search(&stacked(&[(node, 2), (inside, 3)]), 1.0);
         assert_eq!(r.foe, inside);
         assert!(!r.on_border, "{inside:?}");
+    }
+}
+
+/// The line search's fine window and border band, with stacked points on the line (zero flows:
+/// C(q) = N − the points at q): two points on the coarse node t = 0 and three at t = ±20 (a fine
+/// node only, s1 = 16, s2 = 1) are found; at ±33 (beyond 2·s1) the coarse node stays. With
+/// s2 = 0.5 a minimum half a fine step inside an end (t = ±319.5, the coarse node on the end
+/// holding two points) is not on the border, one on the end is.
+#[test]
+fn the_line_searchs_fine_window_spans_two_coarse_steps_on_each_side() {
+    let (fp, dp) = ([20.0, 10.0], [0.6, 0.8]);
+    let at = |t: f64| [fp[0] + t * dp[0], fp[1] + t * dp[1]];
+    let search = |stack: &[(f64, usize)], s2: f64| {
+        let p = stacked(&stack.iter().map(|&(t, n)| (at(t), n)).collect::<Vec<_>>());
+        let dirs = vec![[0.0; 2]; p.len()];
+        matched_filter_line(&p, &dirs, &fp, &dp, 320.0, 16.0, s2)
+    };
+    for t in [20.0, -20.0] {
+        let r = search(&[(0.0, 2), (t, 3)], 1.0);
+        assert_eq!(r.foe, at(t));
+        assert!(!r.on_border);
+        let far = t * 33.0 / 20.0;
+        assert_eq!(search(&[(0.0, 2), (far, 3)], 1.0).foe, at(0.0), "{far}");
+    }
+    for (end, inside) in [(320.0, 319.5), (-320.0, -319.5)] {
+        let r = search(&[(end, 2), (inside, 3)], 0.5);
+        assert_eq!(r.foe, at(inside));
+        assert!(!r.on_border, "{inside}");
+        let r = search(&[(inside, 2), (end, 3)], 0.5);
+        assert_eq!(r.foe, at(end));
+        assert!(r.on_border, "{end}");
     }
 }
