@@ -92,6 +92,12 @@ fn the_rank_certificate_is_the_product_of_the_two_norms() {
     p.solve(&a, 2, &[1.0, 1.0], &mut x);
     assert!(p.used_svd);
     assert_eq!(x, [1e-4, 0.0]);
+    // The same with the large singular value in the last column: ‖R‖_F then comes from R's last
+    // row, which the certificate must read as well.
+    let a = [1e-3, 0.0, 0.0, 1e4];
+    p.solve(&a, 2, &[1.0, 1.0], &mut x);
+    assert!(p.used_svd);
+    assert_eq!(x, [0.0, 1e-4]);
 }
 
 #[test]
