@@ -496,6 +496,15 @@ mod tests {
         // tracks 38 · 32 = 1 216.
         let p = Params::default();
         assert_eq!(crop_sides(&p), (83, 83));
+        // The pyramid's margin 2^max_level + 2: 2·⌈30 + 6.5 + 1 + 2⌉ + 1 = 81 with no level above
+        // the image, 2·⌈30 + 6.5 + 4 + 2⌉ + 1 = 87 with two.
+        for (max_level, side) in [(0, 81), (2, 87)] {
+            let q = Params {
+                max_level,
+                ..Params::default()
+            };
+            assert_eq!(crop_sides(&q), (side, side), "max_level {max_level}");
+        }
         assert_eq!(flow_buffer_bytes(&p), 165_050 + 107_632 + 1_216);
         // The crop and the ROI stop at the image: 64 × 48 px, roi_half_px 100, one level.
         let small = Params {
