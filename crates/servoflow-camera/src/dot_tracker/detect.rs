@@ -324,6 +324,17 @@ mod tests {
         }
     }
 
+    /// A dark pixel inside a window whose other interior pixel is brighter than the rim's white:
+    /// Σ (W − I) = (100 − 0) + (100 − 255) = −55 ≤ 0 although the contrast W − min I = 100 is
+    /// positive: no dot (not a dot too small).
+    #[test]
+    fn a_window_whose_weights_sum_to_at_most_zero_finds_no_dot() {
+        let im = img(100, &[(20, 20, 0), (21, 20, 255)]);
+        let (m, grow) = det().measure(&im, 20.0, 20.0, 5.0);
+        assert!(matches!(m, Measure::NotFound), "{m:?}");
+        assert!(!grow);
+    }
+
     #[test]
     fn weighted_centroid_area_and_radius() {
         let (m, grow) = det().measure(&square(), 20.3, 20.6, 8.0);

@@ -332,3 +332,22 @@ fn without_seeds_there_is_no_flow_no_interval_and_no_opencv_error() {
         assert!(!flags[err], "frame {}: an OpenCV error", k + 1);
     }
 }
+
+/// A frame number seen before is no new frame: a held frame (the camera's `drop_frames` or a
+/// slower camera) gives an empty flow, and the next new frame is tracked from the last new one.
+#[test]
+fn a_repeated_frame_number_gives_no_flow() {
+    let fr = frames([0.3, 0.2], [0.0, 0.0], [0.0, 0.0], 3);
+    let mut h = common::harness(OpticalFlow::new(params()).expect("valid params"));
+    let mut out = Vec::new();
+    for (img, number) in [(&fr[0], 1), (&fr[1], 2), (&fr[1], 2), (&fr[2], 3)] {
+        common::set_image(&mut h, 0, &img.0, number);
+        h.inputs[1].as_vector_mut().copy_from_slice(&img.1);
+        h.inputs[2].as_vector_mut()[0] = 1.0;
+        h.step();
+        out.push(h.outputs[0].as_flow().expect("a flow").clone());
+    }
+    assert!(out[1].len > 0);
+    assert_eq!((out[2].len, out[2].interval), (0, 0.0));
+    assert!(out[3].len > 0 && out[3].valid_count() > 0);
+}

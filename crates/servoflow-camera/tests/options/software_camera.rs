@@ -540,3 +540,19 @@ fn each_frame_clears_the_previous_frames_box() {
     assert!(shot.data[..640].iter().any(|&g| g != bg));
     assert!(shot.data[..272].iter().all(|&g| g == bg));
 }
+
+/// The texture is drawn from the block's seed, all of its bits: the same seed draws the same card,
+/// seeds differing in one bit (bit 0, bit 15, bit 40) each another card.
+#[test]
+fn the_texture_is_drawn_from_every_bit_of_the_seed() {
+    let shot = |seed: u64| {
+        let cam = SoftwareCamera::new(Params::default()).expect("valid params");
+        let mut h = Harness::new(Box::new(cam), common::DT, seed).expect("allocates");
+        tick(&mut h, [0.0, 0.0, 1.0]).data
+    };
+    let base = shot(1);
+    assert_eq!(base, shot(1));
+    for other in [0, 1 | 1 << 15, 1 | 1 << 40] {
+        assert_ne!(base, shot(other), "seed {other:#x}");
+    }
+}
