@@ -556,3 +556,27 @@ fn the_texture_is_drawn_from_every_bit_of_the_seed() {
         assert_ne!(base, shot(other), "seed {other:#x}");
     }
 }
+
+/// A card with a corner behind the camera (3 cm in front of it, turned 80° about y: corners at
+/// z = 0.03 ± 0.059 m) is not drawn: the frame is the background. Turned 20° (all corners in front) it is.
+#[test]
+fn a_card_with_a_corner_behind_the_camera_is_not_drawn() {
+    let shot = |deg: f64| {
+        let mut h = camera(Params::default());
+        h.inputs[0]
+            .as_vector_mut()
+            .copy_from_slice(&pose([0.0; 3], [0.0; 3]));
+        h.inputs[1]
+            .as_vector_mut()
+            .copy_from_slice(&pose([0.0, 0.0, 0.03], [0.0, deg.to_radians(), 0.0]));
+        h.step();
+        common::image(&h.outputs[0]).data.clone()
+    };
+    let bg = shoot(Params::default(), [0.0, 0.0, -1.0]).data;
+    assert!(
+        bg.iter().all(|&g| g == bg[0]),
+        "a card behind the camera draws nothing"
+    );
+    assert_eq!(shot(80.0), bg);
+    assert_ne!(shot(20.0), bg);
+}
