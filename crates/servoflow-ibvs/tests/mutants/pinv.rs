@@ -198,4 +198,12 @@ fn a_tiny_rank_one_matrix_is_still_rotated() {
     for g in x {
         assert!((g - 5e8).abs() <= 1e-12 * 5e8, "{x:?}");
     }
+    // Far smaller (entries 1e-20: α = β = γ = 2e-40): the threshold scales with √(αβ) = α, not
+    // with √(α + β) (1e-15·2e-20 = 2e-35 would exceed γ and skip the rotation).
+    let a = [1e-20; 4];
+    p.solve(&a, 2, &[1.0, 1.0], &mut x);
+    assert!(p.used_svd);
+    for g in x {
+        assert!((g - 5e19).abs() <= 1e-12 * 5e19, "{x:?}");
+    }
 }
