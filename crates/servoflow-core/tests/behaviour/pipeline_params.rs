@@ -327,3 +327,14 @@ fn variants_replace_the_loop_of_the_same_blocks_patch_metrics_and_drop_what_touc
     assert_eq!(spare.def.loops.len(), 1);
     assert_eq!(metrics(&spare).len(), 2);
 }
+
+/// `block.port` references: both parts non-empty, one dot, surrounding spaces ignored.
+#[test]
+fn port_references_need_a_block_a_dot_and_a_port() {
+    use servoflow_core::pipeline::split_port;
+    let p = split_port(" g.out ").expect("a reference");
+    assert_eq!((p.block.as_str(), p.port.as_str()), ("g", "out"));
+    for bad in [".out", "g.", ".", "g.out.x", "gout", ""] {
+        assert!(split_port(bad).is_none(), "{bad:?}");
+    }
+}
