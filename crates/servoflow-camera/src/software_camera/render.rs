@@ -406,7 +406,37 @@ fn grey(x: f32) -> u8 {
 
 #[cfg(test)]
 mod tests {
-    use super::grey;
+    use super::{grey, Shade, TEX_N};
+
+    /// The card's albedo is the bilinear interpolation of the texels around the card point: exact
+    /// for a texture linear in both texel coordinates (value 3i + 2j at texel (i, j)), between
+    /// texels on both axes.
+    #[test]
+    fn the_texture_is_interpolated_bilinearly() {
+        let n = TEX_N;
+        let tex: Vec<f32> = (0..n * n)
+            .map(|k| 3.0 * (k % n) as f32 + 2.0 * (k / n) as f32)
+            .collect();
+        let shade = Shade {
+            half: 0.06,
+            s: 800.0,
+            rdot: 0.005,
+            rring2: 0.0,
+            bg: 0.5,
+            tex: &tex,
+            tex_scale: n as f32 / 0.12,
+            dots: &[],
+            hidden: &[],
+            boxes: &[],
+        };
+        for (a, b) in [(0.0123f32, -0.031f32), (-0.047, 0.0381), (0.0, 0.0)] {
+            let tu = (a + 0.06) * shade.tex_scale - 0.5;
+            let tv = (b + 0.06) * shade.tex_scale - 0.5;
+            let got = shade.card(a, b);
+            let want = 3.0 * tu + 2.0 * tv;
+            assert!((got - want).abs() < 1e-3, "({a}, {b}): {got} vs {want}");
+        }
+    }
 
     #[test]
     fn grey_is_round_then_clamp() {
