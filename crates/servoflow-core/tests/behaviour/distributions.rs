@@ -212,71 +212,88 @@ fn each_mistake_is_reported_at_its_value() {
     // the six lines of [run] and the block, and the table's header).
     let p = "gain = 1.0";
     let at = |e: &str, want: &str| assert!(e.starts_with(want), "{e}\nwant {want}");
-    at(
-        &one(p, "gian = { uniform = [0.0, 1.0] }"),
-        "10:1: [distributions] names `gian`, which [params] does not have",
-    );
-    assert!(one(p, "gian = { uniform = [0.0, 1.0] }").contains("gain"));
-    at(
-        &one(p, "gain = 3"),
-        "10:8: distribution of `gain` must be one inline table",
-    );
-    at(
-        &one(p, "gain = { uniform = [0.0, 1.0], normal = [0.0, 1.0] }"),
-        "10:8: distribution of `gain` must be one inline table",
-    );
-    assert!(one(p, "gain = { unifrom = [0.0, 1.0] }").starts_with("10:10:"));
-    at(
-        &one(p, "gain = { uniform = 2.0 }"),
-        "10:20: `uniform` takes an array",
-    );
-    at(
-        &one(p, "gain = { choice = [] }"),
-        "10:19: choice needs at least one value",
-    );
-    at(
-        &one(p, "gain = { normal = [1.0] }"),
-        "10:19: `normal` takes two entries, [mean, sd], found 1",
-    );
-    at(
-        &one(p, "gain = { uniform = [1.0, 2.0, 3.0] }"),
-        "10:20: `uniform` takes two entries, [lo, hi], found 3",
-    );
-    at(
-        &one("gain = \"x\"", "gain = { uniform = [0.0, 1.0] }"),
-        "10:1: `gain` is a string in [params]",
-    );
-    at(
-        &one("gain = 2", "gain = { uniform = [0.0, 1.0] }"),
-        "10:1: `gain` is an integer in [params]",
-    );
-    at(
-        &one(
+    let string = "gain = \"x\"";
+    for (params, dist, want) in [
+        (
+            p,
+            "gian = { uniform = [0.0, 1.0] }",
+            "10:1: [distributions] names `gian`, which [params] does not have",
+        ),
+        (
+            p,
+            "gain = 3",
+            "10:8: distribution of `gain` must be one inline table",
+        ),
+        (
+            p,
+            "gain = { uniform = [0.0, 1.0], normal = [0.0, 1.0] }",
+            "10:8: distribution of `gain` must be one inline table",
+        ),
+        (p, "gain = { unifrom = [0.0, 1.0] }", "10:10:"),
+        (
+            p,
+            "gain = { uniform = 2.0 }",
+            "10:20: `uniform` takes an array",
+        ),
+        (
+            p,
+            "gain = { choice = [] }",
+            "10:19: choice needs at least one value",
+        ),
+        (
+            p,
+            "gain = { normal = [1.0] }",
+            "10:19: `normal` takes two entries, [mean, sd], found 1",
+        ),
+        (
+            p,
+            "gain = { uniform = [1.0, 2.0, 3.0] }",
+            "10:20: `uniform` takes two entries, [lo, hi], found 3",
+        ),
+        (
+            string,
+            "gain = { uniform = [0.0, 1.0] }",
+            "10:1: `gain` is a string in [params]",
+        ),
+        (
+            "gain = 2",
+            "gain = { uniform = [0.0, 1.0] }",
+            "10:1: `gain` is an integer in [params]",
+        ),
+        (
             "gain = [1.0, 2.0]",
             "gain = { uniform = [[0.0, 1.0, 2.0], 3.0] }",
+            "10:21: this array has 3 elements but `gain` has 2",
         ),
-        "10:21: this array has 3 elements but `gain` has 2",
-    );
-    at(
-        &one(p, "gain = { uniform = [[0.0], 3.0] }"),
-        "10:21: this array has 1 elements but `gain` is a number",
-    );
-    at(
-        &one(p, "gain = { uniform = [\"a\", 3.0] }"),
-        "10:21: expected a number or an array of numbers, found a string",
-    );
-    at(
-        &one(p, "gain = { uniform = [2.0, 1.0] }"),
-        "10:20: uniform: lower bound 2 is above the upper bound 1",
-    );
-    at(
-        &one(p, "gain = { normal = [0.0, -1.0] }"),
-        "10:19: normal: standard deviation -1 is negative",
-    );
-    at(
-        &one(p, "gain = { uniform = [-1.7e308, 1.7e308] }"),
-        "10:20: `uniform` drew",
-    );
+        (
+            p,
+            "gain = { uniform = [[0.0], 3.0] }",
+            "10:21: this array has 1 elements but `gain` is a number",
+        ),
+        (
+            p,
+            "gain = { uniform = [\"a\", 3.0] }",
+            "10:21: expected a number or an array of numbers, found a string",
+        ),
+        (
+            p,
+            "gain = { uniform = [2.0, 1.0] }",
+            "10:20: uniform: lower bound 2 is above the upper bound 1",
+        ),
+        (
+            p,
+            "gain = { normal = [0.0, -1.0] }",
+            "10:19: normal: standard deviation -1 is negative",
+        ),
+        (
+            p,
+            "gain = { uniform = [-1.7e308, 1.7e308] }",
+            "10:20: `uniform` drew",
+        ),
+    ] {
+        at(&one(params, dist), want);
+    }
+    assert!(one(p, "gian = { uniform = [0.0, 1.0] }").contains("gain"));
     // Equal bounds and a zero deviation are allowed: the value itself.
     let d = def(
         "gain = 1.0\nk = 1.0",

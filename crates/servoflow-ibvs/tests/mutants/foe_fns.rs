@@ -333,6 +333,13 @@ fn the_fine_window_spans_two_coarse_steps_on_each_side() {
         let r = search(&stacked(&[([0.0, 0.0], 2), (far, 3)]), 1.0);
         assert_eq!(r.foe, [0.0, 0.0], "{far:?}");
     }
+    // The minimum of three points found on a fine node, with two on a coarse node, and whether
+    // it is on the border.
+    let found = |two: [f64; 2], three: [f64; 2], s2: f64, border: bool| {
+        let r = search(&stacked(&[(two, 2), (three, 3)]), s2);
+        assert_eq!(r.foe, three);
+        assert_eq!(r.on_border, border, "{three:?}");
+    };
     // The border band is half a fine step wide: with s2 = 0.5 a minimum one fine step inside
     // each edge (the coarse node on the edge holding two points) is not on the border, one on
     // the edge is.
@@ -342,12 +349,8 @@ fn the_fine_window_spans_two_coarse_steps_on_each_side() {
         ([0.0, -240.0], [0.0, -239.5]),
         ([0.0, 240.0], [0.0, 239.5]),
     ] {
-        let r = search(&stacked(&[(edge, 2), (inside, 3)]), 0.5);
-        assert_eq!(r.foe, inside);
-        assert!(!r.on_border, "{inside:?}");
-        let r = search(&stacked(&[(inside, 2), (edge, 3)]), 0.5);
-        assert_eq!(r.foe, edge);
-        assert!(r.on_border, "{edge:?}");
+        found(edge, inside, 0.5, false);
+        found(inside, edge, 0.5, true);
     }
     // Well inside (±200 between the coarse nodes ±208 and ±192 on each axis): not on the border.
     for (node, inside) in [
@@ -356,9 +359,7 @@ fn the_fine_window_spans_two_coarse_steps_on_each_side() {
         ([0.0, -208.0], [0.0, -200.0]),
         ([0.0, 208.0], [0.0, 200.0]),
     ] {
-        let r = search(&stacked(&[(node, 2), (inside, 3)]), 1.0);
-        assert_eq!(r.foe, inside);
-        assert!(!r.on_border, "{inside:?}");
+        found(node, inside, 1.0, false);
     }
 }
 
