@@ -97,10 +97,6 @@ impl Node {
             _ => None,
         }
     }
-    /// Name of the value's TOML type, for error messages.
-    pub fn type_name(&self) -> &'static str {
-        self.value.type_name()
-    }
     /// The type name with its article ("a string", "an integer"), for error messages.
     pub fn a_type_name(&self) -> &'static str {
         self.value.a_type_name()
@@ -170,18 +166,6 @@ impl Value {
             Value::Datetime(_) => "a datetime",
             Value::Array(_) => "an array",
             Value::Table(_) => "a table",
-        }
-    }
-    /// Name of the TOML type, for error messages.
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            Value::Str(_) => "string",
-            Value::Int(_) => "integer",
-            Value::Float(_) => "float",
-            Value::Bool(_) => "boolean",
-            Value::Datetime(_) => "datetime",
-            Value::Array(_) => "array",
-            Value::Table(_) => "table",
         }
     }
 }

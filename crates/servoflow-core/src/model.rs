@@ -99,10 +99,10 @@ pub fn build(def: PipelineDef, registry: &Registry) -> Result<Model, Diagnostics
         .map(|i| i.expect("no errors"))
         .collect();
 
-    memory::check(&def, &instances, &wires)?;
-
-    // 5. Loops and order.
+    // 5. Loops and order (a `delay` loop policy adds a tick of delay to its wire), then the
+    // memory bound, which counts those delay lines too.
     let plan = plan::plan(&def, &instances, &mut wires)?;
+    memory::check(&def, &instances, &wires)?;
 
     let (metrics, metric_summaries, record) = metrics_and_record(&def, &instances, registry)?;
     Ok(Model {

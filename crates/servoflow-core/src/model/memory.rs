@@ -20,17 +20,6 @@ pub fn shape_bytes(shape: &Shape) -> u64 {
     }
 }
 
-/// The position of the `delay` key of the `[[wire]]` table that starts at `start` (the table's
-/// start when it has none: a delay added by a `delay` loop policy).
-fn delay_position(text: &str, start: usize) -> usize {
-    let rest = text.get(start..).unwrap_or_default();
-    let end = rest
-        .get(1..)
-        .and_then(|r| r.find("\n["))
-        .map_or(rest.len(), |i| i + 1);
-    rest[..end].find("delay").map_or(start, |i| start + i)
-}
-
 /// Checks the delay lines and the total signal memory of a built model.
 pub(super) fn check(
     def: &PipelineDef,
@@ -60,7 +49,8 @@ pub(super) fn check(
         }
         if bytes > MAX_BLOCK_BUFFER_BYTES {
             errors.push(src.diag(
-                delay_position(&src.text, wd.span.start),
+                // At the `delay` key; a delay a `delay` loop policy added has none: the table.
+                wd.delay_span.as_ref().map_or(wd.span.start, |k| k.start),
                 format!(
                     "the delay line of [[wire]] {} would hold {} ticks × {signal} bytes = {bytes} bytes, \
                      more than the {MAX_BLOCK_BUFFER_BYTES} one delay line may hold: lower the wire's \

@@ -123,6 +123,8 @@ pub struct WireDef {
     pub from_span: Range<usize>,
     /// Span of the `to` value.
     pub to_span: Range<usize>,
+    /// Span of the `delay` key, when the wire has one (errors about its delay line point there).
+    pub delay_span: Option<Range<usize>>,
 }
 
 impl WireDef {

@@ -201,6 +201,7 @@ pub(super) fn parse_wires(cx: &mut Ctx, wires_nodes: &[Node]) -> Vec<WireDef> {
                 span: w.span.clone(),
                 from_span: fs,
                 to_span: ts,
+                delay_span: w.get_entry("delay").map(|(k, _)| k.span.clone()),
             });
         }
     }

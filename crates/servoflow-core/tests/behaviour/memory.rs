@@ -118,6 +118,28 @@ fn a_delay_line_of_exactly_the_limit_loads_and_one_tick_more_is_refused_at_its_d
 }
 
 #[test]
+fn a_delay_line_a_loop_policy_adds_is_refused_at_its_wire() {
+    // x = a + g·x over vectors of 2²⁷ + 1 elements (2³⁰ + 8 bytes): the `delay` policy puts a
+    // one-tick delay line on g.out -> s.b, whose table has no `delay` key to point at.
+    let body = format!(
+        "{}[blocks.s]\ntype = \"sum\"\n[blocks.g]\ntype = \"gain\"\n\
+         [[wire]]\nfrom = \"a.out\"\nto = \"s.a\"\n[[wire]]\nfrom = \"s.out\"\nto = \"g.in\"\n\
+         [[wire]]\nfrom = \"g.out\"\nto = \"s.b\"\n\
+         [[loop]]\nblocks = [\"g\", \"s\"]\nname = \"x\"\npolicy = \"delay\"\nwire = \"g.out -> s.b\"\n",
+        block("a", "len = 134217729")
+    );
+    let (line, msg) = only_error(&body);
+    let wire_line = line_of(&body, "from = \"g.out\"") - 1;
+    assert_eq!(line, wire_line, "at the wire's table: {msg}");
+    assert!(
+        msg.starts_with(
+            "the delay line of [[wire]] g.out -> s.b would hold 1 ticks × 1073741832 bytes"
+        ),
+        "{msg}"
+    );
+}
+
+#[test]
 fn a_total_of_exactly_the_limit_loads_and_one_byte_more_is_refused_at_the_largest_part() {
     // a: 8 bytes of output + its buffer; b: 8 + 2²⁹. Total = MAX_SIGNAL_BYTES exactly.
     let b = 1u64 << 29;

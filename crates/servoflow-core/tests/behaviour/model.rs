@@ -192,3 +192,98 @@ fn record_may_name_a_block_only_a_variant_adds() {
         "no block `x`",
     );
 }
+
+#[test]
+fn a_length_known_only_downstream_travels_backwards_along_the_wire() {
+    // g and its delay d form a loop that no wire of known length enters: their length (2) comes
+    // only from `s.a`, which learns it from `s.b`'s source, and the wire g.out → s.a is listed
+    // first (looked at before anything is known), so it must be looked at again.
+    let s = ran(&pipeline(
+        1.0,
+        2.0,
+        "[blocks.g]\ntype = \"gain\"\nk = 0.5\n[blocks.d]\ntype = \"unit_delay\"\n[blocks.s]\ntype = \"sum\"\n\
+         [blocks.c]\ntype = \"constant\"\nvalue = [1, 2]\n\
+         [[wire]]\nfrom = \"g.out\"\nto = \"s.a\"\n\
+         [[wire]]\nfrom = \"c.out\"\nto = \"s.b\"\n\
+         [[wire]]\nfrom = \"g.out\"\nto = \"d.in\"\n\
+         [[wire]]\nfrom = \"d.out\"\nto = \"g.in\"\n",
+    ));
+    for b in ["g", "d"] {
+        let shape = s.output_shape(b, "out");
+        assert_eq!(
+            shape,
+            Some(servoflow_core::Shape::Vector(Some(2))),
+            "{b}.out"
+        );
+    }
+    assert_eq!(column(&s, "s.out[1]"), [2.0, 2.0]);
+    assert_eq!(column(&s, "g.out[1]"), [0.0, 0.0]);
+}
+
+/// Two independent channels of inferred length: `in1` → `out1` (group 1), `in2` → `out2` (group 2).
+struct TwoGroups {
+    ports: servoflow_core::block::Ports,
+    i: [servoflow_core::block::In; 2],
+    o: [servoflow_core::block::Out; 2],
+}
+
+impl servoflow_core::Block for TwoGroups {
+    fn ports(&self) -> &servoflow_core::block::Ports {
+        &self.ports
+    }
+    fn has_update(&self) -> bool {
+        false
+    }
+    fn output(
+        &mut self,
+        _: &servoflow_core::Tick,
+        inp: &servoflow_core::Inputs,
+        out: &mut servoflow_core::Outputs,
+        _: &mut servoflow_core::Events,
+    ) {
+        for c in 0..2 {
+            out.set(self.o[c], inp.vector(self.i[c]));
+        }
+    }
+}
+
+#[test]
+fn inferring_one_group_leaves_the_other_groups_ports_alone() {
+    use servoflow_core::block::{Port, Ports};
+    let two_groups = servoflow_core::BlockType::with_schema("two_groups", "test", vec![], |_| {
+        let mut ports = Ports::new();
+        let i1 = ports.input(Port::inferred("in1", 1, "x1"));
+        let i2 = ports.input(Port::inferred("in2", 2, "x2"));
+        let o1 = ports.output(Port::inferred("out1", 1, "x1"), &[&i1]);
+        let o2 = ports.output(Port::inferred("out2", 2, "x2"), &[&i2]);
+        Ok(Box::new(TwoGroups {
+            ports,
+            i: [i1, i2],
+            o: [o1, o2],
+        }) as Box<dyn servoflow_core::Block>)
+    });
+    let mut reg = common::registry();
+    reg.register(two_groups);
+    // in1 learns its length (2) first; neither in2 nor out2 may take it (out2's consumer g is
+    // wired before in2, so a wrong length would reach g before in2's own arrives).
+    let text = pipeline(
+        1.0,
+        1.0,
+        "[blocks.t]\ntype = \"two_groups\"\n[blocks.g]\ntype = \"gain\"\nk = 2\n\
+         [blocks.a]\ntype = \"constant\"\nvalue = [1, 2]\n[blocks.b]\ntype = \"constant\"\nvalue = [3, 4, 5]\n\
+         [[wire]]\nfrom = \"a.out\"\nto = \"t.in1\"\n[[wire]]\nfrom = \"t.out2\"\nto = \"g.in\"\n\
+         [[wire]]\nfrom = \"b.out\"\nto = \"t.in2\"\n",
+    );
+    let m = servoflow_core::load_model_from_source(
+        &servoflow_core::diag::Source::new("t.toml", text),
+        &servoflow_core::LoadOptions::default(),
+        &reg,
+    )
+    .unwrap_or_else(|d| panic!("{d}"));
+    let mut s = servoflow_core::Simulation::new(m).unwrap();
+    s.run(&mut |_, _| {}).unwrap();
+    let v = |p: &str| s.output("t", p).map(|x| x.as_vector().to_vec());
+    assert_eq!(v("out1"), Some(vec![1.0, 2.0]));
+    assert_eq!(v("out2"), Some(vec![3.0, 4.0, 5.0]));
+    assert_eq!(column(&s, "g.out[2]"), [10.0]);
+}

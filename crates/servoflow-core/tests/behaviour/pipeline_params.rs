@@ -338,3 +338,19 @@ fn port_references_need_a_block_a_dot_and_a_port() {
         assert!(split_port(bad).is_none(), "{bad:?}");
     }
 }
+
+#[test]
+fn a_variant_or_set_mistake_points_at_the_table_it_names() {
+    // Two comment lines first, so that the tables' lines differ from line 1.
+    let text = format!("# a\n# b\n{P}");
+    let with = |v: &str| LoadOptions {
+        variant: Some(v.into()),
+        ..Default::default()
+    };
+    // [params] opens line 3; the first [variants.*] header is line 21.
+    has(
+        &errs(&text, &set(&[("kk", "3")])),
+        "3: --set kk=3: [params] has no `kk`",
+    );
+    has(&errs(&text, &with("bigg")), "21: unknown variant `bigg`");
+}
