@@ -52,11 +52,12 @@ pub(super) fn check(
                 // At the `delay` key; a delay a `delay` loop policy added has none: the table.
                 wd.delay_span.as_ref().map_or(wd.span.start, |k| k.start),
                 format!(
-                    "the delay line of [[wire]] {} would hold {} ticks × {signal} bytes = {bytes} bytes, \
+                    "the delay line of [[wire]] {} would hold {} tick{} × {signal} bytes = {bytes} bytes, \
                      more than the {MAX_BLOCK_BUFFER_BYTES} one delay line may hold: lower the wire's \
                      delay or the size of `{}`",
                     wd.label(),
                     w.delay,
+                    if w.delay == 1 { "" } else { "s" },
                     wd.from
                 ),
             ));

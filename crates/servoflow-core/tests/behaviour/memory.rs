@@ -133,7 +133,7 @@ fn a_delay_line_a_loop_policy_adds_is_refused_at_its_wire() {
     assert_eq!(line, wire_line, "at the wire's table: {msg}");
     assert!(
         msg.starts_with(
-            "the delay line of [[wire]] g.out -> s.b would hold 1 ticks × 1073741832 bytes"
+            "the delay line of [[wire]] g.out -> s.b would hold 1 tick × 1073741832 bytes"
         ),
         "{msg}"
     );
