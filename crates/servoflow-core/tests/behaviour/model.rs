@@ -287,3 +287,28 @@ fn inferring_one_group_leaves_the_other_groups_ports_alone() {
     assert_eq!(v("out2"), Some(vec![3.0, 4.0, 5.0]));
     assert_eq!(column(&s, "g.out[2]"), [10.0]);
 }
+
+#[test]
+fn conflicting_lengths_are_reported_as_a_sweep_in_file_order_meets_them() {
+    // Lengths 2 (from c2 through u and gx) and 3 (from c3 through v and gz) meet at the grouped
+    // inputs of `s`. Sweeping the wires in file order until nothing changes: sweep 1 gives u and
+    // v; sweep 2 gives gx, then s (through gx.out -> s.a, listed after u.out -> gx.in), then gz;
+    // sweep 3 meets gz.out -> s.b with s already of length 2. A worklist that put the wires after
+    // the one it just resolved into the next sweep would reach s.b first and blame s.a instead.
+    let e = errors(
+        "[blocks.u]\ntype = \"gain\"\n[blocks.v]\ntype = \"gain\"\n[blocks.gx]\ntype = \"gain\"\n\
+         [blocks.gz]\ntype = \"gain\"\n[blocks.s]\ntype = \"sum\"\n\
+         [blocks.c2]\ntype = \"constant\"\nvalue = [1, 2]\n[blocks.c3]\ntype = \"constant\"\nvalue = [1, 2, 3]\n\
+         [[wire]]\nfrom = \"u.out\"\nto = \"gx.in\"\n\
+         [[wire]]\nfrom = \"gz.out\"\nto = \"s.b\"\n\
+         [[wire]]\nfrom = \"gx.out\"\nto = \"s.a\"\n\
+         [[wire]]\nfrom = \"v.out\"\nto = \"gz.in\"\n\
+         [[wire]]\nfrom = \"c2.out\"\nto = \"u.in\"\n\
+         [[wire]]\nfrom = \"c3.out\"\nto = \"v.in\"\n",
+    );
+    assert_eq!(e.len(), 1, "{e:#?}");
+    has(
+        &e,
+        "shape mismatch: `gz.out` is vector[3] but `s.b` is vector[2]",
+    );
+}
