@@ -150,8 +150,12 @@ impl Harness {
         self.update();
     }
 
-    /// Fills every input with a deterministic pseudo-random pattern for tick `k` (vectors in
-    /// about ±1 around `base`, flows as small motions of a grid).
+    /// Fills every input with a deterministic pseudo-random pattern for tick `k`. With u(k, i, j)
+    /// ∈ [−1, 1) the top 53 bits of SplitMix64's finaliser of k·0x9e3779b97f4a7c15 ⊕
+    /// i·0xbf58476d1ce4e5b9 ⊕ j·0x94d049bb133111eb (input i, element j): vector element j is
+    /// `base + 0.1·u(k, i, j)`; pixel j is `⌊(u(k, i, j) + 1)·127⌋` (the frame number is k); flow
+    /// pair j is the point of an 8-px grid of 7 columns, (8·(j mod 7) − 24 + base, 8·⌊j/7⌋ − 24),
+    /// moved by 0.5·(u(k, i, 2j), u(k, i, 2j + 1)) px, valid, id j, every pair in use, 0.01 s apart.
     pub fn fill_inputs(&mut self, k: u64, base: f64) {
         for (i, s) in self.inputs.iter_mut().enumerate() {
             fill(s, k, i as u64, base);

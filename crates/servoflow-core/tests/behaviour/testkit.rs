@@ -248,3 +248,81 @@ fn the_harness_counts_events_per_tick() {
     assert_eq!(counts, [Some(0), Some(1), Some(1), Some(1)]);
     assert_eq!(h.event_count("no_such_event"), None);
 }
+
+/// A block that reads a vector, an image and a flow set, and computes nothing.
+struct Reader {
+    ports: Ports,
+}
+
+impl Block for Reader {
+    fn ports(&self) -> &Ports {
+        &self.ports
+    }
+    fn has_update(&self) -> bool {
+        false
+    }
+    fn output(&mut self, _: &Tick, _: &Inputs, _: &mut Outputs, _: &mut Events) {}
+}
+
+/// The pattern `fill_inputs` documents, written out from its doc: SplitMix64's finaliser of
+/// k·0x9e3779b97f4a7c15 ⊕ i·0xbf58476d1ce4e5b9 ⊕ j·0x94d049bb133111eb (wrapping), its top 53 bits
+/// scaled to [−1, 1).
+fn documented_pattern(k: u64, i: u64, j: u64) -> f64 {
+    let seed = k.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+        ^ i.wrapping_mul(0xbf58_476d_1ce4_e5b9)
+        ^ j.wrapping_mul(0x94d0_49bb_1331_11eb);
+    let z = (seed ^ (seed >> 31)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    let z = z ^ (z >> 29);
+    2.0 * ((z >> 11) as f64 / 9_007_199_254_740_992.0) - 1.0
+}
+
+#[test]
+fn the_harness_fills_vectors_images_and_flows_with_the_documented_pattern() {
+    let mut ports = Ports::new();
+    let _: In = ports.input(Port::vector("v", 3, "read"));
+    let _: In<servoflow_core::block::ImageKind> = ports.input(Port::image("img", 4, 3, "read"));
+    let _: In<servoflow_core::block::FlowKind> = ports.input(Port::flow("fl", 9, "read"));
+    let mut h = Harness::new(Box::new(Reader { ports }), 0.1, 1).unwrap();
+    let (k, base) = (5, 2.0);
+    h.fill_inputs(k, base);
+    let v = h.inputs[0].as_vector();
+    for (j, x) in v.iter().enumerate() {
+        assert_eq!(
+            *x,
+            base + 0.1 * documented_pattern(k, 0, j as u64),
+            "v[{j}]"
+        );
+    }
+    let img = h.inputs[1].as_image().unwrap();
+    assert_eq!(img.frame, k);
+    for (j, p) in img.data.iter().enumerate() {
+        let want = ((documented_pattern(k, 1, j as u64) + 1.0) * 127.0) as u8;
+        assert_eq!(*p, want, "pixel {j}");
+    }
+    let f = h.inputs[2].as_flow().unwrap();
+    assert_eq!((f.len, f.interval), (9, 0.01));
+    for j in 0..9 {
+        // An 8-px grid of 7 columns from (−24 + base, −24), each point moved by ±0.5 px.
+        let g = [
+            8.0 * (j % 7) as f64 - 24.0 + base,
+            8.0 * (j / 7) as f64 - 24.0,
+        ];
+        assert_eq!(f.prev[j], g, "prev[{j}]");
+        let jj = 2 * j as u64;
+        let moved = [
+            g[0] + 0.5 * documented_pattern(k, 2, jj),
+            g[1] + 0.5 * documented_pattern(k, 2, jj + 1),
+        ];
+        assert_eq!(f.cur[j], moved, "cur[{j}]");
+        assert!(f.valid[j]);
+        assert_eq!(f.ids[j], j as u64);
+    }
+    // The pattern spreads over its range: 3000 draws fill each tenth of [−1, 1).
+    let mut bins = [0u32; 10];
+    for n in 0..3000u64 {
+        let u = documented_pattern(n, n % 3, n % 7);
+        assert!((-1.0..1.0).contains(&u));
+        bins[((u + 1.0) * 5.0) as usize] += 1;
+    }
+    assert!(bins.iter().all(|&b| (240..=360).contains(&b)), "{bins:?}");
+}
