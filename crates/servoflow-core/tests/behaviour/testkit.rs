@@ -326,3 +326,71 @@ fn the_harness_fills_vectors_images_and_flows_with_the_documented_pattern() {
     }
     assert!(bins.iter().all(|&b| (240..=360).contains(&b)), "{bins:?}");
 }
+
+/// Calls of [`Pictures::output`] so far (a stand-in for an allocation counter).
+static OUTPUT_CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// A flow output that follows the input x within the tick without declaring it (pair 0 at
+/// (x, 0)), and an image output that depends on nothing (all black); counts its `output` calls.
+struct Pictures {
+    ports: Ports,
+    x: In,
+    flow: Out<servoflow_core::block::FlowKind>,
+}
+
+fn pictures() -> BlockType {
+    BlockType::with_schema("pictures", "test", vec![], |_| {
+        let mut ports = Ports::new();
+        let x = ports.input(Port::scalar("in", "x"));
+        let flow = ports.output(Port::flow("flow", 2, "pair 0 at (x, 0)"), &[]);
+        let _: Out<servoflow_core::block::ImageKind> =
+            ports.output(Port::image("img", 2, 2, "black"), &[]);
+        Ok(Box::new(Pictures { ports, x, flow }) as Box<dyn Block>)
+    })
+}
+
+impl Block for Pictures {
+    fn ports(&self) -> &Ports {
+        &self.ports
+    }
+    fn has_update(&self) -> bool {
+        false
+    }
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
+        OUTPUT_CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let f = out.flow(self.flow);
+        f.len = 1;
+        f.cur[0] = [inp.scalar(self.x), 0.0];
+    }
+}
+
+#[test]
+fn image_and_flow_outputs_are_compared_whole_and_allocations_are_per_measured_tick() {
+    let mut reg = registry();
+    reg.register(pictures());
+    let calls = || OUTPUT_CALLS.load(std::sync::atomic::Ordering::Relaxed);
+    let r = check_type(&reg, "pictures", "", Some(&calls)).unwrap();
+    // The flow's hidden feedthrough is found; the image, which no input moves, is not blamed.
+    let hidden: Vec<&String> = r
+        .problems
+        .iter()
+        .filter(|m| m.contains("changes with input `in` within the tick"))
+        .collect();
+    assert_eq!(hidden.len(), 1, "{:?}", r.problems);
+    assert!(hidden[0].starts_with("output `flow` changes"), "{hidden:?}");
+    // One `output` call per measured tick, counted as one "allocation" per tick.
+    assert_eq!(r.allocations_per_tick, Some(1.0));
+}
+
+#[test]
+fn a_type_whose_name_a_pipeline_cannot_spell_fails_the_unknown_key_check() {
+    // `type = "quote"d"` is a TOML syntax error on line 5, not the unknown key's error on line 6.
+    let mut reg = registry();
+    reg.register(faulty("quote\"d", Fault::None));
+    let p = check_type(&reg, "quote\"d", "", None).unwrap().problems;
+    assert_eq!(p.len(), 1, "{p:?}");
+    assert!(
+        p[0].starts_with("an unknown parameter key is not reported at its line"),
+        "{p:?}"
+    );
+}
