@@ -214,3 +214,14 @@ fn the_largest_part_is_the_first_of_equal_ones_whether_block_or_delay_line() {
     assert_eq!(line, line_of(&text, "[[wire]]"), "{msg}");
     assert!(msg.ends_with("(1073741824 bytes)"), "{msg}");
 }
+
+#[test]
+fn a_block_that_declares_no_buffer_adds_only_its_outputs() {
+    // A `constant` (8 bytes of output, no `buffer_bytes` of its own) and a sized block that
+    // fills the rest of the total exactly: loads.
+    let body = format!(
+        "{}[blocks.c]\ntype = \"constant\"\n",
+        block("a", &format!("bytes = {}", MAX_SIGNAL_BYTES - 16))
+    );
+    load(&body).unwrap_or_else(|d| panic!("{d}"));
+}

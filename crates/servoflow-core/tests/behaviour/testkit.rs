@@ -387,10 +387,16 @@ fn a_type_whose_name_a_pipeline_cannot_spell_fails_the_unknown_key_check() {
     // `type = "quote"d"` is a TOML syntax error on line 5, not the unknown key's error on line 6.
     let mut reg = registry();
     reg.register(faulty("quote\"d", Fault::None));
-    let p = check_type(&reg, "quote\"d", "", None).unwrap().problems;
-    assert_eq!(p.len(), 1, "{p:?}");
-    assert!(
-        p[0].starts_with("an unknown parameter key is not reported at its line"),
-        "{p:?}"
-    );
+    // A name that opens another block in the file: the unknown key then belongs to a `gain` two
+    // lines further down (line 8), named in the error but not where the kit wrote it.
+    let injected = "x\"\n[blocks.c]\ntype = \"gain";
+    reg.register(faulty(injected, Fault::None));
+    for name in ["quote\"d", injected] {
+        let p = check_type(&reg, name, "", None).unwrap().problems;
+        assert_eq!(p.len(), 1, "{name}: {p:?}");
+        assert!(
+            p[0].starts_with("an unknown parameter key is not reported at its line"),
+            "{name}: {p:?}"
+        );
+    }
 }
