@@ -4,6 +4,11 @@
 //! and the parameter schemas. One test binary (each mutant relinks every binary of the crate), named
 //! to run before the slow `deep_graphs` binary so that a caught mutant fails early.
 
+/// Counts this binary's heap allocations per thread (read by the copy tests of `signals_ports`).
+#[global_allocator]
+static ALLOC: servoflow_core::alloc_count::CountingAllocator =
+    servoflow_core::alloc_count::CountingAllocator;
+
 #[allow(dead_code)]
 mod common;
 

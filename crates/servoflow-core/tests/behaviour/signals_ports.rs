@@ -67,6 +67,32 @@ fn flow(cap: usize, len: usize, base: f64) -> FlowSet {
 }
 
 #[test]
+fn a_copy_between_signals_of_one_shape_allocates_nothing() {
+    use servoflow_core::alloc_count::thread_allocations;
+    let mut img = Image::new(4, 3);
+    img.data[5] = 7;
+    let (src_v, src_i, src_f) = (
+        Signal::Vector(vec![1.0, 2.0, 3.0]),
+        Signal::Image(img),
+        Signal::Flow(flow(3, 3, 2.0)),
+    );
+    let mut dst = [
+        Signal::Vector(vec![0.0; 3]),
+        Signal::Image(Image::new(4, 3)),
+        Signal::Flow(FlowSet::with_capacity(5)),
+    ];
+    let before = thread_allocations();
+    for (d, s) in dst.iter_mut().zip([&src_v, &src_i, &src_f]) {
+        d.copy_from(s);
+    }
+    let allocations = thread_allocations() - before;
+    assert_eq!(allocations, 0);
+    assert_eq!(dst[0], src_v);
+    assert_eq!(dst[1], src_i);
+    assert_eq!(dst[2].as_flow().unwrap().len, 3);
+}
+
+#[test]
 fn copies_keep_the_destination_allocation_and_accessors_match_the_kind() {
     // A flow set copies its first `len` entries into a larger set, which keeps its capacity.
     let mut a = Signal::Flow(FlowSet::with_capacity(6));
