@@ -258,3 +258,23 @@ fn loop_entry_errors_say_what_to_write() {
     let two = looped("blocks = [\"s\", \"g\"]\npolicy = \"fixed_point\"\n[[loop]]\nblocks = [\"g\", \"s\"]\npolicy = \"fixed_point\"\n");
     has(&messages(&two), "a second [[loop]] for the blocks [g, s] (the first is at line 21): keep one policy per loop");
 }
+
+#[test]
+fn a_misspelt_key_is_reported_in_every_section_at_its_line() {
+    // One misspelling per section the loader reads for every run, each on its own line.
+    let text = "runn = 1\n[run]\ndt = 0.5\nduration = 1.0\ndurration = 2\n\
+        [blocks.c]\ntype = \"constant\"\n[blocks.g]\ntype = \"gain\"\n\
+        [[wire]]\nfrom = \"c.out\"\nto = \"g.in\"\ndely = 1\n\
+        [record]\nsignal = []\n\
+        [[loop]]\nblocks = [\"g\"]\npolcy = \"delay\"\n";
+    let e = messages(text);
+    for want in [
+        "1: unknown section `runn`",
+        "5: unknown key `durration` in [run]",
+        "13: unknown key `dely` in [[wire]]",
+        "15: unknown key `signal` in [record]",
+        "18: unknown key `polcy` in [[loop]]",
+    ] {
+        has(&e, want);
+    }
+}
