@@ -354,3 +354,25 @@ fn a_variant_or_set_mistake_points_at_the_table_it_names() {
     );
     has(&errs(&text, &with("bigg")), "21: unknown variant `bigg`");
 }
+
+#[test]
+fn a_refused_block_name_is_reported_at_its_header_and_the_ablate_baseline_must_be_a_variant() {
+    let e = errs(
+        "[run]\ndt = 1.0\nduration = 1.0\n[blocks.\"a/b\"]\ntype = \"constant\"\n",
+        &LoadOptions::default(),
+    );
+    has(&e, "4: block name \"a/b\" holds a path separator");
+    let base = "[run]\ndt = 1.0\nduration = 1.0\n[blocks.c]\ntype = \"constant\"\n\
+                [variants.v.blocks.c]\nvalue = 2.0\n[ablate]\n";
+    let m = ok(
+        &format!("{base}baseline = \"v\"\n"),
+        &LoadOptions::default(),
+    );
+    let baseline = m.def.ablate_baseline.as_ref().map(|(s, _)| s.as_str());
+    assert_eq!(baseline, Some("v"));
+    let e = errs(
+        &format!("{base}baseline = \"w\"\n"),
+        &LoadOptions::default(),
+    );
+    has(&e, "9: [ablate] baseline: no variant `w`");
+}
