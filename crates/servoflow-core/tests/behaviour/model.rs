@@ -5,7 +5,9 @@
 use crate::common;
 
 use common::{column, has, load_err, messages, model, pipeline, ran};
+use servoflow_core::block::{In, Out, Port, Ports};
 use servoflow_core::model::PortId;
+use servoflow_core::{Block, BlockType, Events, Inputs, Outputs, Shape, Tick};
 
 /// The messages of a rejected pipeline body, each as `LINE: message`.
 fn errors(body: &str) -> Vec<String> {
@@ -108,10 +110,7 @@ fn lengths_are_inferred_against_the_file_order_and_within_groups() {
     assert_eq!(column(&s, "s.out[0]"), [1.0, 1.5, 1.75]);
     assert_eq!(column(&s, "s.out[1]"), [2.0, 3.0, 3.5]);
     assert_eq!(column(&s, "g.out[1]"), [0.0, 1.0, 1.5]);
-    assert_eq!(
-        s.output_shape("u", "out"),
-        Some(servoflow_core::Shape::Vector(Some(2)))
-    );
+    assert_eq!(s.output_shape("u", "out"), Some(Shape::Vector(Some(2))));
 }
 
 #[test]
@@ -210,11 +209,7 @@ fn a_length_known_only_downstream_travels_backwards_along_the_wire() {
     ));
     for b in ["g", "d"] {
         let shape = s.output_shape(b, "out");
-        assert_eq!(
-            shape,
-            Some(servoflow_core::Shape::Vector(Some(2))),
-            "{b}.out"
-        );
+        assert_eq!(shape, Some(Shape::Vector(Some(2))), "{b}.out");
     }
     assert_eq!(column(&s, "s.out[1]"), [2.0, 2.0]);
     assert_eq!(column(&s, "g.out[1]"), [0.0, 0.0]);
@@ -222,25 +217,19 @@ fn a_length_known_only_downstream_travels_backwards_along_the_wire() {
 
 /// Two independent channels of inferred length: `in1` → `out1` (group 1), `in2` → `out2` (group 2).
 struct TwoGroups {
-    ports: servoflow_core::block::Ports,
-    i: [servoflow_core::block::In; 2],
-    o: [servoflow_core::block::Out; 2],
+    ports: Ports,
+    i: [In; 2],
+    o: [Out; 2],
 }
 
-impl servoflow_core::Block for TwoGroups {
-    fn ports(&self) -> &servoflow_core::block::Ports {
+impl Block for TwoGroups {
+    fn ports(&self) -> &Ports {
         &self.ports
     }
     fn has_update(&self) -> bool {
         false
     }
-    fn output(
-        &mut self,
-        _: &servoflow_core::Tick,
-        inp: &servoflow_core::Inputs,
-        out: &mut servoflow_core::Outputs,
-        _: &mut servoflow_core::Events,
-    ) {
+    fn output(&mut self, _: &Tick, inp: &Inputs, out: &mut Outputs, _: &mut Events) {
         for c in 0..2 {
             out.set(self.o[c], inp.vector(self.i[c]));
         }
@@ -249,8 +238,7 @@ impl servoflow_core::Block for TwoGroups {
 
 #[test]
 fn inferring_one_group_leaves_the_other_groups_ports_alone() {
-    use servoflow_core::block::{Port, Ports};
-    let two_groups = servoflow_core::BlockType::with_schema("two_groups", "test", vec![], |_| {
+    let two_groups = BlockType::with_schema("two_groups", "test", vec![], |_| {
         let mut ports = Ports::new();
         let i1 = ports.input(Port::inferred("in1", 1, "x1"));
         let i2 = ports.input(Port::inferred("in2", 2, "x2"));
@@ -260,7 +248,7 @@ fn inferring_one_group_leaves_the_other_groups_ports_alone() {
             ports,
             i: [i1, i2],
             o: [o1, o2],
-        }) as Box<dyn servoflow_core::Block>)
+        }) as Box<dyn Block>)
     });
     let mut reg = common::registry();
     reg.register(two_groups);
