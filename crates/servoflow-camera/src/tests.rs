@@ -191,6 +191,46 @@ fn plain_card_span_fill_matches_the_per_pixel_renderer() {
 }
 
 #[test]
+fn the_texture_is_smoothed_along_both_axes() {
+    // 12 × 12 cells of albedo in [0.40, 0.90] on 128 texels, then two passes of a 5-texel box
+    // along each axis: a step between cells (at most 0.5) becomes a ramp whose slope is at most a
+    // fifth of it, so no two neighbouring texels differ by more than 0.1, along rows or columns.
+    // Unsmoothed cell edges (steps up to 0.5) must be gone along both axes.
+    let cam = four_dot_camera(true, vec![], vec![]);
+    let (t, n) = cam.block.texture();
+    assert_eq!(t.len(), n * n);
+    let (mut along_rows, mut along_columns) = (0.0f32, 0.0f32);
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            along_rows = along_rows.max((t[j * n + i + 1] - t[j * n + i]).abs());
+            along_columns = along_columns.max((t[(j + 1) * n + i] - t[j * n + i]).abs());
+        }
+    }
+    for (axis, step) in [("rows", along_rows), ("columns", along_columns)] {
+        assert!(step <= 0.1 + 1e-6, "largest step along {axis}: {step}");
+        // The cells differ (the texture is not flat): some ramp is steeper than a tenth of that.
+        assert!(step > 0.01, "no ramp along {axis}: {step}");
+    }
+    assert!(t.iter().all(|&x| (0.40..=0.90).contains(&x)));
+}
+
+#[test]
+fn latency_zero_renders_into_the_output_without_a_frame_ring() {
+    // A frame shown `latency` frames late needs latency + 1 slots; no latency needs none (the
+    // image is rendered straight into the output, which the model counts as a signal).
+    for (latency, slots) in [(0, 0), (1, 2), (3, 4)] {
+        let p = software_camera::Params {
+            points: square(),
+            card_size: 0.3,
+            latency,
+            ..Default::default()
+        };
+        let cam = Rig::new(SoftwareCamera::new(p).unwrap(), vec![true; 2]).unwrap();
+        assert_eq!(cam.block.ring_slots(), slots, "latency {latency}");
+    }
+}
+
+#[test]
 fn identities_are_kept_through_motion_and_a_lost_dot() {
     // Dot 2 is hidden for frames 30..45 while the card keeps turning (130° in all, so the dots
     // pass through each other's initial places): it is reported lost, re-acquired once, and every

@@ -394,6 +394,18 @@ impl SoftwareCamera {
         self.tex = vec![render::WHITE; TEX_N * TEX_N];
     }
 
+    /// The texel map (row-major, `TEX_N` × `TEX_N`; empty for a plain card), after `allocate`.
+    #[cfg(test)]
+    pub(crate) fn texture(&self) -> (&[f32], usize) {
+        (&self.tex, TEX_N)
+    }
+
+    /// Number of frame slots of the latency ring, after `allocate`.
+    #[cfg(test)]
+    pub(crate) fn ring_slots(&self) -> usize {
+        self.ring.len()
+    }
+
     /// Updates `truth` and `vis` from homography `hm` (`None`: non-finite poses, truth held).
     fn project_points(&mut self, hm: Option<&Matrix3<f64>>, occluded: bool) {
         let (hw, hh) = (0.5 * self.w as f64, 0.5 * self.h as f64);
