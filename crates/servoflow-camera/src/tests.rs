@@ -287,6 +287,20 @@ fn initial_param_gives_the_identities_in_its_order() {
 }
 
 #[test]
+fn a_card_beyond_any_edge_of_the_image_leaves_a_plain_background() {
+    // The card in front of the camera but wholly outside the image, beyond each edge in turn
+    // (overlapping the image's rows or columns): nothing is drawn, every dot is out of view.
+    for (x, y) in [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+        let mut cam = four_dot_camera(true, vec![], vec![]);
+        render(&mut cam, &pose([x, y, 0.8], [0.0; 3]));
+        let img = &cam.outputs[0].as_image().unwrap().data;
+        assert!(img.iter().all(|&g| g == img[0]), "card at ({x}, {y}) drawn");
+        assert!(cam.outputs[2].as_vector().iter().all(|&v| v == 0.0));
+        assert_eq!(cam.count("target_not_visible"), 1);
+    }
+}
+
+#[test]
 fn a_dot_that_leaves_the_image_is_reported_lost() {
     let mut cam = four_dot_camera(false, vec![], vec![]);
     let mut trk = tracker(4, vec![], true).unwrap();
