@@ -335,6 +335,28 @@ mod tests {
         assert!(!grow);
     }
 
+    /// The window runs over the columns ⌊c_x − ρ⌋ to ⌈c_x + ρ⌉ and the rows ⌊c_y − ρ⌋ to
+    /// ⌈c_y + ρ⌉: a disc that just reaches a row or column (one pixel at distance ρ exactly) reads
+    /// it. The image's only dark pixel is that one, on the rim: on row or column 0 (the image's
+    /// edge) a border dot; on row or column 6 (inside) a dot reaching the rim, to be re-measured in
+    /// a doubled window.
+    #[test]
+    fn the_window_reads_the_rows_and_columns_its_disc_just_reaches() {
+        let cases = [
+            ("top row", (20, 0), (20.0, 5.0), false),
+            ("bottom row", (20, 6), (20.0, 1.0), true),
+            ("left column", (0, 20), (5.0, 20.0), false),
+            ("right column", (6, 20), (1.0, 20.0), true),
+        ];
+        for (what, (x, y), (cx, cy), doubled) in cases {
+            let (m, grow) = det().measure(&img(200, &[(x, y, 0)]), cx, cy, 5.0);
+            assert!(
+                matches!(m, Measure::Border) && grow == doubled,
+                "{what}: {m:?} {grow}"
+            );
+        }
+    }
+
     #[test]
     fn weighted_centroid_area_and_radius() {
         let (m, grow) = det().measure(&square(), 20.3, 20.6, 8.0);
