@@ -88,4 +88,58 @@ mod tests {
         assert!((s.std - 1.0).abs() < 1e-12);
         assert!((s.hi - (2.0 + 4.303 / 3f64.sqrt())).abs() < 1e-9);
     }
+
+    #[test]
+    fn infinities_and_negative_numbers_keep_their_sign() {
+        assert_eq!(num(f64::INFINITY, 2), "inf");
+        assert_eq!(num(f64::NEG_INFINITY, 2), "-inf");
+        assert_eq!(num(-10.0, 0), "-10");
+        assert_eq!(num(-0.25, 2), "-0.25");
+        assert_eq!(num(-0.0, 1), "0.0");
+    }
+
+    #[test]
+    fn the_t_quantile_follows_the_published_table() {
+        // Student's t, 0.975 quantile: the tabulated values up to 30 degrees of freedom, then the
+        // Cornish–Fisher expansion, within 1e-4 of the exact quantiles (published to 6 digits).
+        assert!(t975(0).is_nan());
+        for (df, t) in [
+            (1, 12.706),
+            (2, 4.303),
+            (5, 2.571),
+            (10, 2.228),
+            (29, 2.045),
+            (30, 2.042),
+        ] {
+            assert_eq!(t975(df), t, "df {df}");
+        }
+        for (df, t) in [
+            (31, 2.039513),
+            (40, 2.021075),
+            (60, 2.000298),
+            (120, 1.979930),
+            (1000, 1.962339),
+        ] {
+            assert!((t975(df) - t).abs() < 1e-4, "df {df}: {} vs {t}", t975(df));
+        }
+    }
+
+    #[test]
+    fn statistics_of_none_one_and_two_values() {
+        let s = stats(&[]);
+        assert!(s.mean.is_nan() && s.std.is_nan() && s.lo.is_nan() && s.hi.is_nan());
+        let s = stats(&[2.5]);
+        assert_eq!((s.mean, s.std, s.lo, s.hi), (2.5, 0.0, 2.5, 2.5));
+        // Two values 1 and 4: mean 2.5, sample std √4.5, half width t(1)·std/√2 = 12.706·1.5.
+        let s = stats(&[1.0, 4.0]);
+        assert_eq!(s.mean, 2.5);
+        assert!((s.std - 4.5f64.sqrt()).abs() < 1e-15);
+        assert!((s.lo - (2.5 - 12.706 * 1.5)).abs() < 1e-12);
+        assert!((s.hi - (2.5 + 12.706 * 1.5)).abs() < 1e-12);
+        // 31 values: the expansion's quantile (df 30 is the table's last row).
+        let v: Vec<f64> = (0..31).map(|i| i as f64).collect();
+        let s = stats(&v);
+        let std = (v.iter().map(|x| (x - 15.0) * (x - 15.0)).sum::<f64>() / 30.0).sqrt();
+        assert!((s.hi - 15.0 - 2.042 * std / 31f64.sqrt()).abs() < 1e-12);
+    }
 }
