@@ -231,6 +231,46 @@ fn latency_zero_renders_into_the_output_without_a_frame_ring() {
 }
 
 #[test]
+fn plain_card_span_fill_matches_the_per_pixel_renderer_under_strong_perspective() {
+    // A wide card turned 70° about its vertical axis: one dot is much nearer the camera than the
+    // card's centre P (0.62 m against 1 m), so its image is larger than the scale at P predicts.
+    // The plain card's dot boxes must still hold each dot's whole anti-aliased ramp.
+    let cam = |textured: bool| {
+        let p = software_camera::Params {
+            points: vec![vec![0.4, 0.0, 0.0], vec![-0.4, 0.0, 0.0]],
+            card_size: 0.9,
+            dot_radius: 0.004,
+            ring_radius: 0.012,
+            texture_cells: if textured { 12 } else { 0 },
+            ..Default::default()
+        };
+        Rig::new(SoftwareCamera::new(p).unwrap(), vec![true; 2]).unwrap()
+    };
+    let (mut plain, mut white) = (cam(false), cam(true));
+    white.block.whiten_texture();
+    for turn in [-70f64, 70.0] {
+        let target = pose([0.0, 0.0, 1.0], [0.0, turn.to_radians(), 0.0]);
+        render(&mut plain, &target);
+        render(&mut white, &target);
+        let (a, b) = (
+            &plain.outputs[0].as_image().unwrap().data,
+            &white.outputs[0].as_image().unwrap().data,
+        );
+        let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+        assert!(
+            worst <= 1 && differ < 50,
+            "turn {turn}°: {differ} px differ, worst {worst}"
+        );
+        // Both dots are drawn (dark pixels on the card).
+        assert!(
+            a.iter().filter(|&&g| g < 60).count() >= 30,
+            "turn {turn}°: dots missing"
+        );
+    }
+}
+
+#[test]
 fn identities_are_kept_through_motion_and_a_lost_dot() {
     // Dot 2 is hidden for frames 30..45 while the card keeps turning (130° in all, so the dots
     // pass through each other's initial places): it is reported lost, re-acquired once, and every
