@@ -339,7 +339,8 @@ mod tests {
     /// ⌈c_y + ρ⌉: a disc that just reaches a row or column (one pixel at distance ρ exactly) reads
     /// it. The image's only dark pixel is that one, on the rim: on row or column 0 (the image's
     /// edge) a border dot; on row or column 6 (inside) a dot reaching the rim, to be re-measured in
-    /// a doubled window.
+    /// a doubled window. A window of one column or row (centred ρ outside the image) is measured
+    /// too.
     #[test]
     fn the_window_reads_the_rows_and_columns_its_disc_just_reaches() {
         let cases = [
@@ -347,6 +348,9 @@ mod tests {
             ("bottom row", (20, 6), (20.0, 1.0), true),
             ("left column", (0, 20), (5.0, 20.0), false),
             ("right column", (6, 20), (1.0, 20.0), true),
+            // A window centred ρ beyond the image's edge is one column (row) wide.
+            ("left column from outside", (0, 20), (-5.0, 20.0), false),
+            ("top row from outside", (20, 0), (20.0, -5.0), false),
         ];
         for (what, (x, y), (cx, cy), doubled) in cases {
             let (m, grow) = det().measure(&img(200, &[(x, y, 0)]), cx, cy, 5.0);
