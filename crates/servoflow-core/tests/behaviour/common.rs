@@ -6,7 +6,10 @@ use servoflow_core::diag::Source;
 use servoflow_core::doc::Node;
 use servoflow_core::params::ParamValues;
 use servoflow_core::testkit::Harness;
-use servoflow_core::{load_model_from_source, Block, LoadOptions, Registry, Signal, Simulation};
+use servoflow_core::{
+    load_model_from_source, Block, BlockType, Diagnostics, LoadOptions, Model, Registry, Signal,
+    Simulation,
+};
 
 /// The standard library's registry.
 pub fn registry() -> Registry {
@@ -83,23 +86,28 @@ pub fn run_vec(ty: &str, params: &str, dt: f64, xs: &[Vec<f64>]) -> Vec<Vec<f64>
     run(&mut h, &steps)
 }
 
+/// Loads pipeline `text` (as `t.toml`) with `opts`, the standard blocks and the test's own
+/// block types `extra`.
+pub fn load_with(
+    text: &str,
+    opts: &LoadOptions,
+    extra: impl IntoIterator<Item = BlockType>,
+) -> Result<Model, Diagnostics> {
+    let mut reg = registry();
+    for t in extra {
+        reg.register(t);
+    }
+    load_model_from_source(&Source::new("t.toml", text), opts, &reg)
+}
+
 /// Loads a pipeline from text (panics with the diagnostics if it is rejected).
-pub fn model(text: &str) -> servoflow_core::Model {
-    load_model_from_source(
-        &Source::new("t.toml", text),
-        &LoadOptions::default(),
-        &registry(),
-    )
-    .unwrap_or_else(|d| panic!("{d}"))
+pub fn model(text: &str) -> Model {
+    load_with(text, &LoadOptions::default(), []).unwrap_or_else(|d| panic!("{d}"))
 }
 
 /// The diagnostics of a pipeline that must be rejected.
-pub fn load_err(text: &str) -> servoflow_core::Diagnostics {
-    match load_model_from_source(
-        &Source::new("t.toml", text),
-        &LoadOptions::default(),
-        &registry(),
-    ) {
+pub fn load_err(text: &str) -> Diagnostics {
+    match load_with(text, &LoadOptions::default(), []) {
         Ok(_) => panic!("the pipeline loaded, expected an error:\n{text}"),
         Err(d) => d,
     }

@@ -8,11 +8,7 @@ use crate::common;
 
 use common::{column, event, pipeline, ran, sim};
 use servoflow_core::block::{In, Out, Port, Ports};
-use servoflow_core::diag::Source;
-use servoflow_core::{
-    load_model_from_source, Block, BlockType, Events, Inputs, LoadOptions, Outputs, Registry,
-    Simulation, Tick,
-};
+use servoflow_core::{Block, BlockType, Events, Inputs, LoadOptions, Outputs, Simulation, Tick};
 
 #[test]
 fn a_slow_integrator_integrates_with_its_own_period() {
@@ -238,9 +234,6 @@ impl Block for TwoChannels {
 fn a_cycle_of_blocks_that_is_no_loop_of_ports_is_computed_exactly() {
     // t → in0; out0 → g (×3) → in1: out1 = 6·t + 1 within the tick. Declared in the worst file
     // order (g first), so one pass in file order would read a stale value.
-    let mut reg = Registry::new();
-    servoflow_core::std_blocks::register(&mut reg);
-    reg.register(two_channels());
     let text = pipeline(
         0.5,
         1.5,
@@ -251,7 +244,7 @@ fn a_cycle_of_blocks_that_is_no_loop_of_ports_is_computed_exactly() {
          [[wire]]\nfrom = \"tc.out0\"\nto = \"g.in\"\n\
          [[wire]]\nfrom = \"g.out\"\nto = \"tc.in1\"\n",
     );
-    let m = load_model_from_source(&Source::new("t.toml", text), &LoadOptions::default(), &reg)
+    let m = common::load_with(&text, &LoadOptions::default(), [two_channels()])
         .unwrap_or_else(|d| panic!("{d}"));
     let mut s = Simulation::new(m).unwrap();
     s.run(&mut |_, _| {}).unwrap();

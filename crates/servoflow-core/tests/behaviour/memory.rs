@@ -5,10 +5,10 @@
 //! loaded, never allocated.
 
 use servoflow_core::block::{FlowKind, ImageKind, In, Out, Port, Ports};
-use servoflow_core::diag::{Diagnostics, Source};
+use servoflow_core::diag::Diagnostics;
 use servoflow_core::limits::{MAX_BLOCK_BUFFER_BYTES, MAX_SIGNAL_BYTES};
 use servoflow_core::registry::BlockType;
-use servoflow_core::{load_model_from_source, Block, Events, Inputs, LoadOptions, Outputs, Tick};
+use servoflow_core::{Block, Events, Inputs, LoadOptions, Outputs, Tick};
 
 use crate::common;
 
@@ -59,10 +59,12 @@ fn sized(p: SizedParams) -> Result<Sized, servoflow_core::registry::BuildError> 
 
 /// Loads `body` (after a `[run]` table) with the standard blocks and `sized`.
 fn load(body: &str) -> Result<servoflow_core::Model, Diagnostics> {
-    let mut reg = common::registry();
-    reg.register(BlockType::of("sized", "test", sized));
     let text = common::pipeline(1.0, 1.0, body);
-    load_model_from_source(&Source::new("m.toml", text), &LoadOptions::default(), &reg)
+    common::load_with(
+        &text,
+        &LoadOptions::default(),
+        [BlockType::of("sized", "test", sized)],
+    )
 }
 
 /// The only error of a rejected `body`, as (line, message).

@@ -142,14 +142,11 @@ fn load_variant(
     text: &str,
     variant: &str,
 ) -> Result<servoflow_core::Model, servoflow_core::Diagnostics> {
-    servoflow_core::load_model_from_source(
-        &servoflow_core::diag::Source::new("t.toml", text),
-        &servoflow_core::LoadOptions {
-            variant: Some(variant.into()),
-            ..Default::default()
-        },
-        &common::registry(),
-    )
+    let opts = servoflow_core::LoadOptions {
+        variant: Some(variant.into()),
+        ..Default::default()
+    };
+    common::load_with(text, &opts, [])
 }
 
 #[test]
@@ -250,8 +247,6 @@ fn inferring_one_group_leaves_the_other_groups_ports_alone() {
             o: [o1, o2],
         }) as Box<dyn Block>)
     });
-    let mut reg = common::registry();
-    reg.register(two_groups);
     // in1 learns its length (2) first; neither in2 nor out2 may take it (out2's consumer g is
     // wired before in2, so a wrong length would reach g before in2's own arrives).
     let text = pipeline(
@@ -262,12 +257,8 @@ fn inferring_one_group_leaves_the_other_groups_ports_alone() {
          [[wire]]\nfrom = \"a.out\"\nto = \"t.in1\"\n[[wire]]\nfrom = \"t.out2\"\nto = \"g.in\"\n\
          [[wire]]\nfrom = \"b.out\"\nto = \"t.in2\"\n",
     );
-    let m = servoflow_core::load_model_from_source(
-        &servoflow_core::diag::Source::new("t.toml", text),
-        &servoflow_core::LoadOptions::default(),
-        &reg,
-    )
-    .unwrap_or_else(|d| panic!("{d}"));
+    let m = common::load_with(&text, &Default::default(), [two_groups])
+        .unwrap_or_else(|d| panic!("{d}"));
     let mut s = servoflow_core::Simulation::new(m).unwrap();
     s.run(&mut |_, _| {}).unwrap();
     let v = |p: &str| s.output("t", p).map(|x| x.as_vector().to_vec());
