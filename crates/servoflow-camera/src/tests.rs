@@ -175,19 +175,33 @@ fn plain_card_span_fill_matches_the_per_pixel_renderer() {
     let mut white = four_dot_camera(true, vec![], vec![]);
     white.block.whiten_texture();
     for k in [0, 40, 79] {
-        render(&mut plain, &target_at(k));
-        render(&mut white, &target_at(k));
-        let (a, b) = (
-            &plain.outputs[0].as_image().unwrap().data,
-            &white.outputs[0].as_image().unwrap().data,
-        );
-        let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
-        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
-        assert!(
-            worst <= 1 && differ < 50,
-            "frame {k}: {differ} px differ, worst {worst}"
-        );
+        same_image(&mut plain, &mut white, &target_at(k), &format!("frame {k}"));
     }
+}
+
+/// Renders the target pose with the plain card's span fill and with the per-pixel renderer
+/// (a white texture) and checks the two images agree up to one grey level from the inverse
+/// mapping's rounding, on fewer than 50 pixels of the card's anti-aliased edge; returns the
+/// plain image.
+fn same_image<'a>(
+    plain: &'a mut Rig<SoftwareCamera>,
+    white: &mut Rig<SoftwareCamera>,
+    target: &[f64],
+    what: &str,
+) -> &'a [u8] {
+    render(plain, target);
+    render(white, target);
+    let (a, b) = (
+        &plain.outputs[0].as_image().unwrap().data,
+        &white.outputs[0].as_image().unwrap().data,
+    );
+    let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
+    let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
+    assert!(
+        worst <= 1 && differ < 50,
+        "{what}: {differ} px differ, worst {worst}"
+    );
+    a
 }
 
 #[test]
@@ -250,18 +264,7 @@ fn plain_card_span_fill_matches_the_per_pixel_renderer_under_strong_perspective(
     white.block.whiten_texture();
     for turn in [-70f64, 70.0] {
         let target = pose([0.0, 0.0, 1.0], [0.0, turn.to_radians(), 0.0]);
-        render(&mut plain, &target);
-        render(&mut white, &target);
-        let (a, b) = (
-            &plain.outputs[0].as_image().unwrap().data,
-            &white.outputs[0].as_image().unwrap().data,
-        );
-        let worst = a.iter().zip(b).map(|(x, y)| x.abs_diff(*y)).max().unwrap();
-        let differ = a.iter().zip(b).filter(|(x, y)| x != y).count();
-        assert!(
-            worst <= 1 && differ < 50,
-            "turn {turn}°: {differ} px differ, worst {worst}"
-        );
+        let a = same_image(&mut plain, &mut white, &target, &format!("turn {turn}°"));
         // Both dots are drawn (dark pixels on the card).
         assert!(
             a.iter().filter(|&&g| g < 60).count() >= 30,
