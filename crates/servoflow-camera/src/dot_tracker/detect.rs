@@ -601,6 +601,12 @@ mod tests {
         assert_eq!(c, [52.0 / 3.0, 40.0 / 3.0]);
         assert_eq!(area, 12.0);
         assert!(d.search(&img(200, &[(11, 11, 0)])).is_none());
+        // Dark means below the threshold (50): a pixel of 50 is not, one of 49 is.
+        assert!(d.search(&img(200, &[(10, 10, 50)])).is_none());
+        assert_eq!(
+            d.search(&img(200, &[(10, 10, 49)])).unwrap().0,
+            [10.0, 10.0]
+        );
     }
 
     #[test]
