@@ -634,6 +634,13 @@ mod tests {
         let im = img(200, &[(10, 10, 0), (14, 10, 0)]);
         b.run(&im, W, 50.0);
         assert_eq!(b.blobs.len(), 2);
+        // Dark means below the threshold: a sample of 50 is no blob at 50, one of 49 is; at a
+        // threshold of 49.5, 49 is dark and 50 is not.
+        for (grey, threshold, blobs) in [(50, 50.0, 0), (49, 50.0, 1), (49, 49.5, 1), (50, 49.5, 0)]
+        {
+            b.run(&img(200, &[(10, 10, grey)]), W, threshold);
+            assert_eq!(b.blobs.len(), blobs, "grey {grey}, threshold {threshold}");
+        }
         // At most MAX_BLOBS are kept.
         let mut big = BlobSearch::new(200, 200);
         let mut im = Image::new(200, 200);
