@@ -136,6 +136,10 @@ mod tests {
         assert!((s.std - 4.5f64.sqrt()).abs() < 1e-15);
         assert!((s.lo - (2.5 - 12.706 * 1.5)).abs() < 1e-12);
         assert!((s.hi - (2.5 + 12.706 * 1.5)).abs() < 1e-12);
+        // The spread is summed from the deviations: at a mean of 1e9 whose value f64 rounds
+        // (1e9 + 1/3), Σ x² − n·x̄² (or Σ (x + x̄)(x − x̄)) would lose every digit.
+        let s = stats(&[1e9, 1e9, 1e9 + 1.0]);
+        assert!((s.std - (1.0f64 / 3.0).sqrt()).abs() < 1e-12, "{}", s.std);
         // 31 values: the expansion's quantile (df 30 is the table's last row).
         let v: Vec<f64> = (0..31).map(|i| i as f64).collect();
         let s = stats(&v);
