@@ -86,6 +86,14 @@ fn dots_closer_than_two_ring_radii_are_refused() {
         );
     }
     assert!(pair(0.035).is_ok());
+    // Exactly 2·ring_radius apart the discs touch and are allowed (binary fractions, no
+    // rounding: ring 2⁻⁶ m, centres 2⁻⁵ m apart).
+    let touching = SoftwareCamera::new(Params {
+        points: vec![vec![0.0, 0.0, 0.0], vec![0.03125, 0.0, 0.0]],
+        ring_radius: 0.015625,
+        ..Default::default()
+    });
+    assert!(touching.is_ok(), "{:?}", touching.err().map(|e| e.message));
 }
 
 /// The texture's cells have albedos in [0.40, 0.90] (smoothing and bilinear sampling stay inside
