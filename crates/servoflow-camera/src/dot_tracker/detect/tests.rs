@@ -107,6 +107,79 @@ fn weighted_centroid_area_and_radius() {
     assert!((x3 - 21.0).abs() < 1e-12 && (y3 - y).abs() < 1e-12);
 }
 
+/// The weighted centroid written out from its definition: W = the mean of the non-dark pixels with
+/// (ρ − 1.5)² ≤ r² ≤ ρ², weights W − I over the disc r² ≤ ρ² (pixel centres, r from (c_x, c_y)).
+fn centroid_by_definition(im: &Image, cx: f64, cy: f64, rho: f64) -> (f64, f64) {
+    let in_disc = |x: usize, y: usize| {
+        let r2 = (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2);
+        (r2 <= rho * rho).then_some(r2)
+    };
+    let grey = |x: usize, y: usize| im.data[y * W + x] as f64;
+    let (mut rim, mut n) = (0.0, 0.0);
+    for (x, y) in (0..H).flat_map(|y| (0..W).map(move |x| (x, y))) {
+        if let Some(r2) = in_disc(x, y) {
+            if r2 >= (rho - 1.5).powi(2) && grey(x, y) >= 50.0 {
+                rim += grey(x, y);
+                n += 1.0;
+            }
+        }
+    }
+    let white = rim / n;
+    let (mut s, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for (x, y) in (0..H).flat_map(|y| (0..W).map(move |x| (x, y))) {
+        if in_disc(x, y).is_some() {
+            let w = white - grey(x, y);
+            s += w;
+            sx += w * x as f64;
+            sy += w * y as f64;
+        }
+    }
+    (sx / s, sy / s)
+}
+
+/// A pixel exactly ρ from the window's centre is in the disc for the weights too: a grey rim
+/// pixel there (120 on white 200, 5 px right of the centre) moves the centroid.
+#[test]
+fn the_disc_of_the_weights_includes_its_edge() {
+    let mut im = square();
+    im.data[20 * W + 25] = 200; // the square's own grey pixel off
+    im.data[20 * W + 26] = 120; // (26, 20): 5 px from (21, 20)
+    let (x, y, _) = ok(det().measure(&im, 21.0, 20.0, 5.0).0);
+    let (xr, yr) = centroid_by_definition(&im, 21.0, 20.0, 5.0);
+    assert!(
+        (x - xr).abs() < 1e-9 && (y - yr).abs() < 1e-9,
+        "({x}, {y}) vs ({xr}, {yr})"
+    );
+    // The edge pixel matters: without it the centroid is elsewhere.
+    im.data[20 * W + 26] = 200;
+    let (x0, _, _) = ok(det().measure(&im, 21.0, 20.0, 5.0).0);
+    assert!((x - x0).abs() > 0.01, "{x} vs {x0}");
+}
+
+/// A window far from the dot re-centres on it: the first window (10 px, centred 5 px left of a
+/// 6 × 6 px dot) also weighs a grey pixel 12.5 px left of the dot, which pulls its centroid left;
+/// the re-centred window (ρ = window_factor·R̂ + 2 = 8.8 px around the first centroid) holds the dot
+/// and white only, so the result is the dot's own centroid (22.5, 22.5), exactly.
+#[test]
+fn tracking_re_centres_a_far_window_on_the_dot() {
+    let mut px: Vec<(usize, usize, u8)> = (20..26)
+        .flat_map(|y| (20..26).map(move |x| (x, y, 0)))
+        .collect();
+    px.push((10, 22, 100));
+    let im = img(200, &px);
+    let (first, _) = det().measure(&im, 17.5, 22.5, 10.0);
+    let (x1, _, _) = ok(first);
+    assert!(
+        (x1 - (7200.0 * 22.5 + 1000.0) / 7300.0).abs() < 1e-9,
+        "{x1}"
+    );
+    let (x, y, _) = ok(det().track(&im, 17.5, 22.5, 10.0));
+    assert!(
+        (x - 22.5).abs() < 1e-9 && (y - 22.5).abs() < 1e-9,
+        "({x}, {y})"
+    );
+}
+
 /// `white` is the mean of the rim's non-dark pixels: a darker rim lowers every weight.
 #[test]
 fn the_rim_sets_the_white_level() {
