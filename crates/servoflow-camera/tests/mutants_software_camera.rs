@@ -139,3 +139,33 @@ fn texture_grey_levels_stay_in_the_cells_albedo_range() {
         assert!(px.iter().any(|g| *g != px[0]), "{what}: {px:?}");
     }
 }
+
+/// The white disc is r < ring_radius, open at its edge. With λ = 1024 px and the card 1 m away
+/// (identity pose, no blur or noise) the pixel centres sit on exact binary card coordinates, so
+/// the pixel 16 px right of the dot is exactly ring_radius = 2⁻⁶ m away: it shows the texture
+/// (albedo ≤ 0.90: ≤ 230), the pixel before it the white disc (0.94·255 → 240).
+#[test]
+fn the_white_disc_ends_just_before_ring_radius() {
+    let cam = SoftwareCamera::new(Params {
+        focal_px: 1024.0,
+        ring_radius: 0.015625,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
+    h.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    h.inputs[1]
+        .as_vector_mut()
+        .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+    h.step();
+    let img = h.outputs[0].as_image().expect("an image");
+    let at = |du: i64, dv: i64| img.data[((240 + dv) * 640 + 320 + du) as usize];
+    for (du, dv) in [(15, 0), (0, 15), (-15, 0), (0, -15)] {
+        assert_eq!(at(du, dv), 240, "({du}, {dv}) px from the dot");
+    }
+    for (du, dv) in [(16, 0), (0, 16), (-16, 0), (0, -16)] {
+        assert!(at(du, dv) <= 230, "({du}, {dv}) px: {}", at(du, dv));
+    }
+}
