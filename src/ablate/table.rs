@@ -424,3 +424,20 @@ pub(super) fn write_outputs(
     plot_ablation(dir, plan, results).map_err(Failure)?;
     Ok((md_table, csv))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::without_unit;
+
+    #[test]
+    fn only_a_trailing_unit_is_cut_from_a_title() {
+        assert_eq!(
+            without_unit("command roughness RMS [1/s]"),
+            "command roughness RMS"
+        );
+        assert_eq!(without_unit("error [px] at t [s]"), "error [px] at t");
+        assert_eq!(without_unit("a [b] c"), "a [b] c");
+        assert_eq!(without_unit("mean |y − r|"), "mean |y − r|");
+        assert_eq!(without_unit("[px]"), "[px]");
+    }
+}

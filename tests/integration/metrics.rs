@@ -136,8 +136,19 @@ fn a_non_vision_pipeline_gets_its_ablation_table_with_no_code() {
     }
     assert_eq!(variants, ["slow", "nominal", "fast", "overshoot"]);
     let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
-    assert!(md.contains("mean |y − r| vs slow"), "{md}");
-    assert!(md.contains("command roughness RMS [1/s]"), "{md}");
+    // Per compared metric, the interval of its mean (else of its first column) and the changes
+    // of its mean and max (else of its first column); brief metrics last, by title.
+    // (Titles hold `|`: the header is compared as text, its padding collapsed.)
+    let header = md.lines().find(|l| l.starts_with("| variant")).unwrap();
+    let header = header.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(
+        header.ends_with(
+            "| RMS |e| (t ≥ 5 s) | 95 % CI of mean |y − r| | 95 % CI of max |e| (t ≥ 5 s) \
+             | mean |y − r| vs slow | max |y − r| vs slow | max |e| (t ≥ 5 s) vs slow \
+             | command roughness RMS [1/s] |"
+        ),
+        "{header}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
