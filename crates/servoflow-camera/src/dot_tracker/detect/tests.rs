@@ -379,6 +379,25 @@ fn dark_centroid_of_a_square() {
         d.dark_centroid(&im, W as f64, H as f64, 3.0).unwrap(),
         [W as f64 - 1.5, H as f64 - 1.0]
     );
+    // A square centred r beyond the left edge is one column wide: column 0 is searched.
+    let im = img(200, &[(0, 10, 0)]);
+    assert_eq!(d.dark_centroid(&im, -3.0, 10.0, 3.0).unwrap(), [0.0, 10.0]);
+}
+
+/// A grey dot: the contrast is the rim's white minus the darkest pixel, not its sum. A 2 × 2
+/// square of 40 on white 200: weights 160, Σ = 640, contrast 160, area 4 px², R̂ = √(4/π).
+#[test]
+fn a_grey_dots_area_is_its_weight_over_its_contrast() {
+    let im = img(
+        200,
+        &[(20, 20, 40), (21, 20, 40), (20, 21, 40), (21, 21, 40)],
+    );
+    let (x, y, r) = ok(det().measure(&im, 20.5, 20.5, 6.0).0);
+    assert_eq!((x, y), (20.5, 20.5));
+    assert!(
+        (r - (4.0 / std::f64::consts::PI).sqrt()).abs() < 1e-12,
+        "{r}"
+    );
 }
 
 #[test]
