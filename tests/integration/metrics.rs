@@ -166,6 +166,19 @@ fn baseline_flag_beats_the_file_and_the_first_variant_is_the_default() {
     ]);
     let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
     assert!(md.contains("mean |y − r| vs fast"), "{md}");
+    // Unseeded rows, every column padded to its widest cell; a worse variant's change has its
+    // sign, no change is unsigned, a change from 0 is ±inf or NaN (slow's mean 0.1 against
+    // fast's 1/60: +500 %).
+    for row in [
+        "| slow      |      1.0000 |       0.1000 |      0.2294 |        0.0000 |            0.0052 \
+         |            0.0017 |             +500.0 % |               0.0 % |                    +inf % \
+         |                      0.0231 |",
+        "| fast      |      1.0000 |       0.0167 |      0.1091 |        0.0000 |            0.0000 \
+         |            0.0000 |                0.0 % |               0.0 % |                     NaN % \
+         |                      0.3948 |",
+    ] {
+        assert!(md.lines().any(|l| l == row), "{row}\n{md}");
+    }
     // A copy of the file without its [ablate] table compares against its first variant.
     let text = std::fs::read_to_string(root().join("pipelines/first_order.toml")).unwrap();
     let file = dir.join("no_ablate.toml");
@@ -181,6 +194,36 @@ fn baseline_flag_beats_the_file_and_the_first_variant_is_the_default() {
     ]);
     let md = std::fs::read_to_string(out2.join("ablation.md")).unwrap();
     assert!(md.contains("mean |y − r| vs fast"), "{md}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A cell whose runs failed says how many in its variant cell; its values are empty.
+#[test]
+fn ablation_md_counts_the_failed_runs_of_a_cell() {
+    let dir = scratch("failed-cell");
+    let text =
+        std::fs::read_to_string(root().join("tests/pipelines/loop_fixed_point.toml")).unwrap();
+    let file = dir.join("no_variants.toml");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(&file, &text[..text.find("[variants.delay]").unwrap()]).unwrap();
+    let out = dir.join("out");
+    // k = 2: the fixed-point loop does not converge, the run fails (exit 1 for the ablation).
+    let res = crate::common::run(&[
+        "ablate",
+        file.to_str().unwrap(),
+        "--sweep",
+        "k=0.5,2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    res.expect_code(1, "one failed run");
+    let md = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| base")).collect();
+    assert_eq!(
+        rows,
+        ["| base            | 0.5 |", "| base (1 failed) |   2 |"],
+        "{md}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
