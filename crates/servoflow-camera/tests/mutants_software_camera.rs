@@ -169,3 +169,32 @@ fn the_white_disc_ends_just_before_ring_radius() {
         assert!(at(du, dv) <= 230, "({du}, {dv}) px: {}", at(du, dv));
     }
 }
+
+/// A dropped frame holds the previous one; the first frame has none to hold, so it is rendered
+/// even at a `drop_frames` time (and no drop is counted).
+#[test]
+fn the_first_frame_is_rendered_even_at_a_drop_time() {
+    let shot = |drop_frames: Vec<f64>| {
+        let cam = SoftwareCamera::new(Params {
+            drop_frames,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
+        h.inputs[0]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        h.inputs[1]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+        h.step();
+        let img = h.outputs[0].as_image().expect("an image").clone();
+        (img, h.event_count("frame_dropped"))
+    };
+    let (free, _) = shot(vec![]);
+    let (first, drops) = shot(vec![0.0]);
+    assert_eq!(first.frame, 1);
+    assert!(first.data == free.data, "the first frame is drawn");
+    assert!(first.data.iter().any(|&g| g < 60), "the dot is on it");
+    assert_eq!(drops, Some(0));
+}

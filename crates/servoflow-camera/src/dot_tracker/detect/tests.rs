@@ -384,6 +384,17 @@ fn dark_centroid_of_a_square() {
     assert_eq!(d.dark_centroid(&im, -3.0, 10.0, 3.0).unwrap(), [0.0, 10.0]);
 }
 
+/// Dark means below the threshold (50): a window whose darkest pixel is 50 finds no dot; one of
+/// 49 does (weight 151 over contrast 151: a dot of 1 px² at that pixel).
+#[test]
+fn the_window_counts_pixels_below_the_threshold_as_dark() {
+    let (m, _) = det().measure(&img(200, &[(20, 20, 50)]), 20.0, 20.0, 5.0);
+    assert!(matches!(m, Measure::NotFound), "{m:?}");
+    let (m, _) = det().measure(&img(200, &[(20, 20, 49)]), 20.0, 20.0, 5.0);
+    let (x, y, _) = ok(m);
+    assert_eq!((x, y), (20.0, 20.0));
+}
+
 /// A grey dot: the contrast is the rim's white minus the darkest pixel, not its sum. A 2 × 2
 /// square of 40 on white 200: weights 160, Σ = 640, contrast 160, area 4 px², R̂ = √(4/π).
 #[test]
