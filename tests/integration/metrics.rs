@@ -136,6 +136,10 @@ fn a_non_vision_pipeline_gets_its_ablation_table_with_no_code() {
     }
     assert_eq!(variants, ["slow", "nominal", "fast", "overshoot"]);
     let md = std::fs::read_to_string(dir.join("ablation.md")).unwrap();
+    assert!(
+        md.starts_with("# Ablation: first_order\n\n4 variants × 2 seeds (0…1).\n"),
+        "{md}"
+    );
     // Per compared metric, the interval of its mean (else of its first column) and the changes
     // of its mean and max (else of its first column); brief metrics last, by title.
     // (Titles hold `|`: the header is compared as text, its padding collapsed.)
@@ -218,6 +222,10 @@ fn ablation_md_counts_the_failed_runs_of_a_cell() {
     ]);
     res.expect_code(1, "one failed run");
     let md = std::fs::read_to_string(out.join("ablation.md")).unwrap();
+    assert!(
+        md.starts_with("# Sweep: no_variants\n\n1 variant, seed 0 × k = 0.5, 2.\n"),
+        "{md}"
+    );
     let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| base")).collect();
     assert_eq!(
         rows,
