@@ -351,3 +351,31 @@ fn a_repeated_frame_number_gives_no_flow() {
     assert_eq!((out[2].len, out[2].interval), (0, 0.0));
     assert!(out[3].len > 0 && out[3].valid_count() > 0);
 }
+
+#[test]
+fn a_feature_with_one_non_finite_coordinate_is_no_target() {
+    // A tracked frame, then the feature with x or y not finite: no tracks and `lk_no_target` (as
+    // for a feature outside the image), no reseeding there; both finite again: tracking resumes.
+    let b = blobs();
+    for bad in [
+        [f64::NAN, 0.0],
+        [0.0, f64::NAN],
+        [f64::INFINITY, 0.0],
+        [0.0, -f64::INFINITY],
+    ] {
+        let img = field(&b, W, H, [0.0, 0.0]);
+        let mut h = common::harness(OpticalFlow::new(params()).expect("valid params"));
+        let mut step = |k: u64, f: [f64; 2]| {
+            common::set_image(&mut h, 0, &img, k);
+            h.inputs[1].as_vector_mut().copy_from_slice(&f);
+            h.inputs[2].as_vector_mut()[0] = 1.0;
+            h.step();
+            let n = h.outputs[0].as_flow().expect("a flow").len;
+            let ev = |e: &str| h.event_count(e).unwrap();
+            (n, ev("lk_no_target"), ev("lk_reseeded"))
+        };
+        assert_eq!(step(1, [0.0, 0.0]), (0, 0, 1), "{bad:?}: seeded");
+        assert!(step(2, [0.0, 0.0]).0 > 0, "{bad:?}: tracked");
+        assert_eq!(step(3, bad), (0, 1, 1), "{bad:?}: no target, not reseeded");
+    }
+}
