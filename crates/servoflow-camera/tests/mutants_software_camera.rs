@@ -198,3 +198,67 @@ fn the_first_frame_is_rendered_even_at_a_drop_time() {
     assert!(first.data.iter().any(|&g| g < 60), "the dot is on it");
     assert_eq!(drops, Some(0));
 }
+
+/// A frame is dropped when a `drop_frames` time lies strictly within half a period of it: at
+/// dt = 0.25 s (exact binary times) a drop time of 0.375 s, halfway between two frames, drops
+/// neither, and 0.3 s drops the frame at 0.25 s.
+#[test]
+fn a_drop_time_halfway_between_two_frames_drops_neither() {
+    let drops = |at: f64| {
+        let cam = SoftwareCamera::new(Params {
+            drop_frames: vec![at],
+            ..Default::default()
+        })
+        .unwrap();
+        let mut h = Harness::new(Box::new(cam), 0.25, 3).unwrap();
+        h.inputs[0]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        h.inputs[1]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
+        for _ in 0..4 {
+            h.step();
+        }
+        h.event_count("frame_dropped").unwrap()
+    };
+    assert_eq!(drops(0.375), 0);
+    assert_eq!(drops(0.3), 1);
+}
+
+/// A card wider than the image and cut by its bottom edge: its box spans every column from
+/// row 107 down; it is drawn there (albedo ≥ 0.40: above the background 80) and the rows above
+/// stay background.
+#[test]
+fn a_card_wider_than_the_image_cut_by_its_bottom_edge_is_drawn() {
+    for texture_cells in [0, 12] {
+        let cam = SoftwareCamera::new(Params {
+            card_size: 0.3,
+            texture_cells,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
+        h.inputs[0]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+        h.inputs[1]
+            .as_vector_mut()
+            .copy_from_slice(&[0.0, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0]);
+        h.step();
+        let img = h.outputs[0].as_image().expect("an image");
+        let row = |r: usize| &img.data[r * 640..(r + 1) * 640];
+        let bg = row(0)[0];
+        assert!(
+            row(0).iter().chain(row(100)).all(|&g| g == bg),
+            "above the card"
+        );
+        for r in [120, 300, 479] {
+            let lit = row(r).iter().filter(|&&g| g > bg + 10).count();
+            assert!(
+                lit > 600,
+                "cells {texture_cells}, row {r}: {lit} card pixels"
+            );
+        }
+    }
+}
