@@ -212,7 +212,7 @@ fn ablation_md_counts_the_failed_runs_of_a_cell() {
     std::fs::write(&file, &text[..text.find("[variants.delay]").unwrap()]).unwrap();
     let out = dir.join("out");
     // k = 2: the fixed-point loop does not converge, the run fails (exit 1 for the ablation).
-    let res = crate::common::run(&[
+    let res = crate::common::run([
         "ablate",
         file.to_str().unwrap(),
         "--sweep",
