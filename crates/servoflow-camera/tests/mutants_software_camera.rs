@@ -5,6 +5,24 @@ use servoflow_camera::software_camera::{image_buffer_bytes, Params, SoftwareCame
 use servoflow_core::limits::MAX_BLOCK_BUFFER_BYTES;
 use servoflow_core::testkit::Harness;
 
+/// A camera of `p` at the origin, the card at `target` (m, no rotation), after `ticks` ticks of
+/// `dt` seconds.
+fn shoot(p: Params, dt: f64, target: [f64; 3], ticks: usize) -> Harness {
+    let cam = SoftwareCamera::new(p).unwrap();
+    let mut h = Harness::new(Box::new(cam), dt, 3).unwrap();
+    h.inputs[0]
+        .as_vector_mut()
+        .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let [x, y, z] = target;
+    h.inputs[1]
+        .as_vector_mut()
+        .copy_from_slice(&[x, y, z, 1.0, 0.0, 0.0, 0.0]);
+    for _ in 0..ticks {
+        h.step();
+    }
+    h
+}
+
 /// W·H bytes of output image, 4 W·H of f32 scratch and, with a latency L > 0, (L + 1) W·H of
 /// ring frames; the block reports all but the output image (a signal, counted by the model).
 #[test]
@@ -102,15 +120,7 @@ fn dots_closer_than_two_ring_radii_are_refused() {
 /// level in [0.40·255, 0.90·255] = [102, 229.5].
 #[test]
 fn texture_grey_levels_stay_in_the_cells_albedo_range() {
-    let cam = SoftwareCamera::new(Params::default()).unwrap();
-    let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
-    h.inputs[0]
-        .as_vector_mut()
-        .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-    h.inputs[1]
-        .as_vector_mut()
-        .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-    h.step();
+    let h = shoot(Params::default(), 0.01, [0.0, 0.0, 1.0], 1);
     let img = h.outputs[0].as_image().expect("an image");
     let (mut n, mut lo, mut hi) = (0, 255u8, 0u8);
     for r in 240 - 40..240 + 40 {
@@ -146,20 +156,16 @@ fn texture_grey_levels_stay_in_the_cells_albedo_range() {
 /// (albedo ≤ 0.90: ≤ 230), the pixel before it the white disc (0.94·255 → 240).
 #[test]
 fn the_white_disc_ends_just_before_ring_radius() {
-    let cam = SoftwareCamera::new(Params {
-        focal_px: 1024.0,
-        ring_radius: 0.015625,
-        ..Default::default()
-    })
-    .unwrap();
-    let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
-    h.inputs[0]
-        .as_vector_mut()
-        .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-    h.inputs[1]
-        .as_vector_mut()
-        .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-    h.step();
+    let h = shoot(
+        Params {
+            focal_px: 1024.0,
+            ring_radius: 0.015625,
+            ..Default::default()
+        },
+        0.01,
+        [0.0, 0.0, 1.0],
+        1,
+    );
     let img = h.outputs[0].as_image().expect("an image");
     let at = |du: i64, dv: i64| img.data[((240 + dv) * 640 + 320 + du) as usize];
     for (du, dv) in [(15, 0), (0, 15), (-15, 0), (0, -15)] {
@@ -175,19 +181,15 @@ fn the_white_disc_ends_just_before_ring_radius() {
 #[test]
 fn the_first_frame_is_rendered_even_at_a_drop_time() {
     let shot = |drop_frames: Vec<f64>| {
-        let cam = SoftwareCamera::new(Params {
-            drop_frames,
-            ..Default::default()
-        })
-        .unwrap();
-        let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
-        h.inputs[0]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-        h.inputs[1]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-        h.step();
+        let h = shoot(
+            Params {
+                drop_frames,
+                ..Default::default()
+            },
+            0.01,
+            [0.0, 0.0, 1.0],
+            1,
+        );
         let img = h.outputs[0].as_image().expect("an image").clone();
         (img, h.event_count("frame_dropped"))
     };
@@ -205,21 +207,15 @@ fn the_first_frame_is_rendered_even_at_a_drop_time() {
 #[test]
 fn a_drop_time_halfway_between_two_frames_drops_neither() {
     let drops = |at: f64| {
-        let cam = SoftwareCamera::new(Params {
-            drop_frames: vec![at],
-            ..Default::default()
-        })
-        .unwrap();
-        let mut h = Harness::new(Box::new(cam), 0.25, 3).unwrap();
-        h.inputs[0]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-        h.inputs[1]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]);
-        for _ in 0..4 {
-            h.step();
-        }
+        let h = shoot(
+            Params {
+                drop_frames: vec![at],
+                ..Default::default()
+            },
+            0.25,
+            [0.0, 0.0, 1.0],
+            4,
+        );
         h.event_count("frame_dropped").unwrap()
     };
     assert_eq!(drops(0.375), 0);
@@ -232,20 +228,16 @@ fn a_drop_time_halfway_between_two_frames_drops_neither() {
 #[test]
 fn a_card_wider_than_the_image_cut_by_its_bottom_edge_is_drawn() {
     for texture_cells in [0, 12] {
-        let cam = SoftwareCamera::new(Params {
-            card_size: 0.3,
-            texture_cells,
-            ..Default::default()
-        })
-        .unwrap();
-        let mut h = Harness::new(Box::new(cam), 0.01, 3).unwrap();
-        h.inputs[0]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
-        h.inputs[1]
-            .as_vector_mut()
-            .copy_from_slice(&[0.0, 0.1, 0.3, 1.0, 0.0, 0.0, 0.0]);
-        h.step();
+        let h = shoot(
+            Params {
+                card_size: 0.3,
+                texture_cells,
+                ..Default::default()
+            },
+            0.01,
+            [0.0, 0.1, 0.3],
+            1,
+        );
         let img = h.outputs[0].as_image().expect("an image");
         let row = |r: usize| &img.data[r * 640..(r + 1) * 640];
         let bg = row(0)[0];
